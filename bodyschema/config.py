@@ -1,0 +1,132 @@
+"""Typed configuration of one learning run, validated from Hydra's composed config.
+
+Hydra composes ``conf/`` into a DictConfig; :meth:`RunConfig.from_dictconfig`
+turns it into these dataclasses (types checked by OmegaConf, ranges checked
+here) so that no code below the runner reads raw dictionaries. Estimator and
+selector nodes stay open (``_target_`` plus their own hyperparameters) and
+are built by :func:`build_component`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import hydra.utils
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from bodyschema import robots
+from bodyschema.observations import NoiseModel
+
+__all__ = ["ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "RunConfig", "build_component"]
+
+
+class ConfigError(ValueError):
+    """A configuration value is wrong; the message names the key and the allowed values."""
+
+
+@dataclass
+class RobotConfig:
+    """``name``: a built-in robot, or ``file`` with ``path`` to a YAML robot file."""
+
+    name: str = "baltazar"
+    path: Optional[str] = None
+
+    def load(self) -> robots.Robot:
+        if self.name == "file":
+            if not self.path:
+                raise ConfigError("robot.path must name a YAML robot file when robot=file")
+            return robots.from_yaml(self.path)
+        if self.name not in robots.BUILTIN:
+            raise ConfigError(
+                f"robot.name '{self.name}' is not a built-in robot; choose one of "
+                f"{', '.join(sorted(robots.BUILTIN))} or robot=file robot.path=..."
+            )
+        return robots.load(self.name)
+
+
+@dataclass
+class NoiseConfig:
+    """Measurement noise σ_R² (m² per axis) and stabilising state noise σ_Q²."""
+
+    name: str = "sim"
+    measurement_var_m2: float = 1e-4
+    state_noise_var: float = 0.0
+
+    def model(self) -> NoiseModel:
+        try:
+            return NoiseModel(self.measurement_var_m2, self.state_noise_var)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+
+@dataclass
+class InitConfig:
+    """Initial error of the learner's prior: ``mode`` uniform|exact, tilt angle, offset length."""
+
+    name: str = "sim"
+    mode: str = "uniform"
+    angle_deg: float = 30.0
+    length_m: float = 0.15
+
+    @property
+    def angle_rad(self) -> float:
+        return math.radians(self.angle_deg)
+
+
+@dataclass
+class RunConfig:
+    """One learning run: robot, noise, initial error, estimator, selector, length and seed."""
+
+    seed: int = 0
+    steps: int = 200
+    eval_every: int = 10
+    n_heldout: int = 500
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    init: InitConfig = field(default_factory=InitConfig)
+    estimator: Any = None
+    selector: Any = None
+
+    def __post_init__(self) -> None:
+        for key in ("steps", "eval_every", "n_heldout"):
+            if getattr(self, key) <= 0:
+                raise ConfigError(f"{key} must be a positive integer, got {getattr(self, key)}")
+        if self.seed < 0:
+            raise ConfigError(f"seed must be a non-negative integer, got {self.seed}")
+        if self.init.mode not in robots.PERTURB_MODES:
+            raise ConfigError(f"init.mode '{self.init.mode}' is not one of {', '.join(robots.PERTURB_MODES)}")
+        if self.init.angle_deg < 0 or self.init.length_m < 0:
+            raise ConfigError(
+                f"init.angle_deg and init.length_m must be >= 0, got {self.init.angle_deg}, {self.init.length_m}"
+            )
+        for key in ("estimator", "selector"):
+            node = getattr(self, key)
+            if not isinstance(node, dict) or "_target_" not in node or "name" not in node:
+                raise ConfigError(f"{key} must be a config node with 'name' and '_target_'")
+        self.noise.model()  # validates the variances
+
+    @classmethod
+    def from_dictconfig(cls, cfg: DictConfig) -> "RunConfig":
+        """Validate a composed config; extra top-level keys (hydra, experiment) are ignored."""
+        keys = {f for f in cls.__dataclass_fields__}
+        plain = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k in keys}
+        try:
+            typed = OmegaConf.merge(OmegaConf.structured(cls), plain)
+            return OmegaConf.to_object(typed)
+        except OmegaConfBaseException as exc:
+            msg = str(exc).splitlines()[0]
+            key = getattr(exc, "full_key", None)
+            raise ConfigError(f"{key}: {msg}" if key else msg) from None
+
+
+def build_component(node: dict, kind: str, **kwargs):
+    """Instantiate an estimator or selector node (its ``_target_`` class, minus ``name``)."""
+    params = {k: v for k, v in node.items() if k != "name"}
+    try:
+        return hydra.utils.instantiate(params, **kwargs)
+    except Exception as exc:  # Hydra wraps import and argument errors alike
+        cause = exc.__cause__ or exc
+        raise ConfigError(f"{kind} '{node.get('name')}': cannot build {node['_target_']}: {cause}") from None

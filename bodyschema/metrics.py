@@ -1,0 +1,112 @@
+"""Convergence metrics of an estimated chain against the truth (SPEC §6).
+
+Every metric is invariant to the unobservable directions (axis scale, sliding
+an axis point along its axis): axes are normalised first and locations are
+measured perpendicular to the estimated axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bodyschema.kinematics import Chain
+
+__all__ = [
+    "JointErrors",
+    "relative_orientation_error_deg",
+    "axis_error_deg",
+    "location_error_m",
+    "marker_error_m",
+    "prediction_error_m",
+    "joint_errors",
+    "converged_at",
+    "evaluate",
+]
+
+
+def _unit(axes: np.ndarray) -> np.ndarray:
+    return axes / np.linalg.norm(axes, axis=1, keepdims=True)
+
+
+def _angle(cos: np.ndarray) -> np.ndarray:
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def relative_orientation_error_deg(true: Chain, est: Chain) -> float:
+    """Mean over joint pairs i<j of |∠(ŵ_i, ŵ_j) − ∠(w_i, w_j)|, degrees (0 for one joint)."""
+    if true.n_joints < 2:
+        return 0.0
+    wt, we = _unit(true.axes), _unit(est.axes)
+    i, j = np.triu_indices(true.n_joints, k=1)
+    diff = _angle(np.sum(we[i] * we[j], axis=1)) - _angle(np.sum(wt[i] * wt[j], axis=1))
+    return float(np.degrees(np.mean(np.abs(diff))))
+
+
+def _axis_errors_deg(true: Chain, est: Chain) -> np.ndarray:
+    return np.degrees(_angle(np.sum(_unit(true.axes) * _unit(est.axes), axis=1)))
+
+
+def _location_errors_m(true: Chain, est: Chain) -> np.ndarray:
+    """Distance of each true axis point from the estimated axis line, shape (n,)."""
+    we = _unit(est.axes)
+    d = true.points - est.points
+    perp = d - we * np.sum(d * we, axis=1, keepdims=True)
+    return np.linalg.norm(perp, axis=1)
+
+
+def axis_error_deg(true: Chain, est: Chain) -> float:
+    """Mean absolute axis error mean_i acos(ŵ_i · w_i), degrees."""
+    return float(np.mean(_axis_errors_deg(true, est)))
+
+
+def location_error_m(true: Chain, est: Chain) -> float:
+    """Mean distance of the true joint centres from the estimated axis lines, metres."""
+    return float(np.mean(_location_errors_m(true, est)))
+
+
+def marker_error_m(true: Chain, est: Chain) -> float:
+    """‖p̂0 − p0‖, metres."""
+    return float(np.linalg.norm(est.marker - true.marker))
+
+
+def prediction_error_m(est: Chain, theta: np.ndarray, y_true: np.ndarray) -> np.ndarray:
+    """Distances ‖h(x̂, θ_k) − y_k‖ (m,), metres, for held-out configurations (m, n)."""
+    return np.linalg.norm(est.forward(theta) - y_true, axis=1)
+
+
+@dataclass(frozen=True)
+class JointErrors:
+    """Per-joint errors, each shape (n,): axis error (deg) and location error (m)."""
+
+    axis_err_deg: np.ndarray
+    loc_err_m: np.ndarray
+
+
+def joint_errors(true: Chain, est: Chain) -> JointErrors:
+    return JointErrors(_axis_errors_deg(true, est), _location_errors_m(true, est))
+
+
+def evaluate(true: Chain, est: Chain, theta_heldout: np.ndarray, y_heldout: np.ndarray) -> dict[str, float]:
+    """All scalar metrics of ``est`` against ``true``; prediction on a noise-free held-out set."""
+    return {
+        "orient_err_deg": relative_orientation_error_deg(true, est),
+        "axis_err_deg": axis_error_deg(true, est),
+        "loc_err_m": location_error_m(true, est),
+        "marker_err_m": marker_error_m(true, est),
+        "pred_err_m": float(np.mean(prediction_error_m(est, theta_heldout, y_heldout))),
+    }
+
+
+def converged_at(steps: np.ndarray, errors: np.ndarray, threshold: float) -> int | None:
+    """First step after which ``errors`` stays below ``threshold`` to the end, or None.
+
+    steps, errors : arrays of shape (k,), in increasing step order.
+    """
+    steps = np.asarray(steps)
+    above = np.flatnonzero(~(np.asarray(errors, dtype=float) < threshold))
+    if above.size == 0:
+        return int(steps[0]) if steps.size else None
+    last = int(above[-1])
+    return None if last == steps.size - 1 else int(steps[last + 1])

@@ -1,0 +1,58 @@
+"""Where observations come from: a simulated robot observed by a noisy 3-D sensor.
+
+A *world* answers ``observe(theta) -> y`` with one marker position in the
+measurement frame, shape (3,), metres. The simulated world adds isotropic
+Gaussian noise of variance ``measurement_var_m2`` per axis to the true forward
+kinematics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from bodyschema.robots import Robot
+
+__all__ = ["NoiseModel", "SimulatedWorld"]
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Measurement and state noise shared by the world and the estimators.
+
+    measurement_var_m2 : variance σ_R² of each measured coordinate (m²).
+    state_noise_var : stabilising noise σ_Q² added to every parameter variance per update.
+    """
+
+    measurement_var_m2: float
+    state_noise_var: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.measurement_var_m2 > 0:
+            raise ValueError(f"noise.measurement_var_m2 must be > 0, got {self.measurement_var_m2}")
+        if not self.state_noise_var >= 0:
+            raise ValueError(f"noise.state_noise_var must be >= 0, got {self.state_noise_var}")
+
+
+class SimulatedWorld:
+    """The true robot observed with Gaussian noise.
+
+    Parameters
+    ----------
+    robot : Robot
+        The ground truth.
+    noise : NoiseModel
+    rng : numpy.random.Generator
+        Stream for the measurement noise only.
+    """
+
+    def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator):
+        self.robot = robot
+        self.noise = noise
+        self.rng = rng
+        self._sigma = float(np.sqrt(noise.measurement_var_m2))
+
+    def observe(self, theta: np.ndarray) -> np.ndarray:
+        """Noisy marker position (3,) at configuration ``theta`` (n,)."""
+        return self.robot.chain.forward(theta) + self._sigma * self.rng.standard_normal(3)

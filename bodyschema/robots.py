@@ -1,0 +1,295 @@
+"""Robot models: a chain plus joint names, limits and home configuration (SPEC §4).
+
+Built-in robots (metres, base frame x forward, y left, z up): ``baltazar``
+(6 joints), ``baltazar4`` (its first four joints, wrist held at 0) and
+``arm12`` (12-joint humanoid arm). Users describe their own robot in a YAML file::
+
+    joints:
+      - {name: shoulder, axis: [0, 1, 0], point: [0, 0, 0], lower: -0.7, upper: 0.7}
+    marker: [0.35, 0, -0.25]
+
+lengths in metres, angles in radians, everything in the measurement frame.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from bodyschema.kinematics import Chain, canonicalize
+
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "perturb", "BUILTIN", "PERTURB_MODES"]
+
+_DEG40 = math.radians(40.0)
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A kinematic chain with joint names and limits.
+
+    Attributes
+    ----------
+    name : str
+    chain : Chain
+    joint_names : tuple of str, length n
+    lower, upper : array, shape (n,), radians
+    home : array, shape (n,), radians
+    """
+
+    name: str
+    chain: Chain
+    joint_names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    home: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = self.chain.n_joints
+        object.__setattr__(self, "joint_names", tuple(self.joint_names))
+        for key in ("lower", "upper", "home"):
+            arr = np.array(getattr(self, key), dtype=float, copy=True)
+            if arr.shape != (n,):
+                raise ValueError(f"robot '{self.name}': {key} has shape {arr.shape}, expected ({n},)")
+            arr.setflags(write=False)
+            object.__setattr__(self, key, arr)
+        if len(self.joint_names) != n:
+            raise ValueError(f"robot '{self.name}': {len(self.joint_names)} joint names for {n} joints")
+        bad = np.flatnonzero(self.lower > self.upper)
+        if bad.size:
+            j = int(bad[0])
+            raise ValueError(
+                f"robot '{self.name}': joint '{self.joint_names[j]}' has lower {self.lower[j]} > upper {self.upper[j]}"
+            )
+
+    @property
+    def n_joints(self) -> int:
+        return self.chain.n_joints
+
+    def with_chain(self, chain: Chain) -> "Robot":
+        """The same robot (names, limits) with another chain."""
+        return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home)
+
+    def sample(self, rng: np.random.Generator, m: int | None = None) -> np.ndarray:
+        """Configurations uniform in the joint box: shape (n,) or (m, n), radians."""
+        size = (self.n_joints,) if m is None else (m, self.n_joints)
+        return rng.uniform(self.lower, self.upper, size=size)
+
+
+def _builtin(name: str, rows: list[tuple[str, tuple, tuple]], marker: tuple) -> Robot:
+    names = [r[0] for r in rows]
+    chain = Chain([r[1] for r in rows], [r[2] for r in rows], marker)
+    n = len(rows)
+    return Robot(name, chain, tuple(names), np.full(n, -_DEG40), np.full(n, _DEG40), np.zeros(n))
+
+
+_BALTAZAR_ROWS = [
+    ("shoulder_flexion", (0, 1, 0), (0, 0, 0)),
+    ("shoulder_abduction", (1, 0, 0), (0, 0, 0)),
+    ("humeral_rotation", (0, 0, 1), (0, 0, 0)),
+    ("elbow", (0, 1, 0), (0, 0, -0.30)),
+    ("forearm_rotation", (1, 0, 0), (0, 0, -0.30)),
+    ("wrist_flexion", (0, 0, 1), (0.25, 0, -0.30)),
+]
+_BALTAZAR_MARKER = (0.35, 0, -0.25)
+
+_ARM12_ROWS = [
+    ("torso_yaw", (0, 0, 1), (0, 0, 0)),
+    ("torso_pitch", (0, 1, 0), (0, 0, 0.05)),
+    ("torso_roll", (1, 0, 0), (0, 0, 0.05)),
+    ("girdle_elevation", (1, 0, 0), (0, -0.05, 0.40)),
+    ("girdle_protraction", (0, 0, 1), (0, -0.05, 0.40)),
+    ("shoulder_flexion", (0, 1, 0), (0, -0.20, 0.40)),
+    ("shoulder_abduction", (1, 0, 0), (0, -0.20, 0.40)),
+    ("humeral_rotation", (0, 0, 1), (0, -0.20, 0.40)),
+    ("elbow", (0, 1, 0), (0, -0.20, 0.10)),
+    ("forearm_rotation", (1, 0, 0), (0, -0.20, 0.10)),
+    ("wrist_flexion", (0, 0, 1), (0.25, -0.20, 0.10)),
+    ("wrist_deviation", (0, 1, 0), (0.25, -0.20, 0.10)),
+]
+_ARM12_MARKER = (0.35, -0.20, 0.15)
+
+BUILTIN = {
+    "baltazar": lambda: _builtin("baltazar", _BALTAZAR_ROWS, _BALTAZAR_MARKER),
+    # The real-robot setting: joints 5-6 held at 0 leave the marker fixed to joint 4.
+    "baltazar4": lambda: _builtin("baltazar4", _BALTAZAR_ROWS[:4], _BALTAZAR_MARKER),
+    "arm12": lambda: _builtin("arm12", _ARM12_ROWS, _ARM12_MARKER),
+}
+
+
+def load(name: str) -> Robot:
+    """A built-in robot by name (``baltazar``, ``baltazar4``, ``arm12``)."""
+    try:
+        return BUILTIN[name]()
+    except KeyError:
+        raise ValueError(f"unknown robot '{name}'; choose one of {', '.join(sorted(BUILTIN))}") from None
+
+
+# --- YAML file format --------------------------------------------------------------------------
+
+
+def to_yaml(robot: Robot, path: str | Path) -> None:
+    """Write ``robot`` in the YAML robot format; floats are written exactly (repr)."""
+    Path(path).write_text(to_yaml_text(robot))
+
+
+def to_yaml_text(robot: Robot) -> str:
+    doc = {
+        "name": robot.name,
+        "joints": [
+            {
+                "name": name,
+                "axis": [float(a) for a in robot.chain.axes[i]],
+                "point": [float(p) for p in robot.chain.points[i]],
+                "lower": float(robot.lower[i]),
+                "upper": float(robot.upper[i]),
+            }
+            for i, name in enumerate(robot.joint_names)
+        ],
+        "marker": [float(m) for m in robot.chain.marker],
+    }
+    if np.any(robot.home != 0.0):
+        doc["home"] = [float(h) for h in robot.home]
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+
+
+def _number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where}: expected a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ValueError(f"{where}: value {value!r} is not finite")
+    return out
+
+
+def _vector(value, where: str) -> list[float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise ValueError(f"{where}: expected a list of 3 numbers, got {value!r}")
+    return [_number(v, where) for v in value]
+
+
+def from_yaml(path: str | Path) -> Robot:
+    """Read a robot from the YAML robot format; ``ValueError`` names file, joint and key."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read robot file ({exc.strerror})") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    return robot_from_dict(doc, str(path), default_name=path.stem)
+
+
+def robot_from_dict(doc, source: str, default_name: str = "robot") -> Robot:
+    """Validate and build a robot from the parsed YAML document ``doc``."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{source}: expected a mapping with keys 'joints' and 'marker'")
+    for key in ("joints", "marker"):
+        if key not in doc:
+            raise ValueError(f"{source}: missing key '{key}'")
+    joints = doc["joints"]
+    if not isinstance(joints, list) or not joints:
+        raise ValueError(f"{source}: 'joints' must be a non-empty list")
+    names, axes, points, lower, upper = [], [], [], [], []
+    for k, joint in enumerate(joints):
+        label = f"joint {k + 1}"
+        if isinstance(joint, dict) and isinstance(joint.get("name"), str):
+            label = f"joint '{joint['name']}'"
+        if not isinstance(joint, dict):
+            raise ValueError(f"{source}: {label}: expected a mapping")
+        for key in ("name", "axis", "point", "lower", "upper"):
+            if key not in joint:
+                raise ValueError(f"{source}: {label}: missing key '{key}'")
+        if not isinstance(joint["name"], str) or not joint["name"]:
+            raise ValueError(f"{source}: {label}: key 'name' must be a non-empty string")
+        axis = _vector(joint["axis"], f"{source}: {label}: key 'axis'")
+        if math.hypot(*axis) == 0.0:
+            raise ValueError(f"{source}: {label}: key 'axis' has zero length")
+        lo = _number(joint["lower"], f"{source}: {label}: key 'lower'")
+        hi = _number(joint["upper"], f"{source}: {label}: key 'upper'")
+        if lo > hi:
+            raise ValueError(f"{source}: {label}: key 'lower' ({lo}) is greater than 'upper' ({hi})")
+        names.append(joint["name"])
+        axes.append(axis)
+        points.append(_vector(joint["point"], f"{source}: {label}: key 'point'"))
+        lower.append(lo)
+        upper.append(hi)
+    if len(set(names)) != len(names):
+        raise ValueError(f"{source}: joint names are not unique")
+    marker = _vector(doc["marker"], f"{source}: key 'marker'")
+    n = len(names)
+    home = [0.0] * n
+    if "home" in doc:
+        home = doc["home"]
+        if not isinstance(home, list) or len(home) != n:
+            raise ValueError(f"{source}: key 'home' must be a list of {n} numbers")
+        home = [_number(h, f"{source}: key 'home'") for h in home]
+    name = doc.get("name", default_name)
+    if not isinstance(name, str):
+        raise ValueError(f"{source}: key 'name' must be a string")
+    return Robot(name, Chain(axes, points, marker), tuple(names), lower, upper, home)
+
+
+# --- initial error (SPEC §5) -------------------------------------------------------------------
+
+PERTURB_MODES = ("uniform", "exact")
+
+
+def _tilt(axis: np.ndarray, angle: float, rng: np.random.Generator) -> np.ndarray:
+    """``axis`` (unit) tilted by ``angle`` radians towards a random perpendicular direction."""
+    while True:
+        d = rng.normal(size=3)
+        d -= axis * (d @ axis)
+        nrm = np.linalg.norm(d)
+        if nrm > 1e-9:
+            break
+    return np.cos(angle) * axis + np.sin(angle) * d / nrm
+
+
+def perturb(
+    chain: Chain, rng: np.random.Generator, angle_rad: float, length_m: float, mode: str = "uniform"
+) -> Chain:
+    """A perturbed copy of ``chain``: the initial estimate of a learning run.
+
+    ``uniform``: every axis tilted by an angle uniform in [0, angle_rad], every
+    coordinate of every point and of the marker offset uniformly in ±length_m.
+    ``exact``: every axis tilted by exactly ``angle_rad``, every coordinate offset
+    by exactly ±length_m with random sign. The tilt direction is random.
+    The result is canonicalised (unit axes, points nearest the origin).
+    """
+    if mode not in PERTURB_MODES:
+        raise ValueError(f"unknown initial-error mode '{mode}'; choose one of {', '.join(PERTURB_MODES)}")
+    if angle_rad < 0 or length_m < 0:
+        raise ValueError(f"initial error must be non-negative, got angle {angle_rad} rad, length {length_m} m")
+    unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
+    n = chain.n_joints
+    if mode == "uniform":
+        angles = rng.uniform(0.0, angle_rad, size=n)
+        offsets = rng.uniform(-length_m, length_m, size=(n + 1, 3))
+    else:
+        angles = np.full(n, angle_rad)
+        offsets = length_m * rng.choice([-1.0, 1.0], size=(n + 1, 3))
+    axes = np.array([_tilt(unit[i], angles[i], rng) for i in range(n)])
+    return canonicalize(Chain(axes, chain.points + offsets[:n], chain.marker + offsets[n]))
+
+
+def prior_variance(n_joints: int, angle_rad: float, length_m: float, mode: str) -> np.ndarray:
+    """Diagonal prior covariance (6 n + 3,) that matches the initial-error box.
+
+    A uniform error of half-width a has variance a²/3; an error of exactly ±a has
+    variance a². An axis tilted by angle α moves by the chord 2 sin(α/2), spread
+    over two perpendicular components.
+    """
+    chord = 2.0 * math.sin(min(angle_rad, math.pi) / 2.0)
+    if mode == "uniform":
+        axis_var, point_var = chord**2 / 3.0, length_m**2 / 3.0
+    else:
+        axis_var, point_var = chord**2 / 2.0, length_m**2
+    per_joint = [axis_var] * 3 + [point_var] * 3
+    # A floor keeps P positive definite when a setting asks for zero initial error.
+    return np.maximum(np.array(per_joint * n_joints + [point_var] * 3), 1e-12)

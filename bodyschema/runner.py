@@ -1,0 +1,141 @@
+"""The experiment runner: robot → observations → estimator ⇄ selector → metrics → CSV.
+
+:func:`run` is the plain function (tests call it); :func:`main` is the thin
+Hydra entry point behind the ``bodyschema-run`` console script.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import hydra
+import numpy as np
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from bodyschema import metrics, robots
+from bodyschema.config import ConfigError, RunConfig, build_component
+from bodyschema.estimators import Estimator
+from bodyschema.observations import SimulatedWorld
+from bodyschema.results import CsvLog, write_atomic
+from bodyschema.selectors import Selector
+
+__all__ = ["run", "main", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "RunStreams"]
+
+METRIC_COLUMNS = (
+    "robot", "estimator", "selector", "noise", "seed", "step",
+    "orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m", "pred_err_m", "trace_p",
+)  # fmt: skip
+JOINT_COLUMNS = (
+    "step", "joint", "axis_err_deg", "loc_err_m",
+    "axis_x", "axis_y", "axis_z", "point_x", "point_y", "point_z",
+)  # fmt: skip
+TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
+
+
+@dataclass
+class RunStreams:
+    """Independent random streams of one run, so that a selector drawing more or fewer
+    numbers never changes the initial error, the held-out set or the measurement noise."""
+
+    init: np.random.Generator
+    heldout: np.random.Generator
+    noise: np.random.Generator
+    selector: np.random.Generator
+
+    @classmethod
+    def from_seed(cls, seed: int) -> "RunStreams":
+        return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
+
+
+def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig) -> None:
+    if selector.needs_covariance and not estimator.has_covariance:
+        raise ConfigError(
+            f"selector '{cfg.selector['name']}' needs a covariance, which estimator "
+            f"'{cfg.estimator['name']}' does not keep; use estimator=rls or selector=random"
+        )
+
+
+def run(cfg: RunConfig, out_dir: str | Path) -> Path:
+    """Run one learning experiment and write its result files into ``out_dir``.
+
+    Writes ``metrics.csv`` (one row per evaluated step; step 0 always),
+    ``joints.csv`` (per-joint errors and learned axes, long format),
+    ``timing.csv`` (every step) and ``model.yaml`` (the learned robot).
+    Returns the path of ``metrics.csv``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    truth = cfg.robot.load()
+    noise = cfg.noise.model()
+    streams = RunStreams.from_seed(cfg.seed)
+
+    prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
+    prior_var = robots.prior_variance(truth.n_joints, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
+    learner_robot = truth.with_chain(prior_chain)  # what the learner knows: names, limits, a guess
+    theta_heldout = truth.sample(streams.heldout, cfg.n_heldout)
+    y_heldout = truth.chain.forward(theta_heldout)
+    world = SimulatedWorld(truth, noise, streams.noise)
+
+    estimator: Estimator = build_component(cfg.estimator, "estimator")
+    selector: Selector = build_component(cfg.selector, "selector")
+    _check_pair(estimator, selector, cfg)
+    estimator.start(prior_chain, prior_var, noise)
+
+    labels = {
+        "robot": truth.name,
+        "estimator": cfg.estimator["name"],
+        "selector": cfg.selector["name"],
+        "noise": cfg.noise.name,
+        "seed": cfg.seed,
+    }
+    metrics_path = out_dir / "metrics.csv"
+    with (
+        CsvLog(metrics_path, METRIC_COLUMNS) as metric_log,
+        CsvLog(out_dir / "joints.csv", JOINT_COLUMNS) as joint_log,
+        CsvLog(out_dir / "timing.csv", TIMING_COLUMNS) as timing_log,
+    ):
+
+        def evaluate(step: int) -> None:
+            est = estimator.chain
+            cov = estimator.covariance
+            row = metrics.evaluate(truth.chain, est, theta_heldout, y_heldout)
+            metric_log.append({**labels, "step": step, **row, "trace_p": None if cov is None else float(np.trace(cov))})
+            per_joint = metrics.joint_errors(truth.chain, est)
+            axes = est.axes / np.linalg.norm(est.axes, axis=1, keepdims=True)
+            for j, name in enumerate(truth.joint_names):
+                joint_log.append({
+                    "step": step, "joint": name,
+                    "axis_err_deg": float(per_joint.axis_err_deg[j]), "loc_err_m": float(per_joint.loc_err_m[j]),
+                    "axis_x": float(axes[j, 0]), "axis_y": float(axes[j, 1]), "axis_z": float(axes[j, 2]),
+                    "point_x": float(est.points[j, 0]), "point_y": float(est.points[j, 1]),
+                    "point_z": float(est.points[j, 2]),
+                })  # fmt: skip
+            write_atomic(out_dir / "model.yaml", robots.to_yaml_text(learner_robot.with_chain(est)))
+
+        evaluate(0)
+        for step in range(1, cfg.steps + 1):
+            t0 = time.perf_counter()
+            theta = selector.propose(estimator, learner_robot, streams.selector)
+            t1 = time.perf_counter()
+            estimator.update(theta, world.observe(theta))
+            t2 = time.perf_counter()
+            timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
+            if step % cfg.eval_every == 0 or step == cfg.steps:
+                evaluate(step)
+    return metrics_path
+
+
+@hydra.main(version_base="1.3", config_path="pkg://bodyschema.conf", config_name="config")
+def main(cfg: DictConfig) -> None:
+    """``bodyschema-run``: one run per Hydra job; prints the path of the metrics CSV."""
+    try:
+        run_cfg = RunConfig.from_dictconfig(cfg)
+        path = run(run_cfg, HydraConfig.get().runtime.output_dir)
+    except ValueError as exc:  # ConfigError and the file validators: one line, exit code 2
+        print(f"bodyschema-run: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    print(path)

@@ -1,0 +1,1 @@
+"""Hydra config tree of bodyschema, shipped as the package ``bodyschema.conf``."""

@@ -1,0 +1,18 @@
+# One learning run. Override any key on the command line, e.g.
+#   bodyschema-run robot=baltazar4 noise=real init=real selector=random steps=2000 seed=3
+defaults:
+  - robot: baltazar
+  - estimator: rls
+  - selector: random
+  - noise: sim
+  - init: sim
+  - _self_
+
+seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
+steps: 200       # observations to learn from
+eval_every: 10   # evaluate metrics every this many steps (step 0 and the last are always evaluated)
+n_heldout: 500   # noise-free held-out configurations for the prediction error
+
+hydra:
+  job:
+    chdir: false

@@ -1,0 +1,3 @@
+# Built-in robot, SPEC §4.
+name: arm12
+path: null

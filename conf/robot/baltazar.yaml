@@ -1,0 +1,3 @@
+# Built-in robot, SPEC §4.
+name: baltazar
+path: null

@@ -1,0 +1,3 @@
+# A robot described in a YAML robot file: robot=file robot.path=my_robot.yaml
+name: file
+path: ???
