@@ -49,15 +49,16 @@ class RobotConfig:
 
 @dataclass
 class NoiseConfig:
-    """Measurement noise σ_R² (m² per axis) and stabilising state noise σ_Q²."""
+    """Measurement noise σ_R² (m² per axis), stabilising state noise σ_Q², simulated sensor noise."""
 
     name: str = "sim"
     measurement_var_m2: float = 1e-4
     state_noise_var: float = 0.0
+    sensor_var_m2: Optional[float] = None
 
     def model(self) -> NoiseModel:
         try:
-            return NoiseModel(self.measurement_var_m2, self.state_noise_var)
+            return NoiseModel(self.measurement_var_m2, self.state_noise_var, self.sensor_var_m2)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 

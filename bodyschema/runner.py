@@ -139,3 +139,7 @@ def main(cfg: DictConfig) -> None:
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(2)
     print(path)
+
+
+if __name__ == "__main__":
+    main()

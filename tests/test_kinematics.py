@@ -1,0 +1,133 @@
+"""Kinematics against independent truth: finite differences, 4x4 twist exponentials, closed forms."""
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from bodyschema import kinematics as K
+from bodyschema import robots
+
+ROBOTS = sorted(robots.BUILTIN)
+
+
+def _hat(w):
+    return np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
+
+
+def fk_twist_expm(chain, theta):
+    """Independent FK: Murray-Li-Sastry product of 4x4 twist exponentials via scipy's expm.
+
+    The twist of a revolute joint with unit axis w through point q is (v, w) with v = -w x q.
+    """
+    T = np.eye(4)
+    for w, q, th in zip(chain.axes, chain.points, theta):
+        w = w / np.linalg.norm(w)
+        xi = np.zeros((4, 4))
+        xi[:3, :3] = _hat(w)
+        xi[:3, 3] = -np.cross(w, q)
+        T = T @ expm(xi * th)
+    return (T @ np.append(chain.marker, 1.0))[:3]
+
+
+def random_chain(rng, n):
+    return K.Chain(rng.normal(size=(n, 3)), rng.normal(scale=0.3, size=(n, 3)), rng.normal(scale=0.3, size=3))
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_forward_matches_twist_exponentials(name):
+    rng = np.random.default_rng(0)
+    robot = robots.load(name)
+    for theta in robot.sample(rng, 20):
+        np.testing.assert_allclose(robot.chain.forward(theta), fk_twist_expm(robot.chain, theta), atol=1e-12)
+
+
+def test_forward_golden_values():
+    # baltazar: at home the marker is p0; shoulder flexion (axis +y through the origin) by +90 deg
+    # takes (0.35, 0, -0.25) to (-0.25, 0, -0.35) by the right-hand rule.
+    chain = robots.load("baltazar").chain
+    np.testing.assert_allclose(chain.forward(np.zeros(6)), [0.35, 0, -0.25], atol=1e-15)
+    np.testing.assert_allclose(chain.forward([np.pi / 2, 0, 0, 0, 0, 0]), [-0.25, 0, -0.35], atol=1e-15)
+    # elbow (axis +y through (0,0,-0.3)) by -90 deg: offset (0.35, 0, 0.05) -> (-0.05, 0, 0.35)
+    np.testing.assert_allclose(chain.forward([0, 0, 0, -np.pi / 2, 0, 0]), [-0.05, 0, 0.05], atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ROBOTS + ["random7"])
+def test_param_jacobian_matches_central_differences(name):
+    rng = np.random.default_rng(1)
+    if name == "random7":  # non-unit axes exercise the normalisation term
+        chain, thetas = random_chain(rng, 7), rng.uniform(-2, 2, size=(5, 7))
+    else:
+        robot = robots.load(name)
+        chain, thetas = robot.chain, robot.sample(rng, 5)
+    x = chain.params()
+    h = 1e-6
+    for theta in thetas:
+        J = chain.param_jacobian(theta)
+        J_fd = np.empty_like(J)
+        for k in range(x.size):
+            e = np.zeros_like(x)
+            e[k] = h
+            J_fd[:, k] = (K.chain_from_params(x + e).forward(theta) - K.chain_from_params(x - e).forward(theta)) / (2 * h)
+        rel = np.abs(J - J_fd).max() / np.abs(J).max()
+        assert rel <= 1e-6, rel
+
+
+def test_batch_equals_single_calls():
+    rng = np.random.default_rng(2)
+    chain = random_chain(rng, 12)
+    thetas = rng.uniform(-1, 1, size=(50, 12))
+    Y, J = K.forward_and_jacobian(chain, thetas)
+    assert Y.shape == (50, 3) and J.shape == (50, 3, 75)
+    for k in (0, 17, 49):
+        np.testing.assert_array_equal(Y[k], chain.forward(thetas[k]))
+        np.testing.assert_array_equal(J[k], chain.param_jacobian(thetas[k]))
+    np.testing.assert_array_equal(K.forward(chain, thetas), Y)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_stacked_jacobian_rank_is_4n_plus_3(name):
+    robot = robots.load(name)
+    J = robot.chain.param_jacobian(robot.sample(np.random.default_rng(3), 200)).reshape(-1, robot.chain.n_params)
+    assert np.linalg.matrix_rank(J) == 4 * robot.n_joints + 3
+
+
+def test_unobservable_directions_leave_predictions_unchanged():
+    rng = np.random.default_rng(4)
+    chain = random_chain(rng, 5)
+    moved = K.Chain(chain.axes * rng.uniform(0.5, 2, size=(5, 1)), chain.points + 0.7 * chain.axes, chain.marker)
+    thetas = rng.uniform(-1, 1, size=(30, 5))
+    np.testing.assert_allclose(moved.forward(thetas), chain.forward(thetas), atol=1e-12)
+    canon = K.canonicalize(moved)
+    np.testing.assert_allclose(np.linalg.norm(canon.axes, axis=1), 1.0, atol=1e-15)
+    # the canonical point is the foot of the perpendicular from the origin: orthogonal to the axis
+    np.testing.assert_allclose(np.sum(canon.points * canon.axes, axis=1), 0.0, atol=1e-12)
+    np.testing.assert_allclose(canon.forward(thetas), chain.forward(thetas), atol=1e-12)
+    assert K.canonicalize(canon).allclose(canon, atol=1e-15)
+
+
+def test_params_round_trip_and_validation():
+    rng = np.random.default_rng(5)
+    chain = random_chain(rng, 4)
+    assert K.chain_from_params(chain.params()).allclose(chain, atol=0.0)
+    with pytest.raises(ValueError, match="6 n \\+ 3"):
+        K.chain_from_params(np.zeros(10))
+    with pytest.raises(ValueError, match="joint 2 has zero length"):
+        K.Chain([[1, 0, 0], [0, 0, 0]], np.zeros((2, 3)), np.zeros(3))
+    with pytest.raises(ValueError, match="theta has shape"):
+        chain.forward(np.zeros(3))
+    with pytest.raises(ValueError):  # immutable
+        chain.axes[0, 0] = 2.0
+
+
+def test_joint_frames_move_with_the_chain():
+    rng = np.random.default_rng(6)
+    robot = robots.load("arm12")
+    theta = robot.sample(rng)
+    axes, points = K.joint_frames(robot.chain, theta)
+    # joint 1 never moves; joint i's point is where the first i-1 joints carry v_i (a one-point chain)
+    np.testing.assert_allclose(points[0], robot.chain.points[0])
+    for i in range(1, robot.n_joints):
+        sub = K.Chain(robot.chain.axes[:i], robot.chain.points[:i], robot.chain.points[i])
+        np.testing.assert_allclose(points[i], sub.forward(theta[:i]), atol=1e-12)
+        tip = K.Chain(robot.chain.axes[:i], robot.chain.points[:i], robot.chain.points[i] + robot.chain.axes[i])
+        np.testing.assert_allclose(axes[i], tip.forward(theta[:i]) - points[i], atol=1e-12)

@@ -1,0 +1,49 @@
+"""Metrics against closed forms and their invariance to the unobservable directions."""
+
+import math
+
+import numpy as np
+
+from bodyschema import metrics, robots
+from bodyschema.kinematics import Chain, rotation_matrix
+
+
+def test_truth_has_zero_error_even_in_unobservable_directions():
+    true = robots.load("arm12").chain
+    slid = Chain(3.0 * true.axes, true.points - 0.4 * true.axes, true.marker)
+    rng = np.random.default_rng(0)
+    theta = rng.uniform(-0.5, 0.5, size=(50, 12))
+    row = metrics.evaluate(true, slid, theta, true.forward(theta))
+    assert all(abs(v) < 1e-12 for v in row.values()), row
+
+
+def test_one_tilted_axis_gives_known_errors():
+    true = robots.load("baltazar").chain
+    axes = np.array(true.axes)
+    alpha = math.radians(6.0)
+    axes[5] = rotation_matrix([1, 0, 0], alpha) @ axes[5]  # wrist axis z tilted towards -y by alpha
+    est = Chain(axes, true.points, true.marker)
+    assert abs(metrics.axis_error_deg(true, est) - 6.0 / 6) < 1e-9  # one joint of six off by 6 deg
+    # pairwise angles: joint 6 against 1..5 change by alpha for the y/z axes, 0 for the x axes
+    # (the tilt stays perpendicular to x): joints 1,3,4 (y, z, y) change by alpha; 2, 5 (x) do not.
+    expected = 3 * 6.0 / 15
+    assert abs(metrics.relative_orientation_error_deg(true, est) - expected) < 1e-9
+
+
+def test_location_error_is_perpendicular_distance():
+    true = robots.load("baltazar4").chain
+    points = np.array(true.points)
+    points[3] += [0.0, 0.5, 0.02]  # elbow axis is +y: sliding 0.5 along it is free, 2 cm across counts
+    est = Chain(true.axes, points, true.marker + [0.03, 0.04, 0.0])
+    assert abs(metrics.location_error_m(true, est) - 0.02 / 4) < 1e-12
+    assert abs(metrics.marker_error_m(true, est) - 0.05) < 1e-12
+    np.testing.assert_allclose(metrics.joint_errors(true, est).loc_err_m, [0, 0, 0, 0.02], atol=1e-12)
+
+
+def test_converged_at():
+    steps = np.array([0, 10, 20, 30, 40])
+    assert metrics.converged_at(steps, [5, 3, 0.5, 2, 0.4], 1.0) == 40
+    assert metrics.converged_at(steps, [5, 0.5, 0.4, 0.3, 0.2], 1.0) == 10
+    assert metrics.converged_at(steps, [0.1, 0.1, 0.1, 0.1, 0.1], 1.0) == 0
+    assert metrics.converged_at(steps, [5, 0.5, 0.4, 0.3, 2.0], 1.0) is None
+    assert metrics.converged_at(steps, [5, 0.5, np.nan, 0.3, 0.2], 1.0) == 30

@@ -1,0 +1,92 @@
+"""Config composition of every group option, and the console script end to end."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+
+from bodyschema.config import ConfigError, RunConfig, build_component
+from bodyschema.estimators import Estimator
+from bodyschema.runner import JOINT_COLUMNS, METRIC_COLUMNS, TIMING_COLUMNS, run
+from bodyschema.selectors import Selector
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+GROUPS = ["robot", "estimator", "selector", "noise", "init"]
+OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
+SCRIPT = str(Path(sys.executable).with_name("bodyschema-run"))
+
+
+def _compose(*overrides):
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        return compose(config_name="config", overrides=list(overrides))
+
+
+@pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
+def test_every_group_option_composes_and_instantiates(group, option):
+    overrides = [f"{group}={option}"]
+    if (group, option) == ("robot", "file"):
+        overrides.append(f"robot.path={CONF.parent / 'tests' / 'data' / 'two_link.yaml'}")
+    cfg = RunConfig.from_dictconfig(_compose(*overrides))
+    assert isinstance(build_component(cfg.estimator, "estimator"), Estimator)
+    assert isinstance(build_component(cfg.selector, "selector"), Selector)
+    assert cfg.robot.load().n_joints >= 1
+    assert cfg.noise.model().measurement_var_m2 > 0
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [("steps=0", "steps must be a positive integer"), ("eval_every=-3", "eval_every must be a positive"),
+     ("noise.measurement_var_m2=-1", "measurement_var_m2 must be > 0"), ("init.angle_deg=-5", "init.angle_deg"),
+     ("init.mode=gauss", "init.mode 'gauss'"), ("steps=many", "steps")],
+)  # fmt: skip
+def test_bad_values_are_config_errors(override, message):
+    with pytest.raises(ConfigError, match=message):
+        RunConfig.from_dictconfig(_compose(override))
+
+
+def test_plain_run_writes_all_files(tmp_path):
+    cfg = RunConfig.from_dictconfig(_compose("steps=25", "eval_every=10", "n_heldout=50", "robot=baltazar4"))
+    run(cfg, tmp_path)
+    m = pd.read_csv(tmp_path / "metrics.csv")
+    assert tuple(m.columns) == METRIC_COLUMNS
+    assert m["step"].tolist() == [0, 10, 20, 25]
+    assert (m["robot"] == "baltazar4").all() and (m["selector"] == "random").all()
+    assert m["pred_err_m"].iloc[-1] < m["pred_err_m"].iloc[0]
+    j = pd.read_csv(tmp_path / "joints.csv")
+    assert tuple(j.columns) == JOINT_COLUMNS and len(j) == 4 * 4
+    t = pd.read_csv(tmp_path / "timing.csv")
+    assert tuple(t.columns) == TIMING_COLUMNS and t["step"].tolist() == list(range(1, 26))
+    assert (tmp_path / "model.yaml").exists()
+
+
+def _cli(tmp_path, *args):
+    return subprocess.run([SCRIPT, *args], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+
+
+def test_console_script_is_deterministic_and_runs_from_any_directory(tmp_path):
+    outs = []
+    for name in ("a", "b"):
+        res = _cli(tmp_path, "steps=12", "eval_every=4", "seed=7", f"hydra.run.dir={name}")
+        assert res.returncode == 0, res.stderr
+        assert res.stdout.strip().endswith(f"{name}/metrics.csv")
+        outs.append(tmp_path / name)
+    for fname in ("metrics.csv", "joints.csv", "model.yaml"):
+        assert (outs[0] / fname).read_bytes() == (outs[1] / fname).read_bytes(), fname
+    assert len(pd.read_csv(outs[0] / "metrics.csv")) == 4  # steps 0, 4, 8, 12
+    other = _cli(tmp_path, "steps=12", "eval_every=4", "seed=8", "hydra.run.dir=c")
+    assert (tmp_path / "c" / "metrics.csv").read_bytes() != (outs[0] / "metrics.csv").read_bytes(), other.stderr
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [(["robot=file", "robot.path=nope.yaml"], "nope.yaml: cannot read robot file"),
+     (["steps=0"], "steps must be a positive integer")],
+)  # fmt: skip
+def test_console_script_bad_input_is_one_line_and_exit_2(tmp_path, args, message):
+    res = _cli(tmp_path, *args, "hydra.run.dir=out")
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], res.stderr
