@@ -28,6 +28,7 @@ test: $(VENV)/.installed-test
 ## bench: speed benchmarks, each against a plain reference in the same run
 bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_kinematics.py
+	$(PY) scripts/bench_selection.py
 
 clean:
 	rm -rf outputs multirun .pytest_cache

@@ -18,9 +18,10 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from bodyschema import robots
+from bodyschema.camera import Camera
 from bodyschema.observations import NoiseModel
 
-__all__ = ["ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "RunConfig", "build_component"]
+__all__ = ["ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "RunConfig", "build_component"]
 
 
 class ConfigError(ValueError):
@@ -78,6 +79,27 @@ class InitConfig:
 
 
 @dataclass
+class CameraConfig:
+    """Optional field-of-view cone; ``enabled: false`` sees everything."""
+
+    name: str = "none"
+    enabled: bool = False
+    position: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    direction: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
+    half_angle_deg: float = 90.0
+    near_m: float = 0.0
+    far_m: float = math.inf
+
+    def build(self) -> Camera | None:
+        if not self.enabled:
+            return None
+        try:
+            return Camera(self.position, self.direction, self.half_angle_deg, self.near_m, self.far_m)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+
+@dataclass
 class RunConfig:
     """One learning run: robot, noise, initial error, estimator, selector, length and seed."""
 
@@ -88,6 +110,7 @@ class RunConfig:
     robot: RobotConfig = field(default_factory=RobotConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     estimator: Any = None
     selector: Any = None
 
@@ -108,6 +131,7 @@ class RunConfig:
             if not isinstance(node, dict) or "_target_" not in node or "name" not in node:
                 raise ConfigError(f"{key} must be a config node with 'name' and '_target_'")
         self.noise.model()  # validates the variances
+        self.camera.build()
 
     @classmethod
     def from_dictconfig(cls, cfg: DictConfig) -> "RunConfig":

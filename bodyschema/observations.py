@@ -52,18 +52,22 @@ class SimulatedWorld:
     Parameters
     ----------
     robot : Robot
-        The ground truth.
+        The ground truth, with the camera that observes it (or None).
     noise : NoiseModel
     rng : numpy.random.Generator
         Stream for the measurement noise only.
     """
 
     def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator):
-        self.robot = robot
+        self.robot = robot  # its camera, if any, decides what is seen
         self.noise = noise
         self.rng = rng
         self._sigma = float(np.sqrt(noise.simulated_var_m2))
 
-    def observe(self, theta: np.ndarray) -> np.ndarray:
-        """Noisy marker position (3,) at configuration ``theta`` (n,)."""
-        return self.robot.chain.forward(theta) + self._sigma * self.rng.standard_normal(3)
+    def observe(self, theta: np.ndarray) -> np.ndarray | None:
+        """Noisy marker position (3,) at configuration ``theta`` (n,); None if the camera cannot see it."""
+        y_true = self.robot.chain.forward(theta)
+        noise = self._sigma * self.rng.standard_normal(3)  # drawn either way: the noise stream stays aligned
+        if self.robot.camera is not None and not self.robot.camera.visible(y_true):
+            return None
+        return y_true + noise

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, canonicalize
 
 __all__ = ["Robot", "load", "from_yaml", "to_yaml", "perturb", "BUILTIN", "PERTURB_MODES"]
@@ -38,6 +39,8 @@ class Robot:
     joint_names : tuple of str, length n
     lower, upper : array, shape (n,), radians
     home : array, shape (n,), radians
+    camera : Camera or None
+        The sensor's field of view; configurations whose marker it cannot see are never proposed.
     """
 
     name: str
@@ -46,6 +49,7 @@ class Robot:
     lower: np.ndarray
     upper: np.ndarray
     home: np.ndarray
+    camera: Camera | None = None
 
     def __post_init__(self) -> None:
         n = self.chain.n_joints
@@ -71,7 +75,11 @@ class Robot:
 
     def with_chain(self, chain: Chain) -> "Robot":
         """The same robot (names, limits) with another chain."""
-        return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home)
+        return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home, self.camera)
+
+    def with_camera(self, camera: Camera | None) -> "Robot":
+        """The same robot seen through ``camera`` (None: everything is visible)."""
+        return Robot(self.name, self.chain, self.joint_names, self.lower, self.upper, self.home, camera)
 
     def sample(self, rng: np.random.Generator, m: int | None = None) -> np.ndarray:
         """Configurations uniform in the joint box: shape (n,) or (m, n), radians."""

@@ -21,7 +21,7 @@ from bodyschema.config import ConfigError, RunConfig, build_component
 from bodyschema.estimators import Estimator
 from bodyschema.observations import SimulatedWorld
 from bodyschema.results import CsvLog, write_atomic
-from bodyschema.selectors import Selector
+from bodyschema.selectors import NoVisibleConfiguration, Selector
 
 __all__ = ["run", "main", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "RunStreams"]
 
@@ -69,7 +69,8 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    truth = cfg.robot.load()
+    camera = cfg.camera.build()
+    truth = cfg.robot.load().with_camera(camera)
     noise = cfg.noise.model()
     streams = RunStreams.from_seed(cfg.seed)
 
@@ -121,7 +122,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             t0 = time.perf_counter()
             theta = selector.propose(estimator, learner_robot, streams.selector)
             t1 = time.perf_counter()
-            estimator.update(theta, world.observe(theta))
+            y = world.observe(theta)
+            if y is not None:  # out of the camera's view: the step passes without an observation
+                estimator.update(theta, y)
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
             if step % cfg.eval_every == 0 or step == cfg.steps:
@@ -135,7 +138,7 @@ def main(cfg: DictConfig) -> None:
     try:
         run_cfg = RunConfig.from_dictconfig(cfg)
         path = run(run_cfg, HydraConfig.get().runtime.output_dir)
-    except ValueError as exc:  # ConfigError and the file validators: one line, exit code 2
+    except (ValueError, NoVisibleConfiguration) as exc:  # config, files, camera: one line, exit code 2
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(2)
     print(path)

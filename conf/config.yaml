@@ -6,6 +6,7 @@ defaults:
   - selector: random
   - noise: sim
   - init: sim
+  - camera: none
   - _self_
 
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws

@@ -14,7 +14,7 @@ from bodyschema.runner import JOINT_COLUMNS, METRIC_COLUMNS, TIMING_COLUMNS, run
 from bodyschema.selectors import Selector
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-GROUPS = ["robot", "estimator", "selector", "noise", "init"]
+GROUPS = ["robot", "estimator", "selector", "noise", "init", "camera"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
 SCRIPT = str(Path(sys.executable).with_name("bodyschema-run"))
 

@@ -48,6 +48,11 @@ class Estimator(ABC):
         """Posterior covariance (p, p) of the flat parameters, or None."""
         return None
 
+    @property
+    def measurement_cov(self) -> np.ndarray:
+        """Measurement covariance R (3, 3) the estimator assumes, from the noise given to :meth:`start`."""
+        return self.noise_.measurement_var_m2 * np.eye(3)
+
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Predicted marker position, shape (3,) or (m, 3)."""
         return self.chain.forward(theta)

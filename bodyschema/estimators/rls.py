@@ -66,6 +66,7 @@ class RLS(Estimator):
         prior_var = np.asarray(prior_var, dtype=float)
         if prior_var.shape != (prior.n_params,):
             raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
+        self.noise_ = noise
         self.reference_ = np.array(prior.points)
         self.chain_ = canonicalize(prior, self.reference_) if self.canonical else prior
         self.x = self.chain_.params()

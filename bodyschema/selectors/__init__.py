@@ -2,8 +2,9 @@
 
     theta = selector.propose(estimator, robot, rng)   # (n,) radians, within robot limits
 
-A new selector is one module here plus one file in ``conf/selector/`` whose
-``_target_`` names its class.
+``robot`` is what the learner knows: names, limits, the camera (if any) and its
+current guess of the chain. A new selector is one module here plus one file in
+``conf/selector/`` whose ``_target_`` names its class.
 """
 
 from __future__ import annotations
@@ -12,10 +13,15 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from bodyschema import criteria
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 
-__all__ = ["Selector"]
+__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration"]
+
+
+class NoVisibleConfiguration(RuntimeError):
+    """No candidate configuration puts the marker inside the camera's field of view."""
 
 
 class Selector(ABC):
@@ -25,3 +31,41 @@ class Selector(ABC):
     @abstractmethod
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """Next configuration (n,) radians within ``robot.lower``/``robot.upper``."""
+
+
+class ActiveSelector(Selector):
+    """A selector that maximises a design criterion of the estimator's covariance (SPEC §3).
+
+    Parameters
+    ----------
+    criterion : str
+        Name of a module in :mod:`bodyschema.criteria` (``a_opt``, ``a_opt_weighted``, ``v_opt``, ``d_opt``).
+    criterion_params : dict, optional
+        Keyword arguments of that criterion (e.g. ``length_scale_m``, ``n_reference``).
+    """
+
+    needs_covariance = True
+
+    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None):
+        self.criterion = criterion
+        self.criterion_params = criterion_params
+        self.criterion_ = criteria.get(criterion, **(criterion_params or {}))
+
+    def prepared(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> criteria.Prepared:
+        """The criterion at the estimator's current estimate and covariance."""
+        if estimator.covariance is None:
+            raise ValueError(f"selector criterion '{self.criterion}' needs an estimator with a covariance")
+        return self.criterion_.prepare(estimator.chain, estimator.covariance, estimator.measurement_cov, robot, rng)
+
+    def ensure_visible(self, theta: np.ndarray, estimator: Estimator, robot: Robot, rng: np.random.Generator):
+        """``theta`` if the camera sees its predicted marker, else a visible random configuration.
+
+        A search whose every evaluation was out of view (all gains zero) must not propose
+        an invisible configuration; the fallback is counted in ``n_fallbacks_``.
+        """
+        if robot.camera is None or robot.camera.visible(estimator.predict(theta)):
+            return theta
+        from bodyschema.selectors.random import RandomSelector
+
+        self.n_fallbacks_ = getattr(self, "n_fallbacks_", 0) + 1
+        return RandomSelector().propose(estimator, robot, rng)

@@ -1,4 +1,7 @@
-"""Random exploration: the next configuration uniform in the joint box (the paper's baseline)."""
+"""Random exploration: the next configuration uniform in the joint box (the paper's baseline).
+
+With a camera, configurations whose predicted marker it cannot see are rejected.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +9,25 @@ import numpy as np
 
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
-from bodyschema.selectors import Selector
+from bodyschema.selectors import NoVisibleConfiguration, Selector
 
 __all__ = ["RandomSelector"]
 
 
 class RandomSelector(Selector):
+    """Uniform in the box; ``max_tries`` batches of 256 draws before giving up under a camera."""
+
+    def __init__(self, max_tries: int = 100):
+        self.max_tries = max_tries
+
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
-        return robot.sample(rng)
+        if robot.camera is None:
+            return robot.sample(rng)
+        for _ in range(self.max_tries):
+            thetas = robot.sample(rng, 256)
+            seen = np.flatnonzero(robot.camera.visible(estimator.predict(thetas)))
+            if seen.size:
+                return thetas[seen[0]]
+        raise NoVisibleConfiguration(
+            f"random selector: no visible configuration in {256 * self.max_tries} draws; check the camera"
+        )

@@ -1,0 +1,224 @@
+"""Design criteria: the expected information an observation at θ would bring (SPEC §3).
+
+An observation simulated at its most likely value leaves the mean unchanged, so
+the expected posterior covariance depends only on ``H = ∂h/∂x (x̂, θ)``. For a
+weight matrix G the *gain* of a candidate is the expected reduction
+
+    tr(G P) − tr(G P⁺) = tr(S⁻¹ H (P G P) Hᵀ),   S = H P Hᵀ + R   (3×3)
+
+(``trace`` criteria: a_opt, a_opt_weighted, v_opt), or for D-optimality
+
+    log det P − log det P⁺ = log det S − log det R                 (``logdet``: d_opt).
+
+:meth:`Criterion.prepare` precomputes ``[P | P G P]`` once per step; each
+candidate then costs one Jacobian and one (3 × p)(p × 2p) product in a compiled
+kernel, for single calls (what nlopt does) and for batches alike. A new
+criterion is one module in this package that sets ``CRITERION`` to its class.
+"""
+
+from __future__ import annotations
+
+import importlib
+import pkgutil
+from abc import ABC, abstractmethod
+
+import numba
+import numpy as np
+
+from bodyschema.camera import Camera
+from bodyschema.kinematics import Chain, _fk_jac_one
+from bodyschema.robots import Robot
+
+__all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET"]
+
+TRACE, LOGDET = 0, 1
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}  # not nnan/ninf: non-finite gains must stay visible
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, jac, jr, hq):
+    """Gain of one configuration.
+
+    basis : (n, 3, 2) orthonormal basis of each axis's normal plane; the Jacobian is
+    reduced to the 4 n + 3 observable coordinates ``jr = H U`` (exact: H has no
+    component along ŵ_i in either the axis or the point block).
+    Q : (r, k) reduced [Uᵀ P U | Uᵀ P G P U] (k = 2 r) or Uᵀ P U (k = r).
+    cam packs [enabled, position(3), direction(3), cos half-angle, near, far].
+    """
+    _fk_jac_one(axes, points, marker, theta, y, jac, True)
+    if cam[0] != 0.0:
+        r0, r1, r2 = y[0] - cam[1], y[1] - cam[2], y[2] - cam[3]
+        dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+        along = r0 * cam[4] + r1 * cam[5] + r2 * cam[6]
+        if along < cam[7] * dist or dist < cam[8] or dist > cam[9]:
+            return 0.0
+    n = axes.shape[0]
+    for i in range(n):
+        for blk in range(2):
+            src = 6 * i + 3 * blk
+            dst = 4 * i + 2 * blk
+            for r in range(3):
+                for c in range(2):
+                    jr[r, dst + c] = (jac[r, src] * basis[i, 0, c] + jac[r, src + 1] * basis[i, 1, c]
+                                      + jac[r, src + 2] * basis[i, 2, c])  # fmt: skip
+    for r in range(3):
+        for c in range(3):
+            jr[r, 4 * n + c] = jac[r, 6 * n + c]
+    p = Q.shape[0]
+    k = Q.shape[1]
+    for c in range(k):
+        hq[0, c] = 0.0
+        hq[1, c] = 0.0
+        hq[2, c] = 0.0
+    for j in range(p):
+        h0, h1, h2 = jr[0, j], jr[1, j], jr[2, j]
+        for c in range(k):  # one pass over row j of Q feeds all three rows of H Q
+            q = Q[j, c]
+            hq[0, c] += h0 * q
+            hq[1, c] += h1 * q
+            hq[2, c] += h2 * q
+    S = np.empty((3, 3))
+    T = np.empty((3, 3))
+    for r in range(3):
+        for s in range(3):
+            acc_s = R[r, s]
+            acc_t = 0.0
+            for j in range(p):
+                acc_s += hq[r, j] * jr[s, j]
+            if kind == 0:
+                for j in range(p):
+                    acc_t += hq[r, p + j] * jr[s, j]
+            S[r, s] = acc_s
+            T[r, s] = acc_t
+    det = (
+        S[0, 0] * (S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1])
+        - S[0, 1] * (S[1, 0] * S[2, 2] - S[1, 2] * S[2, 0])
+        + S[0, 2] * (S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0])
+    )
+    if not det > 0.0:
+        return np.nan
+    if kind == 1:
+        return np.log(det) - logdet_R
+    # tr(S^-1 T) with S^-1 = adj(S) / det
+    adj = np.empty((3, 3))
+    adj[0, 0] = S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1]
+    adj[0, 1] = S[0, 2] * S[2, 1] - S[0, 1] * S[2, 2]
+    adj[0, 2] = S[0, 1] * S[1, 2] - S[0, 2] * S[1, 1]
+    adj[1, 0] = S[1, 2] * S[2, 0] - S[1, 0] * S[2, 2]
+    adj[1, 1] = S[0, 0] * S[2, 2] - S[0, 2] * S[2, 0]
+    adj[1, 2] = S[0, 2] * S[1, 0] - S[0, 0] * S[1, 2]
+    adj[2, 0] = S[1, 0] * S[2, 1] - S[1, 1] * S[2, 0]
+    adj[2, 1] = S[0, 1] * S[2, 0] - S[0, 0] * S[2, 1]
+    adj[2, 2] = S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+    acc = 0.0
+    for r in range(3):
+        for s in range(3):
+            acc += adj[r, s] * T[s, r]
+    return acc / det
+
+
+@numba.njit(cache=True)
+def _gain_batch(axes, points, marker, thetas, basis, Q, R, logdet_R, kind, cam, out):
+    n = axes.shape[0]
+    y = np.empty(3)
+    jac = np.empty((3, 6 * n + 3))
+    jr = np.empty((3, Q.shape[0]))
+    hq = np.empty((3, Q.shape[1]))
+    for m in range(thetas.shape[0]):
+        out[m] = _gain_one(axes, points, marker, thetas[m], basis, Q, R, logdet_R, kind, cam, y, jac, jr, hq)
+
+
+def normal_plane_basis(axes: np.ndarray) -> np.ndarray:
+    """Orthonormal bases (n, 3, 2) of the planes normal to each axis (n, 3)."""
+    unit = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+    helper = np.where(np.abs(unit[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(unit, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(unit, e1)
+    return np.ascontiguousarray(np.stack([e1, e2], axis=2))
+
+
+def observable_basis(chain: Chain) -> np.ndarray:
+    """Block-diagonal U (6 n + 3, 4 n + 3): normal-plane bases for each axis and point, I for the marker."""
+    n = chain.n_joints
+    basis = normal_plane_basis(chain.axes)
+    U = np.zeros((6 * n + 3, 4 * n + 3))
+    for i in range(n):
+        U[6 * i : 6 * i + 3, 4 * i : 4 * i + 2] = basis[i]
+        U[6 * i + 3 : 6 * i + 6, 4 * i + 2 : 4 * i + 4] = basis[i]
+    U[6 * n :, 4 * n :] = np.eye(3)
+    return U
+
+
+def _camera_array(camera: Camera | None) -> np.ndarray:
+    if camera is None:
+        return np.zeros(10)
+    return np.r_[1.0, camera.as_array()]
+
+
+class Prepared:
+    """A criterion evaluated at the current estimate: ``gain(theta)`` and ``gains(thetas)``.
+
+    Parameters
+    ----------
+    chain : Chain — current estimate x̂
+    P : array (p, p) — current covariance
+    R : array (3, 3) — measurement covariance
+    G : array (p, p) or None — weight matrix (None: log-det criterion)
+    camera : Camera or None — invisible configurations have gain 0
+    """
+
+    def __init__(self, chain: Chain, P: np.ndarray, R: np.ndarray, G: np.ndarray | None, camera: Camera | None):
+        self.chain, self.P, self.R, self.G, self.camera = chain, P, R, G, camera
+        self.kind = LOGDET if G is None else TRACE
+        U = observable_basis(chain)
+        self.Q = np.ascontiguousarray(U.T @ P @ U if G is None else np.hstack([U.T @ P @ U, U.T @ P @ G @ P @ U]))
+        self.logdet_R = float(np.linalg.slogdet(R)[1])
+        self._cam = _camera_array(camera)
+        r = U.shape[1]
+        self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)), np.empty((3, self.Q.shape[1])))
+        self._args = (chain.axes, chain.points, chain.marker)
+        self._basis = normal_plane_basis(chain.axes)
+
+    def gain(self, theta: np.ndarray) -> float:
+        """Gain of one configuration (n,) radians; 0 where the camera cannot see the marker."""
+        return _gain_one(*self._args, theta, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam,
+                         *self._buffers)  # fmt: skip
+
+    def gains(self, thetas: np.ndarray) -> np.ndarray:
+        """Gains (m,) of configurations (m, n), one compiled call."""
+        thetas = np.ascontiguousarray(thetas, dtype=float)
+        out = np.empty(thetas.shape[0])
+        _gain_batch(*self._args, thetas, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam, out)
+        return out
+
+    @property
+    def max_gain(self) -> float:
+        """Upper bound of any gain for trace criteria: tr(G P) (no bound for log-det)."""
+        return float(np.trace(self.G @ self.P)) if self.G is not None else np.inf
+
+
+class Criterion(ABC):
+    """A design criterion: chooses the weight matrix G (or None for log-det)."""
+
+    @abstractmethod
+    def weight(self, chain: Chain, robot: Robot, rng: np.random.Generator) -> np.ndarray | None:
+        """G (p, p) at the current estimate, or None for a log-det criterion."""
+
+    def prepare(
+        self, chain: Chain, P: np.ndarray, R: np.ndarray, robot: Robot, rng: np.random.Generator
+    ) -> Prepared:
+        return Prepared(chain, P, R, self.weight(chain, robot, rng), robot.camera)
+
+
+def available() -> list[str]:
+    """Names of the criteria in this package."""
+    return sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and m.name != "reference")
+
+
+def get(name: str, **params) -> Criterion:
+    """A criterion by module name, built with its parameters."""
+    if name not in available():
+        raise ValueError(f"selector.criterion '{name}' is unknown; choose one of {', '.join(available())}")
+    module = importlib.import_module(f"{__name__}.{name}")
+    return module.CRITERION(**params)

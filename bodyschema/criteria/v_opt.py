@@ -1,0 +1,26 @@
+"""V-/I-optimality: G = mean of H_refᵀ H_ref over a reference set of configurations.
+
+The gain is then the expected reduction of the prediction variance
+tr(H_ref P H_refᵀ), averaged over the workspace. The reference set is drawn once
+(first call) from the joint box; G is recomputed at every estimate.
+"""
+
+import numpy as np
+
+from bodyschema.criteria import Criterion
+
+
+class VOptimal(Criterion):
+    def __init__(self, n_reference: int = 100):
+        if n_reference < 1:
+            raise ValueError(f"criterion n_reference must be >= 1, got {n_reference}")
+        self.n_reference = n_reference
+
+    def weight(self, chain, robot, rng):
+        if getattr(self, "reference_", None) is None or self.reference_.shape[1] != robot.n_joints:
+            self.reference_ = robot.sample(rng, self.n_reference)
+        H = chain.param_jacobian(self.reference_).reshape(-1, chain.n_params)
+        return H.T @ H / self.n_reference
+
+
+CRITERION = VOptimal

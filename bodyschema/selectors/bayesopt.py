@@ -1,0 +1,63 @@
+"""Bayesian optimisation of the criterion: GP surrogate, expected improvement maximised by DIRECT-L.
+
+The paper tried this selector and judged it not worth its cost; it is here to
+measure that. ``max_evals`` criterion evaluations per selection: ``n_initial``
+Latin-hypercube points, then one EI-chosen point per iteration. Hyperparameters
+are refitted every ``refit_every`` points and warm-started between selections.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.stats import qmc
+
+from bodyschema.estimators import Estimator
+from bodyschema.robots import Robot
+from bodyschema.selectors import ActiveSelector
+from bodyschema.selectors.direct import maximise_in_box
+from bodyschema.surrogate import GaussianProcess
+
+__all__ = ["BayesOptSelector"]
+
+
+class BayesOptSelector(ActiveSelector):
+    def __init__(
+        self,
+        criterion: str = "a_opt",
+        criterion_params: dict | None = None,
+        max_evals: int = 60,
+        n_initial: int = 30,
+        ei_max_evals: int = 300,
+        refit_every: int = 10,
+    ):
+        super().__init__(criterion, criterion_params)
+        if not 1 <= n_initial <= max_evals:
+            raise ValueError(f"selector needs 1 <= n_initial <= max_evals, got {n_initial}, {max_evals}")
+        self.max_evals = max_evals
+        self.n_initial = n_initial
+        self.ei_max_evals = ei_max_evals
+        self.refit_every = refit_every
+        self.gp_ = GaussianProcess()
+
+    def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
+        prepared = self.prepared(estimator, robot, rng)
+        n = robot.n_joints
+        span = robot.upper - robot.lower
+
+        def gain(u):
+            value = prepared.gain(robot.lower + u * span)
+            return value if np.isfinite(value) else 0.0
+
+        U = qmc.LatinHypercube(d=n, seed=rng).random(self.n_initial)
+        values = [gain(u) for u in U]
+        U = list(U)
+        for k in range(self.max_evals - self.n_initial):
+            self.gp_.fit(np.array(U), np.array(values), optimise=(k % self.refit_every == 0))
+            best = max(values)
+            u_next, _, _ = maximise_in_box(
+                lambda u: self.gp_.expected_improvement(u, best), np.zeros(n), np.ones(n),
+                self.ei_max_evals, "GN_DIRECT_L", 0,
+            )  # fmt: skip
+            U.append(u_next)
+            values.append(gain(u_next))
+        return self.ensure_visible(robot.lower + U[int(np.argmax(values))] * span, estimator, robot, rng)

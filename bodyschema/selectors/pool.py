@@ -1,0 +1,39 @@
+"""Exhaustive search of a finite candidate pool with a design criterion, in one compiled call.
+
+In simulation the pool is ``n_candidates`` configurations drawn afresh each step
+from the run's random stream; on recorded data it is the rows not yet used
+(:meth:`PoolSelector.choose`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bodyschema.estimators import Estimator
+from bodyschema.robots import Robot
+from bodyschema.selectors import ActiveSelector, NoVisibleConfiguration
+
+__all__ = ["PoolSelector"]
+
+
+class PoolSelector(ActiveSelector):
+    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, n_candidates: int = 10_000):
+        super().__init__(criterion, criterion_params)
+        if n_candidates < 1:
+            raise ValueError(f"selector.n_candidates must be >= 1, got {n_candidates}")
+        self.n_candidates = n_candidates
+
+    def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
+        """Index of the best of ``candidates`` (m, n); invisible candidates are never chosen."""
+        gains = self.prepared(estimator, robot, rng).gains(candidates)
+        if robot.camera is not None:
+            visible = robot.camera.visible(estimator.predict(candidates))
+            if not visible.any():
+                raise NoVisibleConfiguration("pool selector: no candidate is visible to the camera")
+            gains = np.where(visible, gains, -np.inf)
+        gains = np.where(np.isfinite(gains), gains, -np.inf)
+        return int(np.argmax(gains))
+
+    def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
+        candidates = robot.sample(rng, self.n_candidates)
+        return candidates[self.choose(estimator, robot, candidates, rng)]

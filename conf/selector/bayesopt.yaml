@@ -1,0 +1,9 @@
+# Bayesian optimisation of the criterion: GP (Matern 5/2 ARD) surrogate, EI maximised with DIRECT-L.
+name: bayesopt
+_target_: bodyschema.selectors.bayesopt.BayesOptSelector
+criterion: a_opt
+criterion_params: {}
+max_evals: 60             # criterion evaluations per selection, the Latin-hypercube points included
+n_initial: 30             # Latin-hypercube initial points
+ei_max_evals: 300         # DIRECT-L evaluations of EI per BO iteration
+refit_every: 10           # refit kernel hyperparameters every this many points (warm-started)

@@ -1,0 +1,110 @@
+"""Benchmark: speed and quality of choosing the next configuration (issue 3 targets).
+
+Filter states are taken from a real RLS run (ten steps from 5 to 300 of a random-exploration run
+from the sim initial error), so the criterion sees realistic covariances. For baltazar and arm12
+it prints, in one run:
+  - criterion evaluations per second: compiled single call (nlopt's path) and batch (pool), next
+    to a plain numpy closed form and the Joseph-form oracle (criteria/reference.py);
+  - DIRECT-L selection time at budgets 500, 1000 (default) and 2000; pool of 10,000; BO;
+  - quality: gain of the chosen configuration / best gain among 100,000 random candidates.
+Times are medians over the states (and repeats); quality is the median and the minimum.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+
+import numpy as np
+
+from bodyschema import criteria, robots
+from bodyschema.criteria.reference import reference_gain
+from bodyschema.estimators.rls import RLS
+from bodyschema.kinematics import forward_and_jacobian
+from bodyschema.observations import NoiseModel, SimulatedWorld
+from bodyschema.selectors.bayesopt import BayesOptSelector
+from bodyschema.selectors.direct import DirectSelector
+from bodyschema.selectors.pool import PoolSelector
+
+STATE_STEPS = (5, 10, 20, 30, 50, 75, 100, 150, 200, 300)
+
+
+def filter_states(robot, seed=0):
+    rng = np.random.default_rng(seed)
+    noise = NoiseModel(1e-4, 1e-8)
+    angle = math.radians(30)
+    est = RLS().start(robots.perturb(robot.chain, rng, angle, 0.15),
+                      robots.prior_variance(robot.n_joints, angle, 0.15, "uniform"), noise)  # fmt: skip
+    world = SimulatedWorld(robot, noise, rng)
+    states = []
+    for step in range(1, max(STATE_STEPS) + 1):
+        theta = robot.sample(rng)
+        est.update(theta, world.observe(theta))
+        if step in STATE_STEPS:
+            snapshot = RLS().start(est.chain, np.ones(est.chain.n_params), noise)
+            snapshot.P = est.P.copy()
+            states.append(snapshot)
+    return states
+
+
+def plain_numpy_gain(chain, P, PGP, R, theta):
+    """The closed form in plain numpy, one candidate at a time (what a first version would do)."""
+    _, H = forward_and_jacobian(chain, theta)
+    S = H @ P @ H.T + R
+    return float(np.trace(np.linalg.solve(S, H @ PGP @ H.T)))
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def main() -> None:
+    rng = np.random.default_rng(1)
+    criterion = criteria.get("a_opt")
+    print("selection benchmark (criterion a_opt; medians over filter states at steps", STATE_STEPS, ")")
+    for name in ("baltazar", "arm12"):
+        robot = robots.load(name)
+        states = filter_states(robot)
+        prepared = [criterion.prepare(s.chain, s.P, s.measurement_cov, robot, rng) for s in states]
+        best = [p.gains(robot.sample(rng, 100_000)).max() for p in prepared]
+        p0 = prepared[len(prepared) // 2]
+        cands = robot.sample(rng, 10_000)
+        p0.gains(cands[:2])
+        print(f"\n{name} ({robot.n_joints} joints, {robot.chain.n_params} parameters)")
+
+        t_single = min(timed(lambda: [p0.gain(cands[k]) for k in range(5000)])[0] for _ in range(3)) / 5000
+        t_batch = min(timed(lambda: p0.gains(cands))[0] for _ in range(3)) / len(cands)
+        PGP = p0.P @ p0.P
+        t_numpy = timed(lambda: [plain_numpy_gain(p0.chain, p0.P, PGP, p0.R, cands[k]) for k in range(500)])[0] / 500
+        t_ref = timed(lambda: [reference_gain(p0.chain, p0.P, p0.R, p0.G, cands[k]) for k in range(200)])[0] / 200
+        print("  criterion evaluations per second")
+        for label, t in (("compiled, single call (nlopt path)", t_single), ("compiled, batch (pool path)", t_batch),
+                         ("plain numpy closed form, per candidate", t_numpy),
+                         ("Joseph-form oracle (reference.py)", t_ref)):  # fmt: skip
+            print(f"    {label:42s} {1 / t:12,.0f}/s  {t * 1e6:9.2f} µs  {t_ref / t:7.1f}x oracle")
+        print(f"    -> 2000 evaluations: compiled {2000 * t_single * 1e3:.1f} ms, plain numpy {2000 * t_numpy:.2f} s")
+
+        print(f"  {'selector':30s} {'median time':>12s} {'quality median':>15s} {'min':>6s}")
+        rows = []
+        for budget in (500, 1000, 2000, 4000):
+            rows.append((f"DIRECT-L, {budget} evals", DirectSelector(max_evals=budget), 3))
+        rows.append(("DIRECT (unbiased), 1000 evals", DirectSelector(max_evals=1000, algorithm="GN_DIRECT"), 3))
+        rows.append(("pool, 10,000 candidates", PoolSelector(n_candidates=10_000), 3))
+        rows.append(("BO, 60 evals (30 LHS)", BayesOptSelector(), 1))
+        for label, selector, repeats in rows:
+            times, quality = [], []
+            selector.propose(states[0], robot, rng)  # warm-up: compile, first GP fit
+            for state, prep, b in zip(states, prepared, best):
+                for _ in range(repeats):
+                    t, theta = timed(lambda: selector.propose(state, robot, rng))
+                    times.append(t)
+                quality.append(prep.gain(theta) / b)
+            print(f"  {label:30s} {statistics.median(times) * 1e3:9.1f} ms {statistics.median(quality):15.3f}"
+                  f" {min(quality):6.3f}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,99 @@
+"""Each criterion against its definition computed from full matrices; fast path against the oracle."""
+
+import numpy as np
+import pytest
+
+from bodyschema import criteria, robots
+from bodyschema.camera import Camera
+from bodyschema.criteria.reference import reference_gain
+from bodyschema.estimators.rls import rls_update
+from bodyschema.kinematics import forward_and_jacobian
+
+
+def _state(name, seed):
+    rng = np.random.default_rng(seed)
+    robot = robots.load(name)
+    chain = robots.perturb(robot.chain, rng, 0.3, 0.1)
+    p = chain.n_params
+    A = rng.normal(size=(p, p))
+    P = A @ A.T / p + 0.01 * np.eye(p)
+    return robot, chain, P, 1e-3 * np.eye(3), rng
+
+
+def _posterior(chain, P, R, theta):
+    y, H = forward_and_jacobian(chain, theta)
+    return H, rls_update(chain.params(), P, y, y, H, R)[1]
+
+
+@pytest.mark.parametrize("name", ["baltazar", "arm12"])
+def test_a_opt_gain_is_trace_reduction_of_joseph_posterior(name):
+    robot, chain, P, R, rng = _state(name, 0)
+    prep = criteria.get("a_opt").prepare(chain, P, R, robot, rng)
+    for theta in robot.sample(rng, 10):
+        _, P_post = _posterior(chain, P, R, theta)
+        assert prep.gain(theta) == pytest.approx(np.trace(P) - np.trace(P_post), rel=1e-9)
+
+
+def test_a_opt_weighted_weights_axes_by_length_scale():
+    robot, chain, P, R, rng = _state("baltazar", 1)
+    prep = criteria.get("a_opt_weighted", length_scale_m=0.5).prepare(chain, P, R, robot, rng)
+    w = np.tile([0.25] * 3 + [1.0] * 3, 6)
+    G = np.diag(np.r_[w, 1, 1, 1])
+    for theta in robot.sample(rng, 5):
+        _, P_post = _posterior(chain, P, R, theta)
+        assert prep.gain(theta) == pytest.approx(np.trace(G @ P) - np.trace(G @ P_post), rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["baltazar", "arm12"])
+def test_v_opt_is_mean_reduction_of_prediction_variance(name):
+    robot, chain, P, R, rng = _state(name, 2)
+    crit = criteria.get("v_opt", n_reference=30)
+    prep = crit.prepare(chain, P, R, robot, rng)
+    H_ref = chain.param_jacobian(crit.reference_)
+    for theta in robot.sample(rng, 5):
+        _, P_post = _posterior(chain, P, R, theta)
+        expected = np.mean([np.trace(Hk @ P @ Hk.T) - np.trace(Hk @ P_post @ Hk.T) for Hk in H_ref])
+        assert prep.gain(theta) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ["baltazar", "arm12"])
+def test_d_opt_is_log_det_reduction(name):
+    robot, chain, P, R, rng = _state(name, 3)
+    prep = criteria.get("d_opt").prepare(chain, P, R, robot, rng)
+    for theta in robot.sample(rng, 5):
+        _, P_post = _posterior(chain, P, R, theta)
+        expected = np.linalg.slogdet(P)[1] - np.linalg.slogdet(P_post)[1]
+        assert prep.gain(theta) == pytest.approx(expected, rel=1e-9)
+
+
+@pytest.mark.parametrize("criterion", criteria.available())
+@pytest.mark.parametrize("name", ["baltazar4", "arm12"])
+def test_fast_path_equals_oracle_single_and_batch(criterion, name):
+    robot, chain, P, R, rng = _state(name, 4)
+    prep = criteria.get(criterion).prepare(chain, P, R, robot, rng)
+    thetas = robot.sample(rng, 40)
+    oracle = np.array([reference_gain(chain, P, R, prep.G, t) for t in thetas])
+    batch = prep.gains(thetas)
+    np.testing.assert_allclose(batch, oracle, rtol=1e-9, atol=0)
+    np.testing.assert_array_equal(batch, [prep.gain(t) for t in thetas])
+    assert np.all(batch >= 0)
+    if prep.G is not None:
+        assert np.all(batch <= prep.max_gain)
+
+
+def test_camera_gives_zero_gain_out_of_view():
+    robot, chain, P, R, rng = _state("baltazar4", 5)
+    camera = Camera([0.05, 0, 0.35], [0.3, 0, -0.6], 17.5, 0.1, 2.0)
+    prep = criteria.get("a_opt").prepare(chain, P, R, robot.with_camera(camera), rng)
+    thetas = robot.sample(rng, 500)
+    seen = camera.visible(chain.forward(thetas))
+    assert 0 < seen.sum() < 500
+    gains = prep.gains(thetas)
+    assert np.all(gains[~seen] == 0) and np.all(gains[seen] > 0)
+    oracle = [reference_gain(chain, P, R, prep.G, t, camera) for t in thetas[:50]]
+    np.testing.assert_allclose(gains[:50], oracle, rtol=1e-9)
+
+
+def test_unknown_criterion_lists_the_choices():
+    with pytest.raises(ValueError, match="'e_opt' is unknown; choose one of a_opt, a_opt_weighted, d_opt, v_opt"):
+        criteria.get("e_opt")

@@ -1,0 +1,132 @@
+"""Search methods: limits, exact budgets, determinism, a constructed known optimum, visibility,
+and the paper's behaviour (active beats random)."""
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+
+from bodyschema import robots
+from bodyschema.camera import Camera
+from bodyschema.config import RunConfig
+from bodyschema.estimators.rls import RLS
+from bodyschema.observations import NoiseModel
+from bodyschema.runner import run
+from bodyschema.selectors.bayesopt import BayesOptSelector
+from bodyschema.selectors.direct import DirectSelector
+from bodyschema.selectors.pool import PoolSelector
+from bodyschema.selectors.random import RandomSelector
+
+import pandas as pd
+
+NOISE = NoiseModel(1e-4, 0.0)
+
+
+def _estimator(robot, seed=0, angle=0.3, length=0.1):
+    rng = np.random.default_rng(seed)
+    prior = robots.perturb(robot.chain, rng, angle, length)
+    return RLS().start(prior, robots.prior_variance(robot.n_joints, angle, length, "uniform"), NOISE)
+
+
+@pytest.mark.parametrize("algorithm", ["GN_DIRECT_L", "GN_DIRECT", "GN_DIRECT_L_RAND"])
+def test_direct_stays_in_limits_spends_exact_budget_and_is_deterministic(algorithm):
+    robot = robots.load("baltazar")
+    est = _estimator(robot)
+    proposals = []
+    for _ in range(2):
+        sel = DirectSelector(max_evals=317, algorithm=algorithm)
+        theta = sel.propose(est, robot, np.random.default_rng(5))
+        assert sel.last_evals_ == 317
+        assert np.all(theta >= robot.lower) and np.all(theta <= robot.upper)
+        proposals.append(theta)
+    np.testing.assert_array_equal(proposals[0], proposals[1])
+
+
+def test_bad_selector_settings_are_refused():
+    with pytest.raises(ValueError, match="selector.algorithm 'GN_CRS2'"):
+        DirectSelector(algorithm="GN_CRS2")
+    with pytest.raises(ValueError, match="selector.max_evals must be a positive integer"):
+        DirectSelector(max_evals=0)
+    with pytest.raises(ValueError, match="n_candidates"):
+        PoolSelector(n_candidates=0)
+
+
+def _one_uncertain_axis():
+    """Two-link planar arm (z axes); only the tilt of joint 1's axis is uncertain.
+
+    Tilting axis 1 moves the marker out of the plane by about sin(θ1) × (distance of the
+    marker from axis 1), so the gain is largest with the arm stretched (θ2 = 0) and θ1 at
+    a limit: the marker farthest from the uncertain axis.
+    """
+    robot = robots.robot_from_dict(
+        {
+            "joints": [
+                {"name": "j1", "axis": [0, 0, 1], "point": [0, 0, 0], "lower": -1.2, "upper": 1.2},
+                {"name": "j2", "axis": [0, 0, 1], "point": [0.3, 0, 0], "lower": -1.2, "upper": 1.2},
+            ],
+            "marker": [0.55, 0, 0],
+        },
+        "two_link",
+    )
+    prior_var = np.full(robot.chain.n_params, 1e-10)
+    prior_var[[0, 1]] = 1e-2  # x, y components of joint 1's axis
+    return robot, RLS(canonical=False).start(robot.chain, prior_var, NOISE)
+
+
+@pytest.mark.parametrize(
+    "selector",
+    [DirectSelector(max_evals=300), PoolSelector(n_candidates=2000), BayesOptSelector(max_evals=40, n_initial=15)],
+    ids=["direct", "pool", "bayesopt"],
+)
+def test_known_optimum_is_found(selector):
+    robot, est = _one_uncertain_axis()
+    grid = np.stack(np.meshgrid(np.linspace(-1.2, 1.2, 241), np.linspace(-1.2, 1.2, 241)), -1).reshape(-1, 2)
+    prep = selector.prepared(est, robot, np.random.default_rng(0))
+    gains = prep.gains(grid)
+    best = grid[np.argmax(gains)]
+    assert abs(best[1]) < 0.02 and abs(abs(best[0]) - 1.2) < 0.02  # the closed-form reasoning holds
+    theta = selector.propose(est, robot, np.random.default_rng(1))
+    assert abs(theta[1]) < 0.15, theta
+    assert prep.gain(theta) >= 0.95 * gains.max()
+
+
+CAMERA = Camera([0.05, 0.0, 0.35], [0.30, 0.0, -0.60], 17.5, 0.1, 2.0)
+
+
+@pytest.mark.parametrize(
+    "selector",
+    [RandomSelector(), PoolSelector(n_candidates=500), DirectSelector(max_evals=200),
+     BayesOptSelector(max_evals=20, n_initial=10)],
+    ids=["random", "pool", "direct", "bayesopt"],
+)  # fmt: skip
+def test_no_proposal_puts_the_marker_outside_the_camera(selector):
+    robot = robots.load("baltazar4").with_camera(CAMERA)
+    est = _estimator(robot, seed=2)
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        theta = selector.propose(est, robot, rng)
+        assert CAMERA.visible(est.predict(theta))
+        assert np.all(theta >= robot.lower) and np.all(theta <= robot.upper)
+
+
+def test_baltazar_head_camera_sees_about_half_the_box():
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        cfg = RunConfig.from_dictconfig(compose(config_name="config", overrides=["camera=baltazar_head"]))
+    robot = robots.load("baltazar4")
+    seen = cfg.camera.build().visible(robot.chain.forward(robot.sample(np.random.default_rng(0), 20000)))
+    assert 0.4 < seen.mean() < 0.6
+
+
+def test_active_beats_random_on_orientation_in_the_real_setting(tmp_path):
+    # SPEC §5: baltazar4, real noise, exact 45°/0.4 m initial error; compare at 150 observations.
+    wins = 0
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        for seed in range(5):
+            final = {}
+            for sel in ("random", "direct"):
+                overrides = ["robot=baltazar4", "noise=real", "init=real", f"selector={sel}", "steps=150",
+                             "eval_every=150", "n_heldout=50", f"seed={seed}"]  # fmt: skip
+                out = tmp_path / f"{sel}{seed}"
+                run(RunConfig.from_dictconfig(compose(config_name="config", overrides=overrides)), out)
+                final[sel] = pd.read_csv(out / "metrics.csv")["orient_err_deg"].iloc[-1]
+            wins += final["direct"] < final["random"]
+    assert wins >= 4
