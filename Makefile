@@ -29,6 +29,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_kinematics.py
 	$(PY) scripts/bench_selection.py
+	$(PY) scripts/bench_estimators.py
 
 clean:
 	rm -rf outputs multirun .pytest_cache

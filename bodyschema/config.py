@@ -100,6 +100,15 @@ class CameraConfig:
 
 
 @dataclass
+class ConvergedConfig:
+    """Thresholds of the converged-at metric (SPEC §6)."""
+
+    orient_err_deg: float = 2.0
+    loc_err_m: float = 0.01
+    pred_err_m: float = 0.01
+
+
+@dataclass
 class RunConfig:
     """One learning run: robot, noise, initial error, estimator, selector, length and seed."""
 
@@ -111,6 +120,7 @@ class RunConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     estimator: Any = None
     selector: Any = None
 
@@ -130,6 +140,9 @@ class RunConfig:
             node = getattr(self, key)
             if not isinstance(node, dict) or "_target_" not in node or "name" not in node:
                 raise ConfigError(f"{key} must be a config node with 'name' and '_target_'")
+        for key in ("orient_err_deg", "loc_err_m", "pred_err_m"):
+            if not getattr(self.converged, key) > 0:
+                raise ConfigError(f"converged.{key} must be > 0, got {getattr(self.converged, key)}")
         self.noise.model()  # validates the variances
         self.camera.build()
 

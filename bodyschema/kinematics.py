@@ -32,6 +32,7 @@ __all__ = [
     "forward",
     "param_jacobian",
     "forward_and_jacobian",
+    "forward_many",
     "joint_frames",
     "rotation_matrix",
     "n_params",
@@ -243,6 +244,37 @@ def _fk_jac_batch(axes, points, marker, thetas, y_out, jac_out, want_jac):
     """Batch driver over :func:`_fk_jac_one`; thetas (m, n), y_out (m, 3), jac_out (m, 3, p)."""
     for k in range(thetas.shape[0]):
         _fk_jac_one(axes, points, marker, thetas[k], y_out[k], jac_out[k], want_jac)
+
+
+@numba.njit(cache=True)
+def _forward_params_batch(params, theta, y_out):
+    """Marker position (k, 3) of k flat parameter vectors (k, 6 n + 3) at one configuration (n,)."""
+    n = theta.shape[0]
+    dummy = np.empty((1, 1))
+    for k in range(params.shape[0]):
+        per_joint = params[k, : 6 * n].reshape(n, 6)
+        _fk_jac_one(per_joint[:, :3], per_joint[:, 3:], params[k, 6 * n :], theta, y_out[k], dummy, False)
+
+
+def forward_many(params: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Marker positions of many parameter vectors at one configuration.
+
+    Parameters
+    ----------
+    params : array, shape (k, 6 n + 3) — flat parameter vectors (see :func:`params_from_chain`)
+    theta : array, shape (n,), radians
+
+    Returns
+    -------
+    y : array, shape (k, 3), metres
+    """
+    params = np.ascontiguousarray(params, dtype=float)
+    theta = np.ascontiguousarray(theta, dtype=float)
+    if params.ndim != 2 or params.shape[1] != n_params(theta.size):
+        raise ValueError(f"params has shape {params.shape}, expected (k, {n_params(theta.size)})")
+    y = np.empty((params.shape[0], 3))
+    _forward_params_batch(params, theta, y)
+    return y
 
 
 def _as_theta(chain: Chain, theta: np.ndarray) -> tuple[np.ndarray, bool]:

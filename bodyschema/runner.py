@@ -6,6 +6,7 @@ Hydra entry point behind the ``bodyschema-run`` console script.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ from bodyschema.observations import SimulatedWorld
 from bodyschema.results import CsvLog, write_atomic
 from bodyschema.selectors import NoVisibleConfiguration, Selector
 
-__all__ = ["run", "main", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "RunStreams"]
+__all__ = ["run", "main", "summarise", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "SUMMARY_COLUMNS", "RunStreams"]
 
 METRIC_COLUMNS = (
     "robot", "estimator", "selector", "noise", "seed", "step",
@@ -34,6 +35,12 @@ JOINT_COLUMNS = (
     "axis_x", "axis_y", "axis_z", "point_x", "point_y", "point_z",
 )  # fmt: skip
 TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
+SUMMARY_COLUMNS = (
+    "robot", "estimator", "selector", "noise", "init", "seed", "steps",
+    "converged_at_orient", "converged_at_loc", "converged_at_pred",
+    "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m",
+    "median_select_time_s", "median_update_time_s", "n_observed",
+)  # fmt: skip
 
 
 @dataclass
@@ -64,7 +71,8 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
 
     Writes ``metrics.csv`` (one row per evaluated step; step 0 always),
     ``joints.csv`` (per-joint errors and learned axes, long format),
-    ``timing.csv`` (every step) and ``model.yaml`` (the learned robot).
+    ``timing.csv`` (every step), ``model.yaml`` (the learned robot) and, last,
+    ``summary.csv`` (one row: converged-at steps, final errors, median timings).
     Returns the path of ``metrics.csv``.
     """
     out_dir = Path(out_dir)
@@ -94,6 +102,10 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         "seed": cfg.seed,
     }
     metrics_path = out_dir / "metrics.csv"
+    history: list[dict] = []
+    select_times: list[float] = []
+    update_times: list[float] = []
+    n_observed = 0
     with (
         CsvLog(metrics_path, METRIC_COLUMNS) as metric_log,
         CsvLog(out_dir / "joints.csv", JOINT_COLUMNS) as joint_log,
@@ -103,8 +115,10 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         def evaluate(step: int) -> None:
             est = estimator.chain
             cov = estimator.covariance
-            row = metrics.evaluate(truth.chain, est, theta_heldout, y_heldout)
-            metric_log.append({**labels, "step": step, **row, "trace_p": None if cov is None else float(np.trace(cov))})
+            row = {**labels, "step": step, **metrics.evaluate(truth.chain, est, theta_heldout, y_heldout)}
+            row["trace_p"] = None if cov is None else float(np.trace(cov))
+            metric_log.append(row)
+            history.append(row)
             per_joint = metrics.joint_errors(truth.chain, est)
             axes = est.axes / np.linalg.norm(est.axes, axis=1, keepdims=True)
             for j, name in enumerate(truth.joint_names):
@@ -125,11 +139,39 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             y = world.observe(theta)
             if y is not None:  # out of the camera's view: the step passes without an observation
                 estimator.update(theta, y)
+                n_observed += 1
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
+            select_times.append(t1 - t0)
+            update_times.append(t2 - t1)
             if step % cfg.eval_every == 0 or step == cfg.steps:
                 evaluate(step)
+    summary = summarise(history, cfg)
+    summary.update(median_select_time_s=float(np.median(select_times)),
+                   median_update_time_s=float(np.median(update_times)), n_observed=n_observed)  # fmt: skip
+    with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
+        log.append(summary)
+    os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
     return metrics_path
+
+
+def summarise(history: list[dict], cfg: RunConfig) -> dict:
+    """Converged-at steps and final errors of one run from its evaluated metric rows."""
+    steps = np.array([r["step"] for r in history])
+    conv = cfg.converged
+    last = history[-1]
+    return {
+        **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
+        "init": cfg.init.name,
+        "steps": cfg.steps,
+        "converged_at_orient": metrics.converged_at(steps, [r["orient_err_deg"] for r in history], conv.orient_err_deg),
+        "converged_at_loc": metrics.converged_at(steps, [r["loc_err_m"] for r in history], conv.loc_err_m),
+        "converged_at_pred": metrics.converged_at(steps, [r["pred_err_m"] for r in history], conv.pred_err_m),
+        "final_orient_err_deg": last["orient_err_deg"],
+        "final_axis_err_deg": last["axis_err_deg"],
+        "final_loc_err_m": last["loc_err_m"],
+        "final_pred_err_m": last["pred_err_m"],
+    }
 
 
 @hydra.main(version_base="1.3", config_path="pkg://bodyschema.conf", config_name="config")

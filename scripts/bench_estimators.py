@@ -1,0 +1,79 @@
+"""Benchmark: update cost per observation of every estimator on arm12, and per-step cost over a run.
+
+The batch reference refits on all data every ``refit_every`` observations, so its cost per
+observation grows with the data; it is measured after 100 and after 500 observations. The last
+table runs the real runner (RLS + DIRECT-L, 1000 steps) and compares the median step time of
+steps 1-100 with steps 901-1000: an online learner's step must not grow with the step count.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import tempfile
+import time
+
+import numpy as np
+import pandas as pd
+from hydra import compose, initialize_config_module
+
+from bodyschema import robots
+from bodyschema.config import RunConfig
+from bodyschema.estimators.batch import BatchMAP
+from bodyschema.estimators.hersch import Hersch
+from bodyschema.estimators.rls import RLS
+from bodyschema.estimators.sgd import SGD
+from bodyschema.estimators.ukf import UKF
+from bodyschema.observations import NoiseModel, SimulatedWorld
+from bodyschema.runner import run
+
+
+def per_update(estimator, robot, n_warm: int, n_timed: int) -> float:
+    rng = np.random.default_rng(0)
+    noise = NoiseModel(1e-4, 1e-8)
+    angle = math.radians(30)
+    estimator.start(robots.perturb(robot.chain, rng, angle, 0.15),
+                    robots.prior_variance(robot.n_joints, angle, 0.15, "uniform"), noise)  # fmt: skip
+    world = SimulatedWorld(robot, noise, rng)
+    data = [(t, world.observe(t)) for t in robot.sample(rng, n_warm + n_timed)]
+    for theta, y in data[:n_warm]:
+        estimator.update(theta, y)
+    t0 = time.perf_counter()
+    for theta, y in data[n_warm:]:
+        estimator.update(theta, y)
+    return (time.perf_counter() - t0) / n_timed
+
+
+def main() -> None:
+    robot = robots.load("arm12")
+    print("arm12 (75 parameters): estimator update cost per observation")
+    rows = [
+        ("rls (EKF, Joseph form)", lambda: RLS(), 20, 500),
+        ("ukf (151 sigma points)", lambda: UKF(), 20, 300),
+        ("hersch (4 updates per sample)", lambda: Hersch(), 20, 500),
+        ("sgd", lambda: SGD(), 20, 500),
+        ("batch, refit every 10, at 100 obs", lambda: BatchMAP(refit_every=10), 90, 20),
+        ("batch, refit every 10, at 500 obs", lambda: BatchMAP(refit_every=10), 490, 20),
+    ]
+    reference = None
+    for label, make, warm, timed in rows:
+        t = per_update(make(), robot, warm, timed)
+        reference = reference or t
+        print(f"  {label:36s} {t * 1e3:9.3f} ms  {t / reference:7.1f}x rls")
+
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        cfg = RunConfig.from_dictconfig(compose(config_name="config", overrides=[
+            "robot=arm12", "selector=direct", "steps=1000", "eval_every=100", "n_heldout=100"]))  # fmt: skip
+    with tempfile.TemporaryDirectory() as out:
+        run(cfg, out)
+        timing = pd.read_csv(f"{out}/timing.csv")
+    total = timing["select_time_s"] + timing["update_time_s"]
+    early = statistics.median(total[timing["step"] <= 100])
+    late = statistics.median(total[timing["step"] > 900])
+    print("\narm12 run, RLS + DIRECT-L (1000 evaluations), median time per step")
+    print(f"  steps   1-100   {early * 1e3:8.2f} ms")
+    print(f"  steps 901-1000  {late * 1e3:8.2f} ms   ratio {late / early:.2f} (1.0 = no growth with the step count)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,195 @@
+"""Baselines and better estimators: Hersch, SGD, batch MAP/LM and UKF against independent truth."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+
+from bodyschema import metrics, robots
+from bodyschema.config import ConfigError, RunConfig
+from bodyschema.estimators.batch import BatchMAP
+from bodyschema.estimators.hersch import Hersch, chain_from_links, links_from_chain
+from bodyschema.estimators.rls import RLS, rls_update
+from bodyschema.estimators.sgd import SGD
+from bodyschema.estimators.ukf import UKF, sigma_weights, ukf_update
+from bodyschema.kinematics import canonicalize
+from bodyschema.observations import NoiseModel, SimulatedWorld
+from bodyschema.runner import SUMMARY_COLUMNS, run
+
+
+def _start(estimator, robot, seed, angle_deg, length_m, noise):
+    rng = np.random.default_rng(seed)
+    angle = math.radians(angle_deg)
+    prior = robots.perturb(robot.chain, rng, angle, length_m)
+    estimator.start(prior, robots.prior_variance(robot.n_joints, angle, length_m, "uniform"), noise)
+    return estimator, SimulatedWorld(robot, noise, rng), rng
+
+
+@pytest.mark.parametrize("name", sorted(robots.BUILTIN))
+def test_hersch_parameterisation_round_trip_and_same_kinematics(name):
+    rng = np.random.default_rng(0)
+    robot = robots.load(name)
+    chain = robots.perturb(robot.chain, rng, 0.4, 0.2)
+    axes, links = links_from_chain(chain)
+    assert links.shape == (robot.n_joints + 1, 3)
+    back = chain_from_links(axes, links)
+    np.testing.assert_allclose(back.params(), chain.params(), rtol=0, atol=1e-15)
+    thetas = robot.sample(rng, 50)
+    # Hersch's nested form written out directly: ŷ = l_0 + R_0 (l_1 + R_1 (… + R_(n−1) l_n)),
+    # each axis a_k expressed in the frame left by the joints before it (base frame at θ = 0).
+    from bodyschema.kinematics import rotation_matrix
+
+    for theta in thetas[:10]:
+        y, cum = links[0].copy(), np.eye(3)
+        for k in range(robot.n_joints):
+            cum = cum @ rotation_matrix(axes[k], theta[k])
+            y += cum @ links[k + 1]
+        np.testing.assert_allclose(y, chain.forward(theta), atol=1e-12)
+    np.testing.assert_allclose(back.forward(thetas), chain.forward(thetas), atol=1e-15)
+
+
+def _errors(robot, est, T, Y):
+    return metrics.prediction_error_m(est.chain, T, Y).mean()
+
+
+def test_hersch_converges_but_needs_more_observations_than_rls():
+    robot = robots.load("baltazar")
+    noise = NoiseModel(1e-10, 0.0)
+    checkpoints = [0, 150, 300, 450, 600]
+    curves = []
+    rls_to_reach = []
+    for seed in range(5):
+        est, _, rng = _start(Hersch(), robot, seed, 5.0, 0.02, noise)
+        T = robot.sample(rng, 200)
+        Y = robot.chain.forward(T)
+        curve = [_errors(robot, est, T, Y)]
+        for step in range(1, checkpoints[-1] + 1):
+            theta = robot.sample(rng)
+            est.update(theta, robot.chain.forward(theta))
+            if step in checkpoints:
+                curve.append(_errors(robot, est, T, Y))
+        curves.append(curve)
+        rls, _, rng2 = _start(RLS(), robot, seed, 5.0, 0.02, NoiseModel(1e-10, 1e-8))
+        for step in range(1, checkpoints[-1] + 1):
+            theta = robot.sample(rng2)
+            rls.update(theta, robot.chain.forward(theta))
+            if _errors(robot, rls, T, Y) <= curve[-1]:
+                break
+        rls_to_reach.append(step)
+    mean_curve = np.mean(curves, axis=0)
+    assert np.all(np.diff(mean_curve) < 0), mean_curve  # falls monotonically on average
+    # RLS reaches Hersch's 600-sample error in far fewer observations
+    assert max(rls_to_reach) * 4 <= checkpoints[-1], rls_to_reach
+
+
+def test_sgd_learns_and_renormalises_axes():
+    robot = robots.load("baltazar4")
+    est, world, rng = _start(SGD(learning_rate=0.5), robot, 0, 10.0, 0.05, NoiseModel(1e-6))
+    T = robot.sample(rng, 100)
+    before = _errors(robot, est, T, robot.chain.forward(T))
+    for _ in range(300):
+        theta = robot.sample(rng)
+        est.update(theta, world.observe(theta))
+    assert _errors(robot, est, T, robot.chain.forward(T)) < 0.5 * before
+    np.testing.assert_allclose(np.linalg.norm(est.chain.axes, axis=1), 1.0)
+    with pytest.raises(ValueError, match="learning_rate"):
+        SGD(learning_rate=0)
+
+
+def test_batch_recovers_true_parameters_from_noise_free_data():
+    robot = robots.load("baltazar")
+    est, _, rng = _start(BatchMAP(refit_every=200), robot, 1, 5.0, 0.02, NoiseModel(1e-10))
+    for _ in range(200):
+        theta = robot.sample(rng)
+        est.update(theta, robot.chain.forward(theta))
+    assert est.n_fits_ == 1
+    np.testing.assert_allclose(canonicalize(est.chain).params(), canonicalize(robot.chain).params(), atol=1e-6)
+
+
+def test_batch_residual_is_at_most_the_rls_residual_on_the_same_data():
+    robot = robots.load("baltazar")
+    noise = NoiseModel(1e-4, 1e-8)
+    batch, world, rng = _start(BatchMAP(refit_every=100), robot, 2, 20.0, 0.1, noise)
+    rls, _, _ = _start(RLS(), robot, 2, 20.0, 0.1, noise)
+    for _ in range(300):
+        theta = robot.sample(rng)
+        y = world.observe(theta)
+        batch.update(theta, y)
+        rls.update(theta, y)
+    thetas, ys = np.array(batch.thetas_), np.array(batch.ys_)
+    ssr_batch = np.sum((ys - batch.chain.forward(thetas)) ** 2)
+    ssr_rls = np.sum((ys - rls.chain.forward(thetas)) ** 2)
+    assert ssr_batch <= ssr_rls
+    # the Gauss-Newton covariance is a proper covariance
+    assert np.linalg.eigvalsh(batch.covariance).min() > 0
+
+
+def test_ukf_on_linear_model_equals_kalman_filter():
+    rng = np.random.default_rng(3)
+    p = 6
+    H = rng.normal(size=(3, p))
+    A = rng.normal(size=(p, p))
+    P = A @ A.T + np.eye(p)
+    x = rng.normal(size=p)
+    R = np.diag([0.1, 0.2, 0.05])
+    y = rng.normal(size=3)
+    for alpha, beta, kappa in ((1.0, 0.0, 0.0), (0.5, 2.0, 0.0), (1e-2, 2.0, 1.0)):
+        lam, wm, wc = sigma_weights(p, alpha, beta, kappa)
+        xu, Pu, *_ = ukf_update(x, P, y, lambda X: X @ H.T, R, lam, wm, wc)
+        xk, Pk, *_ = rls_update(x, P, y, H @ x, H, R)
+        np.testing.assert_allclose(xu, xk, atol=1e-9)
+        np.testing.assert_allclose(Pu, Pk, atol=1e-9)
+
+
+def test_ukf_converges_on_baltazar_from_the_uniform_initial_error():
+    robot = robots.load("baltazar")
+    for seed in range(2):
+        est, world, rng = _start(UKF(), robot, seed, 30.0, 0.15, NoiseModel(1e-4, 1e-8))
+        start_err = metrics.relative_orientation_error_deg(robot.chain, est.chain)
+        for _ in range(300):
+            theta = robot.sample(rng)
+            est.update(theta, world.observe(theta))
+        assert metrics.relative_orientation_error_deg(robot.chain, est.chain) < min(3.0, 0.3 * start_err)
+        assert metrics.location_error_m(robot.chain, est.chain) < 0.01
+        assert np.linalg.eigvalsh(est.P).min() > 0
+
+
+def _cfg(*overrides):
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        return RunConfig.from_dictconfig(compose(config_name="config", overrides=list(overrides)))
+
+
+def test_summary_csv_holds_converged_at_computed_from_metrics(tmp_path):
+    cfg = _cfg("steps=120", "eval_every=10", "n_heldout=100", "converged.orient_err_deg=5",
+               "converged.loc_err_m=0.02", "converged.pred_err_m=1e-9")  # fmt: skip
+    run(cfg, tmp_path)
+    m = pd.read_csv(tmp_path / "metrics.csv")
+    s = pd.read_csv(tmp_path / "summary.csv", keep_default_na=False)
+    assert tuple(s.columns) == SUMMARY_COLUMNS and len(s) == 1
+
+    def by_hand(column, threshold):  # last step at or above the threshold, plus one evaluation
+        above = m.index[m[column] >= threshold]
+        if len(above) == 0:
+            return m["step"].iloc[0]
+        return None if above[-1] == len(m) - 1 else m["step"].iloc[above[-1] + 1]
+
+    assert s["converged_at_orient"].iloc[0] == by_hand("orient_err_deg", 5)
+    assert s["converged_at_loc"].iloc[0] == by_hand("loc_err_m", 0.02)
+    assert s["converged_at_pred"].iloc[0] == ""  # never below 1 nm: empty
+    assert s["final_orient_err_deg"].iloc[0] == m["orient_err_deg"].iloc[-1]
+
+
+@pytest.mark.parametrize("selector", ["direct", "pool", "bayesopt"])
+def test_active_selectors_refuse_estimators_without_covariance(tmp_path, selector):
+    with pytest.raises(ConfigError, match=f"selector '{selector}' needs a covariance"):
+        run(_cfg("estimator=hersch", f"selector={selector}", "steps=2"), tmp_path)
+
+
+@pytest.mark.parametrize("estimator", ["hersch", "sgd", "batch", "ukf"])
+def test_every_estimator_runs_through_the_runner(tmp_path, estimator):
+    run(_cfg(f"estimator={estimator}", "steps=20", "eval_every=10", "n_heldout=50"), tmp_path)
+    m = pd.read_csv(tmp_path / "metrics.csv", keep_default_na=False)
+    assert m["estimator"].eq(estimator).all() and len(m) == 3
+    assert (m["trace_p"] == "").all() == (estimator in ("hersch", "sgd"))
