@@ -9,6 +9,7 @@ are built by :func:`build_component`.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
@@ -123,6 +124,14 @@ class RunConfig:
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     estimator: Any = None
     selector: Any = None
+    resume: bool = True  # run control, not part of the experiment: excluded from config_digest
+    progress: bool = True
+
+    def config_digest(self) -> str:
+        """SHA-256 of everything that determines the results (not resume/progress)."""
+        doc = OmegaConf.to_yaml(OmegaConf.structured(self))
+        doc = "\n".join(line for line in doc.splitlines() if not line.startswith(("resume:", "progress:")))
+        return hashlib.sha256(doc.encode()).hexdigest()
 
     def __post_init__(self) -> None:
         for key in ("steps", "eval_every", "n_heldout"):

@@ -6,6 +6,7 @@ Hydra entry point behind the ``bodyschema-run`` console script.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -16,6 +17,7 @@ import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
+from threadpoolctl import threadpool_limits
 
 from bodyschema import metrics, robots
 from bodyschema.config import ConfigError, RunConfig, build_component
@@ -38,8 +40,7 @@ TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
 SUMMARY_COLUMNS = (
     "robot", "estimator", "selector", "noise", "init", "seed", "steps",
     "converged_at_orient", "converged_at_loc", "converged_at_pred",
-    "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m",
-    "median_select_time_s", "median_update_time_s", "n_observed",
+    "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m", "n_observed",
 )  # fmt: skip
 
 
@@ -66,17 +67,52 @@ def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig) -> Non
         )
 
 
+COMPLETE_MARKER = "complete.json"
+
+
+class _Progress:
+    """One self-overwriting line per run on a terminal; silent otherwise."""
+
+    def __init__(self, label: str, total: int, enabled: bool):
+        self.label, self.total = label, total
+        self.enabled = enabled and sys.stderr.isatty()
+
+    def show(self, row: dict) -> None:
+        if self.enabled:
+            sys.stderr.write(
+                f"\r{self.label}: step {row['step']}/{self.total}  orient {row['orient_err_deg']:.2f} deg"
+                f"  loc {row['loc_err_m'] * 1e3:.1f} mm  pred {row['pred_err_m'] * 1e3:.1f} mm   "
+            )
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
+    """Whether ``out_dir`` holds a finished run of exactly this configuration."""
+    marker = Path(out_dir) / COMPLETE_MARKER
+    try:
+        return json.loads(marker.read_text()).get("config_sha256") == cfg.config_digest()
+    except (OSError, ValueError):
+        return False
+
+
 def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     """Run one learning experiment and write its result files into ``out_dir``.
 
     Writes ``metrics.csv`` (one row per evaluated step; step 0 always),
     ``joints.csv`` (per-joint errors and learned axes, long format),
-    ``timing.csv`` (every step), ``model.yaml`` (the learned robot) and, last,
-    ``summary.csv`` (one row: converged-at steps, final errors, median timings).
+    ``timing.csv`` (every step), ``model.yaml`` (the learned robot),
+    ``summary.csv`` (one row: converged-at steps, final errors; no timings, so it is
+    reproducible like metrics.csv) and, last,
+    the completion marker ``complete.json`` (the config digest) that lets a resumed sweep skip it.
     Returns the path of ``metrics.csv``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / COMPLETE_MARKER).unlink(missing_ok=True)  # a rerun is incomplete until it finishes
     camera = cfg.camera.build()
     truth = cfg.robot.load().with_camera(camera)
     noise = cfg.noise.model()
@@ -102,9 +138,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         "seed": cfg.seed,
     }
     metrics_path = out_dir / "metrics.csv"
+    progress = _Progress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
+                         cfg.steps, cfg.progress)  # fmt: skip
     history: list[dict] = []
-    select_times: list[float] = []
-    update_times: list[float] = []
     n_observed = 0
     with (
         CsvLog(metrics_path, METRIC_COLUMNS) as metric_log,
@@ -119,6 +155,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             row["trace_p"] = None if cov is None else float(np.trace(cov))
             metric_log.append(row)
             history.append(row)
+            progress.show(row)
             per_joint = metrics.joint_errors(truth.chain, est)
             axes = est.axes / np.linalg.norm(est.axes, axis=1, keepdims=True)
             for j, name in enumerate(truth.joint_names):
@@ -142,16 +179,15 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
                 n_observed += 1
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
-            select_times.append(t1 - t0)
-            update_times.append(t2 - t1)
             if step % cfg.eval_every == 0 or step == cfg.steps:
                 evaluate(step)
+    progress.close()
     summary = summarise(history, cfg)
-    summary.update(median_select_time_s=float(np.median(select_times)),
-                   median_update_time_s=float(np.median(update_times)), n_observed=n_observed)  # fmt: skip
+    summary["n_observed"] = n_observed
     with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
         log.append(summary)
     os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
+    write_atomic(out_dir / COMPLETE_MARKER, json.dumps({"config_sha256": cfg.config_digest()}) + "\n")
     return metrics_path
 
 
@@ -176,10 +212,16 @@ def summarise(history: list[dict], cfg: RunConfig) -> dict:
 
 @hydra.main(version_base="1.3", config_path="pkg://bodyschema.conf", config_name="config")
 def main(cfg: DictConfig) -> None:
-    """``bodyschema-run``: one run per Hydra job; prints the path of the metrics CSV."""
+    """``bodyschema-run``: one run per Hydra job; prints the path of the metrics CSV (a line per job)."""
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         run_cfg = RunConfig.from_dictconfig(cfg)
-        path = run(run_cfg, HydraConfig.get().runtime.output_dir)
+        if run_cfg.resume and is_complete(run_cfg, out_dir):
+            print(f"{out_dir / 'metrics.csv'} (complete, skipped)")
+            return
+        # One BLAS thread: parallel jobs share the cores, and the matrices here are small.
+        with threadpool_limits(limits=1):
+            path = run(run_cfg, out_dir)
     except (ValueError, NoVisibleConfiguration) as exc:  # config, files, camera: one line, exit code 2
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(2)

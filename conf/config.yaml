@@ -1,13 +1,16 @@
 # One learning run. Override any key on the command line, e.g.
 #   bodyschema-run robot=baltazar4 noise=real init=real selector=random steps=2000 seed=3
 defaults:
+  - _self_                       # first, so that method/ and experiment/ presets override these values
   - robot: baltazar
   - estimator: rls
   - selector: random
   - noise: sim
   - init: sim
   - camera: none
-  - _self_
+  - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
+  - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
+  - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster
 
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
 steps: 200       # observations to learn from
@@ -19,6 +22,14 @@ converged:       # thresholds of converged-at in summary.csv (first step after w
   loc_err_m: 0.01
   pred_err_m: 0.01
 
+resume: true     # skip a run whose directory already holds a complete result for the same config
+progress: true   # a progress line per run on a terminal (quiet when stderr is not a TTY)
+
 hydra:
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [experiment, hydra.launcher.n_jobs, hydra.sweep.dir, progress, resume]
+  sweep:
+    subdir: ${hydra:job.override_dirname}   # e.g. method=rls_direct,seed=3: stable, so sweeps resume

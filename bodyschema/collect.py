@@ -1,0 +1,130 @@
+"""Collect a sweep into one tidy table per kind: ``bodyschema-collect SWEEP_DIR [...] --out DIR``.
+
+Every job directory below the sweep directories that holds a completion marker
+contributes its ``metrics.csv``, ``joints.csv`` and ``summary.csv``; the sweep keys
+(``experiment``, ``method`` and any other override of the job) become columns.
+Cells are copied as text, so numbers keep their exact digits, and rows are sorted
+by the keys, seed and step, so the same results always give the same bytes.
+``timing.csv`` (one row per run: median and 90th-percentile select and update
+times) is the one table that differs between reruns: it holds wall-clock times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+import yaml
+
+from bodyschema.runner import COMPLETE_MARKER
+
+__all__ = ["collect", "job_dirs", "job_keys", "main"]
+
+TABLES = ("metrics", "joints", "summary")
+_SKIP_KEYS = ("hydra.", "experiment", "method", "progress", "resume")
+_RUN_LABELS = ("robot", "estimator", "selector", "noise", "init", "seed")  # from each run's summary.csv
+
+
+def job_dirs(sweep_dir: Path) -> tuple[list[Path], list[Path]]:
+    """(complete job directories, incomplete ones) below ``sweep_dir``, sorted by path."""
+    complete, incomplete = [], []
+    for metrics in sorted(sweep_dir.rglob("metrics.csv")):
+        (complete if (metrics.parent / COMPLETE_MARKER).exists() else incomplete).append(metrics.parent)
+    return complete, incomplete
+
+
+def job_keys(job: Path) -> dict[str, str]:
+    """Sweep keys of one job: the chosen experiment and method, and its other overrides."""
+    keys = {"experiment": "", "method": ""}
+    hydra_file = job / ".hydra" / "hydra.yaml"
+    if hydra_file.exists():
+        choices = yaml.safe_load(hydra_file.read_text())["hydra"]["runtime"]["choices"]
+        keys["experiment"] = choices.get("experiment") or ""
+        keys["method"] = choices.get("method") or ""
+    overrides_file = job / ".hydra" / "overrides.yaml"
+    if overrides_file.exists():
+        for override in yaml.safe_load(overrides_file.read_text()) or []:
+            key, _, value = override.lstrip("+~").partition("=")
+            if not key.startswith(_SKIP_KEYS):
+                keys[key.replace(".", "_").replace("/", "_")] = value
+    return keys
+
+
+def _numeric_sort_key(column: pd.Series) -> pd.Series:
+    as_number = pd.to_numeric(column, errors="coerce")
+    return as_number if as_number.notna().all() else column
+
+
+def collect(sweep_dirs: list[Path], out_dir: Path) -> dict[str, Path]:
+    """Write ``out_dir/{metrics,joints,summary}.csv``; returns their paths."""
+    jobs: list[Path] = []
+    incomplete: list[Path] = []
+    for sweep in sweep_dirs:
+        if not sweep.is_dir():
+            raise ValueError(f"{sweep}: no such sweep directory")
+        done, partial = job_dirs(sweep)
+        jobs += done
+        incomplete += partial
+    if not jobs:
+        raise ValueError(f"{', '.join(map(str, sweep_dirs))}: no complete run found")
+    if incomplete:
+        print(f"bodyschema-collect: {len(incomplete)} incomplete run(s) left out, e.g. {incomplete[0]}",
+              file=sys.stderr)  # fmt: skip
+    out_dir.mkdir(parents=True, exist_ok=True)
+    keys_by_job = {job: job_keys(job) for job in jobs}
+    sweep_keys = list(dict.fromkeys(k for keys in keys_by_job.values() for k in keys))
+    paths = {}
+    for table in TABLES:
+        frames = []
+        for job in jobs:
+            frame = pd.read_csv(job / f"{table}.csv", dtype=str, keep_default_na=False)
+            labels = pd.read_csv(job / "summary.csv", dtype=str, keep_default_na=False).iloc[0]
+            extra = {k: keys_by_job[job].get(k, "") for k in sweep_keys if k not in frame.columns}
+            extra.update({k: labels[k] for k in _RUN_LABELS if k not in frame.columns and k not in extra})
+            frames.append(frame.assign(**extra)[list(extra) + list(frame.columns)])
+        data = pd.concat(frames, ignore_index=True).fillna("")
+        order = [c for c in sweep_keys + list(_RUN_LABELS) if c in data.columns and c != "seed"] + ["seed"]
+        order += ["step"] if "step" in data.columns else []
+        data = data.sort_values(order, key=_numeric_sort_key, kind="mergesort")  # stable: joints keep chain order
+        paths[table] = out_dir / f"{table}.csv"
+        data.to_csv(paths[table], index=False)
+        if table == "summary":
+            paths["timing"] = out_dir / "timing.csv"
+            _timing_table(jobs, data[order[:-1] if "step" in order else order]).to_csv(paths["timing"], index=False)
+    return paths
+
+
+def _timing_table(jobs: list[Path], keys: pd.DataFrame) -> pd.DataFrame:
+    """Per-run timing statistics, in the row order of the summary table."""
+    by_job = {}
+    for job in jobs:
+        t = pd.read_csv(job / "timing.csv")
+        by_job[job] = {
+            "median_select_time_s": t["select_time_s"].median(),
+            "p90_select_time_s": t["select_time_s"].quantile(0.9),
+            "median_update_time_s": t["update_time_s"].median(),
+            "total_time_s": float((t["select_time_s"] + t["update_time_s"]).sum()),
+        }
+    stats = pd.DataFrame([by_job[job] for job in jobs], index=range(len(jobs)))
+    return pd.concat([keys, stats.loc[keys.index]], axis=1)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="bodyschema-collect", description=__doc__.splitlines()[0])
+    parser.add_argument("sweep_dirs", nargs="+", type=Path, metavar="SWEEP_DIR")
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default results/NAME of the first)")
+    args = parser.parse_args(argv)
+    out = args.out or Path("results") / args.sweep_dirs[0].resolve().name
+    try:
+        paths = collect(args.sweep_dirs, out)
+    except ValueError as exc:
+        print(f"bodyschema-collect: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    for path in paths.values():
+        print(path)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,207 @@
+"""Figures from collected result tables — no simulation here, only pandas and matplotlib.
+
+Every function takes tables as written by ``bodyschema-collect`` and returns a
+matplotlib Figure; :func:`save` writes it as PNG and PDF. Methods keep the same
+colour in every figure (:func:`method_colour`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+__all__ = [
+    "METRIC_LABELS", "method_colour", "convergence_figure", "joint_convergence_figure",
+    "criteria_figure", "selection_time_figure", "converged_at_figure", "save",
+]  # fmt: skip
+
+METRIC_LABELS = {
+    "orient_err_deg": "relative orientation error (deg)",
+    "axis_err_deg": "absolute axis error (deg)",
+    "loc_err_m": "axis location error (m)",
+    "marker_err_m": "marker error (m)",
+    "pred_err_m": "prediction error (m)",
+    "trace_p": "trace of P",
+}
+PANELS = ("orient_err_deg", "loc_err_m", "pred_err_m")
+
+# Fixed colours for the methods of the presets; any other method gets the next free one.
+_PALETTE = {
+    "rls_random": "#1f77b4", "rls_direct": "#d62728", "hersch_random": "#2ca02c", "rls_pool": "#9467bd",
+    "rls_bayesopt": "#8c564b", "rls_direct_weighted": "#e377c2", "rls_direct_v_opt": "#ff7f0e",
+    "rls_direct_d_opt": "#17becf", "ukf_random": "#7f7f7f", "ukf_direct": "#bcbd22", "batch_random": "#000000",
+}  # fmt: skip
+_SPARE = ["#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d"]
+METHOD_LABELS = {
+    "rls_random": "RLS, random", "rls_direct": "RLS, active (DIRECT-L)", "hersch_random": "gradient (Hersch)",
+    "rls_pool": "RLS, active (pool)", "rls_bayesopt": "RLS, active (BO)", "rls_direct_weighted": "RLS, weighted A-opt",
+    "rls_direct_v_opt": "RLS, V-opt", "rls_direct_d_opt": "RLS, D-opt", "ukf_random": "UKF, random",
+    "ukf_direct": "UKF, active", "batch_random": "batch LM, random",
+}  # fmt: skip
+
+
+def method_colour(method: str, others: list[str] | None = None) -> str:
+    """The colour of ``method``: fixed for known methods, else the next spare in sorted order."""
+    if method in _PALETTE:
+        return _PALETTE[method]
+    unknown = sorted(m for m in (others or [method]) if m not in _PALETTE)
+    return _SPARE[unknown.index(method) % len(_SPARE)] if method in unknown else _SPARE[0]
+
+
+def _label(method: str) -> str:
+    return METHOD_LABELS.get(method, method)
+
+
+def _group_column(table: pd.DataFrame, by: str) -> str:
+    if by not in table.columns:
+        raise ValueError(f"table has no column '{by}' to group by; columns: {', '.join(table.columns)}")
+    return by
+
+
+def _band(ax, table: pd.DataFrame, metric: str, by: str) -> None:
+    """Median line and inter-quartile band over seeds, one per group."""
+    groups = sorted(table[by].astype(str).unique())
+    for group in groups:
+        rows = table[table[by].astype(str) == group]
+        stats = rows.groupby("step")[metric].quantile([0.25, 0.5, 0.75]).unstack()
+        colour = method_colour(group, groups)
+        ax.plot(stats.index, stats[0.5], color=colour, lw=1.6, label=_label(group))
+        ax.fill_between(stats.index, stats[0.25], stats[0.75], color=colour, alpha=0.2, lw=0)
+    values = table[metric].to_numpy(dtype=float)
+    positive = values[np.isfinite(values) & (values > 0)]
+    if positive.size and positive.max() / max(positive.min(), 1e-300) > 30:  # spans decades
+        ax.set_yscale("log")
+    ax.set_xlabel("observations")
+    ax.set_ylabel(METRIC_LABELS.get(metric, metric))
+    ax.grid(True, which="major", alpha=0.3)
+
+
+def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "method",
+                       panels: tuple[str, ...] = PANELS) -> plt.Figure:  # fmt: skip
+    """The paper's Figs. 3-5: one panel per metric against observations, median and IQR per method."""
+    by = _group_column(metrics, by)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False)
+    for ax, metric, letter in zip(axes[0], panels, "abcdefgh"):
+        if metric not in metrics.columns:
+            raise ValueError(f"table has no column '{metric}'")
+        _band(ax, metrics, metric, by)
+        ax.set_title(f"({letter}) {METRIC_LABELS.get(metric, metric)}", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
+    n_seeds = metrics.groupby(by)["seed"].nunique().max()
+    fig.suptitle(f"{title} — median and inter-quartile range over {n_seeds} seeds", fontsize=11)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    return fig
+
+
+def joint_convergence_figure(joints: pd.DataFrame, true_axes: np.ndarray, true_points: np.ndarray,
+                             joint_names: list[str], title: str) -> plt.Figure:  # fmt: skip
+    """The paper's Fig. 6: per joint, the learned axis point (top) and direction (bottom) of one run.
+
+    A point on an axis is only defined up to sliding along it, so the asterisk marks the point of
+    the *true* axis nearest to the final learned point; directions are compared directly.
+    """
+    n = len(joint_names)
+    fig, axes = plt.subplots(2, n, figsize=(3.3 * n, 5.6), squeeze=False, sharex=True)
+    colours = ("#1f77b4", "#d62728", "#2ca02c")
+    for j, name in enumerate(joint_names):
+        rows = joints[joints["joint"] == name].sort_values("step", kind="mergesort")
+        steps = rows["step"].to_numpy()
+        final_point = rows[["point_x", "point_y", "point_z"]].to_numpy(dtype=float)[-1]
+        w = true_axes[j] / np.linalg.norm(true_axes[j])
+        true_point = true_points[j] + w * ((final_point - true_points[j]) @ w)
+        for k, (axis_name, colour) in enumerate(zip("xyz", colours)):
+            axes[0][j].plot(steps, rows[f"point_{axis_name}"], color=colour, lw=1.2, label=axis_name)
+            axes[0][j].plot(steps[-1], true_point[k], "*", color=colour, ms=11, mec="k", mew=0.5)
+            axes[1][j].plot(steps, rows[f"axis_{axis_name}"], color=colour, lw=1.2, label=axis_name)
+            axes[1][j].plot(steps[-1], w[k], "*", color=colour, ms=11, mec="k", mew=0.5)
+        axes[0][j].set_title(f"joint {j + 1}: {name}", fontsize=9)
+        axes[1][j].set_xlabel("observations")
+        axes[1][j].set_ylim(-1.1, 1.1)
+        for ax in axes[:, j]:
+            ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel("axis point (m)")
+    axes[1][0].set_ylabel("axis direction (unit)")
+    axes[0][0].legend(loc="best", fontsize=8, title="coordinate", title_fontsize=8)
+    fig.suptitle(f"{title} — true values as asterisks", fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    return fig
+
+
+def criteria_figure(metrics: pd.DataFrame, title: str,
+                    panels: tuple[str, ...] = ("orient_err_deg", "pred_err_m")) -> plt.Figure:  # fmt: skip
+    """Design criteria side by side: one row per robot, one column per metric."""
+    robots_ = sorted(metrics["robot"].unique())
+    fig, axes = plt.subplots(len(robots_), len(panels), figsize=(5.0 * len(panels), 3.4 * len(robots_)),
+                             squeeze=False)  # fmt: skip
+    for r, robot in enumerate(robots_):
+        for c, metric in enumerate(panels):
+            _band(axes[r][c], metrics[metrics["robot"] == robot], metric, "method")
+            axes[r][c].set_title(f"{robot}: {METRIC_LABELS.get(metric, metric)}", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 3), frameon=False, fontsize=9)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.1 if len(labels) > 3 else 0.06, 1, 0.95))
+    return fig
+
+
+def selection_time_figure(timing: pd.DataFrame, n_joints: dict[str, int]) -> plt.Figure:
+    """Median selection time per step against the number of joints, one line per selector."""
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    data = timing.assign(n_joints=timing["robot"].map(n_joints))
+    for selector, rows in sorted(data.groupby("selector")):
+        stats = rows.groupby("n_joints")["median_select_time_s"].median()
+        ax.plot(stats.index, stats.to_numpy() * 1e3, "o-", label=selector)
+    ax.axhline(300, color="k", ls=":", lw=1)
+    ax.annotate("paper, 12 joints: ~0.3 s", (ax.get_xlim()[0], 300), xytext=(2, 4), textcoords="offset points",
+                fontsize=8)  # fmt: skip
+    ax.set_yscale("log")
+    ax.set_xlabel("number of joints")
+    ax.set_ylabel("median selection time per step (ms)")
+    ax.set_xticks(sorted(data["n_joints"].dropna().unique()))
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, title="selector", title_fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: str) -> plt.Figure:
+    """Box plots of converged-at per method (runs that never converged are counted in the label)."""
+    fig, axes = plt.subplots(1, len(columns), figsize=(4.8 * len(columns), 3.8), squeeze=False)
+    methods = sorted(summary["method"].astype(str).unique())
+    for ax, column in zip(axes[0], columns):
+        data, labels = [], []
+        for method in methods:
+            values = pd.to_numeric(summary.loc[summary["method"] == method, column], errors="coerce")
+            data.append(values.dropna().to_numpy())
+            never = int(values.isna().sum())
+            labels.append(f"{_label(method)}\n({never} never)" if never else _label(method))
+        parts = ax.boxplot([d if d.size else [np.nan] for d in data], patch_artist=True, widths=0.6)
+        for patch, method in zip(parts["boxes"], methods):
+            patch.set_facecolor(method_colour(method, methods))
+            patch.set_alpha(0.5)
+        ax.set_xticks(range(1, len(methods) + 1), labels, fontsize=8, rotation=20, ha="right")
+        ax.set_ylabel("observations to converge")
+        ax.set_title(column.replace("converged_at_", "converged: "), fontsize=10)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
+
+
+def save(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
+    """Write ``path_stem``.png (150 dpi) and .pdf; returns both paths."""
+    stem = Path(path_stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+    fig.savefig(paths[0], dpi=150)
+    fig.savefig(paths[1])
+    plt.close(fig)
+    return paths

@@ -1,0 +1,114 @@
+"""Plotting commands: ``bodyschema-plot`` for any collected table, and every figure of ``results/``.
+
+``bodyschema-plot RESULTS_CSV [--metric M ...] [--by COLUMN] [--out STEM]`` draws the
+convergence figure of a user's own sweep; ``build_all(results_dir)`` (``make figures``)
+rebuilds the paper's figures and the new ones from the committed tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import pandas as pd
+
+from bodyschema import figures, robots
+
+__all__ = ["build_all", "main", "FIGURE_COMMANDS"]
+
+PAPER_FIGURES = {
+    "fig3_baltazar": "Fig. 3: simulated 6-joint Baltazar",
+    "fig4_arm12": "Fig. 4: simulated 12-joint arm",
+    "fig5_real": "Fig. 5: baltazar4, real-robot setting",
+    "doubled_init": "baltazar4, real setting, doubled initial error (90°, 0.8 m)",
+}
+#: figure stem -> the command that regenerates it (shown in the report)
+FIGURE_COMMANDS: dict[str, str] = {}
+
+
+def _read(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path)
+
+
+def build_all(results_dir: str | Path) -> list[Path]:
+    """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``."""
+    results_dir = Path(results_dir)
+    out = results_dir / "figures"
+    written: list[Path] = []
+
+    def emit(fig, stem: str, command: str) -> None:
+        written.extend(figures.save(fig, out / stem))
+        FIGURE_COMMANDS[stem] = command
+
+    for preset, title in PAPER_FIGURES.items():
+        metrics_csv = results_dir / preset / "metrics.csv"
+        if metrics_csv.exists():
+            emit(figures.convergence_figure(_read(metrics_csv), title), preset,
+                 f"bodyschema-plot {metrics_csv} --out {out / preset}")  # fmt: skip
+            summary = _read(results_dir / preset / "summary.csv")
+            emit(figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"),
+                                             f"{title}: observations to converge"),
+                 f"{preset}_converged", "make figures")  # fmt: skip
+
+    joints_csv = results_dir / "fig5_real" / "joints.csv"
+    if joints_csv.exists():
+        joints = _read(joints_csv)
+        run = joints[(joints["method"] == "rls_direct") & (joints["seed"] == 0)]
+        if not run.empty:
+            truth = robots.load("baltazar4")
+            emit(figures.joint_convergence_figure(run, truth.chain.axes, truth.chain.points, list(truth.joint_names),
+                                                  "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
+                 "fig6_joints", "make figures")  # fmt: skip
+
+    criteria = [results_dir / name / "metrics.csv" for name in ("criteria",)]
+    if criteria[0].exists():
+        emit(figures.criteria_figure(_read(criteria[0]), "Design criteria and search methods (RLS, sim noise)"),
+             "criteria", f"bodyschema-plot {criteria[0]} --out {out / 'criteria'}")  # fmt: skip
+
+    timing_tables = sorted(results_dir.glob("*/timing.csv"))
+    if timing_tables:
+        timing = pd.concat([_read(t) for t in timing_tables], ignore_index=True)
+        n_joints = {name: robots.load(name).n_joints for name in timing["robot"].unique() if name in robots.BUILTIN}
+        emit(figures.selection_time_figure(timing[timing["robot"].isin(n_joints)], n_joints),
+             "selection_time", "make figures")  # fmt: skip
+    return written
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="bodyschema-plot", description="Convergence figure of a collected table.")
+    parser.add_argument("table", type=Path, metavar="RESULTS_CSV", help="a collected metrics.csv")
+    parser.add_argument("--metric", action="append", default=None,
+                        help=f"a column to plot (repeatable; default {' '.join(figures.PANELS)})")  # fmt: skip
+    parser.add_argument("--by", default="method", help="column whose values get one line each (default method)")
+    parser.add_argument("--out", type=Path, default=None, help="output path without suffix (default: beside the table)")
+    parser.add_argument("--title", default=None)
+    args = parser.parse_args(argv)
+    try:
+        try:
+            table = pd.read_csv(args.table)
+        except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+            raise ValueError(f"{args.table}: cannot read table ({exc})") from None
+        for column in ("step", "seed"):
+            if column not in table.columns:
+                raise ValueError(f"{args.table}: missing column '{column}'")
+        by = args.by if args.by in table.columns or args.by != "method" else "selector"
+        panels = tuple(args.metric or figures.PANELS)
+        fig = figures.convergence_figure(table, args.title or args.table.parent.name, by=by, panels=panels)
+    except ValueError as exc:
+        print(f"bodyschema-plot: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    stem = args.out or args.table.with_name(args.table.stem + "_plot")
+    for path in figures.save(fig, stem):
+        print(path)
+
+
+def figures_main() -> None:
+    """``make figures``: rebuild every figure under results/figures."""
+    results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results")
+    for path in build_all(results):
+        print(path)
+
+
+if __name__ == "__main__":
+    main()

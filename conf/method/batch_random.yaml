@@ -1,0 +1,5 @@
+# @package _global_
+# Batch MAP / Levenberg-Marquardt with random exploration (offline reference).
+defaults:
+  - override /estimator: batch
+  - override /selector: random

@@ -1,0 +1,5 @@
+# @package _global_
+# RLS with A-optimal selection by Bayesian optimisation.
+defaults:
+  - override /estimator: rls
+  - override /selector: bayesopt

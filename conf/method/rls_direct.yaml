@@ -1,0 +1,5 @@
+# @package _global_
+# RLS with A-optimal DIRECT-L selection (paper: 'active').
+defaults:
+  - override /estimator: rls
+  - override /selector: direct

@@ -1,0 +1,5 @@
+# @package _global_
+# RLS with A-optimal selection from a pool of 10,000 random candidates.
+defaults:
+  - override /estimator: rls
+  - override /selector: pool

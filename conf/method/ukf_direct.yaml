@@ -1,0 +1,5 @@
+# @package _global_
+# Unscented filter with A-optimal DIRECT-L selection.
+defaults:
+  - override /estimator: ukf
+  - override /selector: direct

@@ -1,0 +1,113 @@
+"""Plotting and the report on small synthetic tables (no simulation): panels, files, hand-computed claims."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from PIL import Image
+
+from bodyschema import figures, report, robots
+from bodyschema.plot import build_all
+from bodyschema.plot import main as plot_main
+
+METHODS = ("rls_random", "rls_direct", "hersch_random")
+
+
+def _metrics(rng, preset, robot="baltazar4", steps=range(0, 201, 10), seeds=range(4)):
+    rows = []
+    for method, rate in zip(METHODS, (0.01, 0.05, 0.001)):
+        for seed in seeds:
+            scale = rng.uniform(0.8, 1.2)
+            for step in steps:
+                decay = scale * np.exp(-rate * step)
+                rows.append({"experiment": preset, "method": method, "robot": robot, "estimator": method.split("_")[0],
+                             "selector": method.split("_")[1], "noise": "real", "seed": seed, "step": step,
+                             "orient_err_deg": 30 * decay, "axis_err_deg": 40 * decay, "loc_err_m": 0.4 * decay,
+                             "marker_err_m": 0.5 * decay, "pred_err_m": 0.8 * decay, "trace_p": 5 * decay})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def _summary(converged):
+    """converged: {method: [(orient, loc), ...] per seed}; None = never."""
+    rows = []
+    for method, per_seed in converged.items():
+        for seed, (o, l) in enumerate(per_seed):
+            rows.append({"method": method, "seed": seed, "robot": "baltazar4", "converged_at_orient": o,
+                         "converged_at_loc": l, "final_orient_err_deg": 1.0 + (method == "rls_random") + seed * 0.1})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_convergence_figure_has_three_panels_and_writes_files(tmp_path):
+    table = _metrics(np.random.default_rng(0), "fig5_real")
+    fig = figures.convergence_figure(table, "synthetic")
+    panels = [ax for ax in fig.axes if ax.get_xlabel() == "observations"]
+    assert len(panels) == 3
+    assert [ax.get_ylabel() for ax in panels] == [figures.METRIC_LABELS[m] for m in figures.PANELS]
+    assert all(ax.get_yscale() == "log" for ax in panels)  # exponential decays span decades
+    assert all(len(ax.lines) == 3 for ax in panels)  # one median line per method
+    png, pdf = figures.save(fig, tmp_path / "fig")
+    assert png.stat().st_size > 10_000 and pdf.stat().st_size > 1_000
+    assert Image.open(png).size[0] > 1000
+
+
+def test_method_colours_are_the_same_everywhere():
+    assert figures.method_colour("rls_direct") == figures.method_colour("rls_direct", ["x", "rls_direct"])
+    assert figures.method_colour("mine", ["mine", "other"]) != figures.method_colour("other", ["mine", "other"])
+
+
+def test_build_all_writes_every_supported_figure(tmp_path):
+    rng = np.random.default_rng(1)
+    for preset in ("fig3_baltazar", "fig5_real"):
+        (tmp_path / preset).mkdir()
+        _metrics(rng, preset).to_csv(tmp_path / preset / "metrics.csv", index=False)
+        _summary({m: [(50, 60), (None, 40), (70, 80)] for m in METHODS}).to_csv(tmp_path / preset / "summary.csv",
+                                                                               index=False)  # fmt: skip
+    truth = robots.load("baltazar4")
+    joints = [{"method": "rls_direct", "seed": 0, "step": s, "joint": name,
+               **{f"axis_{c}": truth.chain.axes[j][k] for k, c in enumerate("xyz")},
+               **{f"point_{c}": truth.chain.points[j][k] + 0.1 / (1 + s) for k, c in enumerate("xyz")}}
+              for s in range(0, 101, 10) for j, name in enumerate(truth.joint_names)]  # fmt: skip
+    pd.DataFrame(joints).to_csv(tmp_path / "fig5_real" / "joints.csv", index=False)
+    timing = pd.DataFrame({"method": ["rls_direct"] * 2, "robot": ["baltazar", "arm12"], "selector": ["direct"] * 2,
+                           "median_select_time_s": [0.005, 0.007]})  # fmt: skip
+    timing.to_csv(tmp_path / "fig3_baltazar" / "timing.csv", index=False)
+    written = build_all(tmp_path)
+    stems = {p.stem for p in written if p.suffix == ".png"}
+    assert stems == {"fig3_baltazar", "fig3_baltazar_converged", "fig5_real", "fig5_real_converged", "fig6_joints",
+                     "selection_time"}  # fmt: skip
+    assert all(p.stat().st_size > 5_000 for p in written)
+    fig6 = Image.open(tmp_path / "figures" / "fig6_joints.png")
+    assert fig6.size[0] > fig6.size[1]  # 4 joints side by side
+
+
+def test_plot_command_on_a_user_table(tmp_path, capsys):
+    table = tmp_path / "metrics.csv"
+    _metrics(np.random.default_rng(2), "mine").to_csv(table, index=False)
+    plot_main([str(table), "--metric", "trace_p", "--by", "method", "--out", str(tmp_path / "mine")])
+    assert (tmp_path / "mine.png").stat().st_size > 5_000
+    with pytest.raises(SystemExit) as info:
+        plot_main([str(table), "--by", "colour"])
+    assert info.value.code == 2
+    assert "no column 'colour'" in capsys.readouterr().err
+
+
+def test_report_computes_converged_at_as_by_hand(tmp_path):
+    (tmp_path / "fig5_real").mkdir()
+    # rls_random: per-seed max(orient, loc) = 600, 500, never, 700 -> sorted 500, 600, 700, inf
+    # -> median ('lower' of 4) = 600, q1 = 500, q3 = 700
+    _summary({
+        "rls_random": [(600, 300), (200, 500), (None, 100), (700, 650)],
+        "rls_direct": [(50, 70), (60, 40), (30, 20), (90, 10)],  # max: 70, 60, 30, 90 -> median 60
+        "hersch_random": [(None, None), (None, 1500), (1900, None), (100, 100)],
+    }).to_csv(tmp_path / "fig5_real" / "summary.csv", index=False)  # fmt: skip
+    claims = {c.claim: c for c in report.evaluate_claims(tmp_path)}
+    rls = claims["Real setting: RLS with random exploration converges"]
+    assert rls.ours == "600 [500, 700], 1 of 4 runs never" and rls.holds == "yes"
+    active = claims["Real setting: active learning converges"]
+    assert active.ours.startswith("60 [30, 70]") and active.holds == "yes"
+    gradient = claims["Real setting: the gradient learner has not converged"]
+    assert gradient.ours.startswith("never [100, never]") and gradient.holds == "yes"
+    beats = claims["Active beats random on axis orientation (final relative orientation error)"]
+    assert "active lower in 4/4 seeds" in beats.ours and beats.holds == "yes"
+    assert claims["Doubled initial error: active learning converges"].holds == "n/a"
+    text = report.render(list(claims.values()), report.NOTES, {}, tmp_path)
+    assert text.count("\n| ") >= 9 and "| 600 [500, 700]" in text
