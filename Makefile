@@ -3,8 +3,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
-# The paper's experiments (SPEC §5); `make reproduce PRESETS="criteria criteria_bayesopt"` for the rest.
-PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init
+# The paper's experiments (SPEC §5) and the criteria comparison: about 16 minutes on 2 cores.
+PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
 
 .PHONY: run test bench reproduce figures report clean
 

@@ -1,6 +1,21 @@
 """bodyschema: a robot learns its own kinematic model from 3-D observations of its hand.
 
-Data flow: robots → observations → estimators ⇄ selectors → metrics → results (CSV).
+Data flow: robots → observations → estimators ⇄ selectors → metrics → results (CSV) → figures.
+``from bodyschema import Learner, robots`` gives the API for a robot loop.
 """
 
 __version__ = "0.1.0"
+__all__ = ["Learner", "robots"]
+
+
+def __getattr__(name):
+    # Lazy: `import bodyschema.kinematics` stays light; the Learner pulls in the runner's stack.
+    if name == "Learner":
+        from bodyschema.learner import Learner
+
+        return Learner
+    if name == "robots":
+        import importlib
+
+        return importlib.import_module("bodyschema.robots")
+    raise AttributeError(f"module 'bodyschema' has no attribute {name!r}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import hydra.utils
+import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
@@ -22,7 +23,10 @@ from bodyschema import robots
 from bodyschema.camera import Camera
 from bodyschema.observations import NoiseModel
 
-__all__ = ["ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "RunConfig", "build_component"]
+__all__ = [
+    "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "WorldConfig", "ConvergedConfig",
+    "RunConfig", "build_component",
+]
 
 
 class ConfigError(ValueError):
@@ -31,20 +35,29 @@ class ConfigError(ValueError):
 
 @dataclass
 class RobotConfig:
-    """``name``: a built-in robot, or ``file`` with ``path`` to a YAML robot file."""
+    """``name``: a built-in robot; ``file`` with ``path`` to a YAML robot file; or ``urdf`` with
+    ``path``, ``base_link``, ``tip_link`` and ``marker`` (in the tip link's frame, metres)."""
 
     name: str = "baltazar"
     path: Optional[str] = None
+    base_link: Optional[str] = None
+    tip_link: Optional[str] = None
+    marker: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     def load(self) -> robots.Robot:
         if self.name == "file":
             if not self.path:
                 raise ConfigError("robot.path must name a YAML robot file when robot=file")
             return robots.from_yaml(self.path)
+        if self.name == "urdf":
+            for key in ("path", "base_link", "tip_link"):
+                if not getattr(self, key):
+                    raise ConfigError(f"robot.{key} must be set when robot=urdf")
+            return robots.from_urdf(self.path, self.base_link, self.tip_link, self.marker)
         if self.name not in robots.BUILTIN:
             raise ConfigError(
                 f"robot.name '{self.name}' is not a built-in robot; choose one of "
-                f"{', '.join(sorted(robots.BUILTIN))} or robot=file robot.path=..."
+                f"{', '.join(sorted(robots.BUILTIN))} robot=file robot.path=... or robot=urdf robot.path=..."
             )
         return robots.load(self.name)
 
@@ -67,16 +80,34 @@ class NoiseConfig:
 
 @dataclass
 class InitConfig:
-    """Initial error of the learner's prior: ``mode`` uniform|exact, tilt angle, offset length."""
+    """Initial error of the learner's prior: ``mode`` uniform|exact, tilt angle, offset length.
+
+    In simulation the true robot is perturbed by this error; on recorded data the given robot
+    is the prior and only its covariance follows from the box. ``axis_sd`` (per axis component)
+    and ``point_sd_m`` (per point coordinate, metres) override the prior standard deviations.
+    """
 
     name: str = "sim"
     mode: str = "uniform"
     angle_deg: float = 30.0
     length_m: float = 0.15
+    axis_sd: Optional[float] = None
+    point_sd_m: Optional[float] = None
 
     @property
     def angle_rad(self) -> float:
         return math.radians(self.angle_deg)
+
+    def prior_variance(self, n_joints: int):
+        """Diagonal prior covariance (6 n + 3,) of the flat parameters."""
+        var = robots.prior_variance(n_joints, self.angle_rad, self.length_m, self.mode)
+        per_joint = var[:-3].reshape(n_joints, 6)
+        if self.axis_sd is not None:
+            per_joint[:, :3] = self.axis_sd**2
+        if self.point_sd_m is not None:
+            per_joint[:, 3:] = self.point_sd_m**2
+            var[-3:] = self.point_sd_m**2
+        return np.r_[per_joint.ravel(), var[-3:]]
 
 
 @dataclass
@@ -101,6 +132,17 @@ class CameraConfig:
 
 
 @dataclass
+class WorldConfig:
+    """Where observations come from: ``sim`` (the robot config is the truth) or ``dataset``
+    (recorded rows in ``path``; the robot config is the prior)."""
+
+    name: str = "sim"
+    path: Optional[str] = None
+    test_fraction: float = 0.2
+    skip_bad_rows: bool = False
+
+
+@dataclass
 class ConvergedConfig:
     """Thresholds of the converged-at metric (SPEC §6)."""
 
@@ -122,6 +164,7 @@ class RunConfig:
     init: InitConfig = field(default_factory=InitConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
     estimator: Any = None
     selector: Any = None
     resume: bool = True  # run control, not part of the experiment: excluded from config_digest
@@ -141,6 +184,10 @@ class RunConfig:
             raise ConfigError(f"seed must be a non-negative integer, got {self.seed}")
         if self.init.mode not in robots.PERTURB_MODES:
             raise ConfigError(f"init.mode '{self.init.mode}' is not one of {', '.join(robots.PERTURB_MODES)}")
+        for key in ("axis_sd", "point_sd_m"):
+            value = getattr(self.init, key)
+            if value is not None and not value > 0:
+                raise ConfigError(f"init.{key} must be > 0, got {value}")
         if self.init.angle_deg < 0 or self.init.length_m < 0:
             raise ConfigError(
                 f"init.angle_deg and init.length_m must be >= 0, got {self.init.angle_deg}, {self.init.length_m}"
@@ -152,6 +199,13 @@ class RunConfig:
         for key in ("orient_err_deg", "loc_err_m", "pred_err_m"):
             if not getattr(self.converged, key) > 0:
                 raise ConfigError(f"converged.{key} must be > 0, got {getattr(self.converged, key)}")
+        if self.world.name not in ("sim", "dataset"):
+            raise ConfigError(f"world.name '{self.world.name}' is not one of sim, dataset")
+        if self.world.name == "dataset":
+            if not self.world.path:
+                raise ConfigError("world.path must name a data CSV when world=dataset")
+            if not 0.0 < self.world.test_fraction < 1.0:
+                raise ConfigError(f"world.test_fraction must be in (0, 1), got {self.world.test_fraction}")
         self.noise.model()  # validates the variances
         self.camera.build()
 

@@ -1,9 +1,15 @@
-"""Where observations come from: a simulated robot observed by a noisy 3-D sensor.
+"""Where observations come from, and how a learned model is judged there.
 
-A *world* answers ``observe(theta) -> y`` with one marker position in the
-measurement frame, shape (3,), metres. The simulated world adds isotropic
-Gaussian noise of variance ``measurement_var_m2`` per axis to the true forward
-kinematics.
+A *world* gives marker positions in the measurement frame, shape (3,), metres,
+and evaluates a learned chain:
+
+- :class:`SimulatedWorld`: the true robot seen by a noisy 3-D sensor; any
+  configuration can be measured (``observe(theta)``); errors are measured against
+  the true parameters and a noise-free held-out set.
+- :class:`DatasetWorld`: recorded rows, split once into training and held-out
+  rows; the learner picks its next row among the unused training rows
+  (``candidates()`` / ``take(k)``); errors are prediction errors on the held-out
+  rows against the *measured* positions.
 """
 
 from __future__ import annotations
@@ -12,9 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bodyschema import metrics
+from bodyschema.kinematics import Chain
 from bodyschema.robots import Robot
 
-__all__ = ["NoiseModel", "SimulatedWorld"]
+__all__ = ["NoiseModel", "SimulatedWorld", "DatasetWorld", "DATASET_METRICS"]
+
+#: extra metric columns of a recorded data set (prediction errors against measured positions)
+DATASET_METRICS = ("pred_median_m", "pred_max_m", "train_residual_m")
 
 
 @dataclass(frozen=True)
@@ -56,13 +67,28 @@ class SimulatedWorld:
     noise : NoiseModel
     rng : numpy.random.Generator
         Stream for the measurement noise only.
+    theta_heldout : array (m, n), optional
+        Noise-free held-out configurations for the prediction error.
     """
 
-    def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator):
+    finite = False
+    metric_columns: tuple[str, ...] = ()
+
+    def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator,
+                 theta_heldout: np.ndarray | None = None):  # fmt: skip
         self.robot = robot  # its camera, if any, decides what is seen
         self.noise = noise
         self.rng = rng
         self._sigma = float(np.sqrt(noise.simulated_var_m2))
+        self.theta_heldout = np.zeros((0, robot.n_joints)) if theta_heldout is None else theta_heldout
+        self.y_heldout = robot.chain.forward(self.theta_heldout) if len(self.theta_heldout) else np.zeros((0, 3))
+
+    def evaluate(self, est: Chain) -> dict:
+        """SPEC §6 errors of ``est`` against the truth and on the noise-free held-out set."""
+        return metrics.evaluate(self.robot.chain, est, self.theta_heldout, self.y_heldout)
+
+    def joint_errors(self, est: Chain) -> metrics.JointErrors | None:
+        return metrics.joint_errors(self.robot.chain, est)
 
     def observe(self, theta: np.ndarray) -> np.ndarray | None:
         """Noisy marker position (3,) at configuration ``theta`` (n,); None if the camera cannot see it."""
@@ -71,3 +97,43 @@ class SimulatedWorld:
         if self.robot.camera is not None and not self.robot.camera.visible(y_true):
             return None
         return y_true + noise
+
+
+class DatasetWorld:
+    """Recorded measurements: ``train`` rows to learn from (each used once), ``heldout`` rows to judge.
+
+    Parameters
+    ----------
+    train, heldout : Dataset (see :mod:`bodyschema.datasets`)
+    """
+
+    finite = True
+    metric_columns = DATASET_METRICS
+
+    def __init__(self, train, heldout):
+        self.train, self.heldout = train, heldout
+        self.remaining = list(range(len(train)))
+        self.used: list[int] = []
+
+    def candidates(self) -> np.ndarray:
+        """Configurations (m, n) of the training rows not used yet."""
+        return self.train.theta[self.remaining]
+
+    def take(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Use the ``k``-th remaining training row: its configuration (n,) and measured position (3,)."""
+        row = self.remaining.pop(k)
+        self.used.append(row)
+        return self.train.theta[row], self.train.y[row]
+
+    def evaluate(self, est: Chain) -> dict:
+        """Held-out prediction errors against the measured positions, and the training residual."""
+        errors = metrics.prediction_error_m(est, self.heldout.theta, self.heldout.y)
+        used = np.array(self.used, dtype=int)
+        residual = metrics.prediction_error_m(est, self.train.theta[used], self.train.y[used]) if used.size else None
+        none = {k: None for k in ("orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m")}
+        return {**none, "pred_err_m": float(errors.mean()), "pred_median_m": float(np.median(errors)),
+                "pred_max_m": float(errors.max()),
+                "train_residual_m": None if residual is None else float(residual.mean())}  # fmt: skip
+
+    def joint_errors(self, est: Chain) -> None:
+        return None  # no ground truth on recorded data

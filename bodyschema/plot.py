@@ -61,10 +61,11 @@ def build_all(results_dir: str | Path) -> list[Path]:
                                                   "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
                  "fig6_joints", "make figures")  # fmt: skip
 
-    criteria = [results_dir / name / "metrics.csv" for name in ("criteria",)]
+    criteria = [results_dir / name / "metrics.csv" for name in ("criteria", "criteria_bayesopt")]
     if criteria[0].exists():
-        emit(figures.criteria_figure(_read(criteria[0]), "Design criteria and search methods (RLS, sim noise)"),
-             "criteria", f"bodyschema-plot {criteria[0]} --out {out / 'criteria'}")  # fmt: skip
+        table = pd.concat([_read(c) for c in criteria if c.exists()], ignore_index=True)
+        emit(figures.criteria_figure(table, "Design criteria and search methods (RLS, sim noise, 300 observations)"),
+             "criteria", "make figures")  # fmt: skip
 
     timing_tables = sorted(results_dir.glob("*/timing.csv"))
     if timing_tables:

@@ -164,6 +164,24 @@ def convergence_table(results: str | Path) -> list[str]:
     return rows
 
 
+def criteria_table(results: str | Path) -> list[str]:
+    """Markdown rows: final errors per robot and criterion/search method (median [IQR] over seeds)."""
+    frames = [_load(Path(results), name, "summary") for name in ("criteria", "criteria_bayesopt")]
+    frames = [f for f in frames if f is not None]
+    if not frames:
+        return []
+    summary = pd.concat(frames, ignore_index=True)
+    rows = []
+    for (robot, method), runs in summary.groupby(["robot", "method"], sort=True):
+        cells = []
+        for column, scale, unit in (("final_orient_err_deg", 1, "°"), ("final_loc_err_m", 1e3, " mm"),
+                                    ("final_pred_err_m", 1e3, " mm")):  # fmt: skip
+            q1, med, q3 = np.quantile(runs[column] * scale, [0.25, 0.5, 0.75])
+            cells.append(f"{med:.2f}{unit} [{q1:.2f}, {q3:.2f}]")
+        rows.append(f"| {robot} | {method} | {len(runs)} | {' | '.join(cells)} |")
+    return rows
+
+
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path) -> str:
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
@@ -189,6 +207,13 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "median orientation / location errors.", "",
                   "| preset | method | orientation | location | prediction | final orientation / location |",
                   "|---|---|---|---|---|---|", *table]  # fmt: skip
+    crit = criteria_table(results)
+    if crit:
+        lines += ["", "## Beyond the paper: design criteria", "",
+                  "RLS with each criterion (DIRECT-L, 1000 evaluations), the pool search and Bayesian "
+                  "optimisation, after 300 observations in simulation (median [inter-quartile range]).", "",
+                  "| robot | method | seeds | orientation | location | prediction |", "|---|---|---|---|---|---|",
+                  *crit]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]

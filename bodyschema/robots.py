@@ -23,7 +23,7 @@ import yaml
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, canonicalize
 
-__all__ = ["Robot", "load", "from_yaml", "to_yaml", "perturb", "BUILTIN", "PERTURB_MODES"]
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "from_urdf", "to_urdf", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
 
 _DEG40 = math.radians(40.0)
 
@@ -301,3 +301,17 @@ def prior_variance(n_joints: int, angle_rad: float, length_m: float, mode: str) 
     per_joint = [axis_var] * 3 + [point_var] * 3
     # A floor keeps P positive definite when a setting asks for zero initial error.
     return np.maximum(np.array(per_joint * n_joints + [point_var] * 3), 1e-12)
+
+
+def from_urdf(path, base_link: str, tip_link: str, marker=(0.0, 0.0, 0.0), name: str | None = None) -> Robot:
+    """A robot from a URDF file: the joints from ``base_link`` to ``tip_link`` (see :mod:`bodyschema.urdf`)."""
+    from bodyschema import urdf
+
+    return urdf.from_urdf(path, base_link, tip_link, marker, name)
+
+
+def to_urdf(robot: Robot, path) -> None:
+    """Write ``robot`` as URDF (see :func:`bodyschema.urdf.to_urdf`)."""
+    from bodyschema import urdf
+
+    urdf.to_urdf(robot, path)

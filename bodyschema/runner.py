@@ -19,10 +19,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
-from bodyschema import metrics, robots
+from bodyschema import datasets, diagnostics, metrics, robots, urdf
 from bodyschema.config import ConfigError, RunConfig, build_component
 from bodyschema.estimators import Estimator
-from bodyschema.observations import SimulatedWorld
+from bodyschema.observations import DatasetWorld, SimulatedWorld
 from bodyschema.results import CsvLog, write_atomic
 from bodyschema.selectors import NoVisibleConfiguration, Selector
 
@@ -59,14 +59,6 @@ class RunStreams:
         return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
 
 
-def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig) -> None:
-    if selector.needs_covariance and not estimator.has_covariance:
-        raise ConfigError(
-            f"selector '{cfg.selector['name']}' needs a covariance, which estimator "
-            f"'{cfg.estimator['name']}' does not keep; use estimator=rls or selector=random"
-        )
-
-
 COMPLETE_MARKER = "complete.json"
 
 
@@ -79,10 +71,13 @@ class _Progress:
 
     def show(self, row: dict) -> None:
         if self.enabled:
-            sys.stderr.write(
-                f"\r{self.label}: step {row['step']}/{self.total}  orient {row['orient_err_deg']:.2f} deg"
-                f"  loc {row['loc_err_m'] * 1e3:.1f} mm  pred {row['pred_err_m'] * 1e3:.1f} mm   "
-            )
+            errors = "  ".join(
+                f"{key} {row[key] * scale:.{digits}f} {unit}"
+                for key, scale, digits, unit in (("orient_err_deg", 1, 2, "deg"), ("loc_err_m", 1e3, 1, "mm"),
+                                                 ("pred_err_m", 1e3, 1, "mm"))
+                if row.get(key) is not None
+            )  # fmt: skip
+            sys.stderr.write(f"\r{self.label}: step {row['step']}/{self.total}  {errors}   ")
             sys.stderr.flush()
 
     def close(self) -> None:
@@ -99,39 +94,60 @@ def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
         return False
 
 
+def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig, world) -> None:
+    if selector.needs_covariance and not estimator.has_covariance:
+        raise ConfigError(
+            f"selector '{cfg.selector['name']}' needs a covariance, which estimator "
+            f"'{cfg.estimator['name']}' does not keep; use estimator=rls or selector=random"
+        )
+    if world.finite and not selector.can_choose:
+        raise ConfigError(
+            f"selector '{cfg.selector['name']}' searches the continuous joint box and cannot choose among the "
+            "rows of a recorded data set; use selector=pool or selector=random with world=dataset"
+        )
+
+
+def build_world(cfg: RunConfig, noise, streams: RunStreams):
+    """(world, the robot the learner starts from) for the run's world config."""
+    camera = cfg.camera.build()
+    if cfg.world.name == "sim":
+        truth = cfg.robot.load().with_camera(camera)
+        prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
+        world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
+        return world, truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
+    prior = cfg.robot.load().with_camera(camera)
+    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows)
+    train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
+    if cfg.steps > len(train):
+        raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
+                          f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
+    return DatasetWorld(train, heldout), prior
+
+
 def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     """Run one learning experiment and write its result files into ``out_dir``.
 
     Writes ``metrics.csv`` (one row per evaluated step; step 0 always),
     ``joints.csv`` (per-joint errors and learned axes, long format),
-    ``timing.csv`` (every step), ``model.yaml`` (the learned robot),
+    ``timing.csv`` (every step), ``model.yaml`` and ``model.urdf`` (the learned robot),
     ``summary.csv`` (one row: converged-at steps, final errors; no timings, so it is
-    reproducible like metrics.csv) and, last,
-    the completion marker ``complete.json`` (the config digest) that lets a resumed sweep skip it.
-    Returns the path of ``metrics.csv``.
+    reproducible like metrics.csv), ``diagnostics.json`` (identifiability of the data
+    used) and, last, the completion marker ``complete.json`` (the config digest) that
+    lets a resumed sweep skip it. Returns the path of ``metrics.csv``.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / COMPLETE_MARKER).unlink(missing_ok=True)  # a rerun is incomplete until it finishes
-    camera = cfg.camera.build()
-    truth = cfg.robot.load().with_camera(camera)
     noise = cfg.noise.model()
     streams = RunStreams.from_seed(cfg.seed)
-
-    prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
-    prior_var = robots.prior_variance(truth.n_joints, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
-    learner_robot = truth.with_chain(prior_chain)  # what the learner knows: names, limits, a guess
-    theta_heldout = truth.sample(streams.heldout, cfg.n_heldout)
-    y_heldout = truth.chain.forward(theta_heldout)
-    world = SimulatedWorld(truth, noise, streams.noise)
-
+    world, learner_robot = build_world(cfg, noise, streams)
     estimator: Estimator = build_component(cfg.estimator, "estimator")
     selector: Selector = build_component(cfg.selector, "selector")
-    _check_pair(estimator, selector, cfg)
-    estimator.start(prior_chain, prior_var, noise)
+    _check_pair(estimator, selector, cfg, world)
+    estimator.start(learner_robot.chain, cfg.init.prior_variance(learner_robot.n_joints), noise)
 
     labels = {
-        "robot": truth.name,
+        "robot": learner_robot.name,
         "estimator": cfg.estimator["name"],
         "selector": cfg.selector["name"],
         "noise": cfg.noise.name,
@@ -141,9 +157,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     progress = _Progress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
                          cfg.steps, cfg.progress)  # fmt: skip
     history: list[dict] = []
-    n_observed = 0
+    observed: list[np.ndarray] = []
     with (
-        CsvLog(metrics_path, METRIC_COLUMNS) as metric_log,
+        CsvLog(metrics_path, METRIC_COLUMNS + world.metric_columns) as metric_log,
         CsvLog(out_dir / "joints.csv", JOINT_COLUMNS) as joint_log,
         CsvLog(out_dir / "timing.csv", TIMING_COLUMNS) as timing_log,
     ):
@@ -151,17 +167,18 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         def evaluate(step: int) -> None:
             est = estimator.chain
             cov = estimator.covariance
-            row = {**labels, "step": step, **metrics.evaluate(truth.chain, est, theta_heldout, y_heldout)}
+            row = {**labels, "step": step, **world.evaluate(est)}
             row["trace_p"] = None if cov is None else float(np.trace(cov))
             metric_log.append(row)
             history.append(row)
             progress.show(row)
-            per_joint = metrics.joint_errors(truth.chain, est)
+            per_joint = world.joint_errors(est)
             axes = est.axes / np.linalg.norm(est.axes, axis=1, keepdims=True)
-            for j, name in enumerate(truth.joint_names):
+            for j, name in enumerate(learner_robot.joint_names):
                 joint_log.append({
                     "step": step, "joint": name,
-                    "axis_err_deg": float(per_joint.axis_err_deg[j]), "loc_err_m": float(per_joint.loc_err_m[j]),
+                    "axis_err_deg": None if per_joint is None else float(per_joint.axis_err_deg[j]),
+                    "loc_err_m": None if per_joint is None else float(per_joint.loc_err_m[j]),
                     "axis_x": float(axes[j, 0]), "axis_y": float(axes[j, 1]), "axis_z": float(axes[j, 2]),
                     "point_x": float(est.points[j, 0]), "point_y": float(est.points[j, 1]),
                     "point_z": float(est.points[j, 2]),
@@ -171,19 +188,29 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         evaluate(0)
         for step in range(1, cfg.steps + 1):
             t0 = time.perf_counter()
-            theta = selector.propose(estimator, learner_robot, streams.selector)
-            t1 = time.perf_counter()
-            y = world.observe(theta)
+            if world.finite:
+                k = selector.choose(estimator, learner_robot, world.candidates(), streams.selector)
+                t1 = time.perf_counter()
+                theta, y = world.take(k)
+            else:
+                theta = selector.propose(estimator, learner_robot, streams.selector)
+                t1 = time.perf_counter()
+                y = world.observe(theta)
             if y is not None:  # out of the camera's view: the step passes without an observation
                 estimator.update(theta, y)
-                n_observed += 1
+                observed.append(theta)
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
             if step % cfg.eval_every == 0 or step == cfg.steps:
                 evaluate(step)
     progress.close()
+    final = learner_robot.with_chain(estimator.chain)
+    write_atomic(out_dir / "model.urdf", urdf.to_urdf_text(final))
+    report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
+                                  estimator.covariance, noise.measurement_var_m2)  # fmt: skip
+    write_atomic(out_dir / "diagnostics.json", json.dumps(report, indent=2) + "\n")
     summary = summarise(history, cfg)
-    summary["n_observed"] = n_observed
+    summary["n_observed"] = len(observed)
     with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
         log.append(summary)
     os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
@@ -196,13 +223,18 @@ def summarise(history: list[dict], cfg: RunConfig) -> dict:
     steps = np.array([r["step"] for r in history])
     conv = cfg.converged
     last = history[-1]
+
+    def converged(key: str, threshold: float):
+        values = [r[key] for r in history]
+        return None if any(v is None for v in values) else metrics.converged_at(steps, values, threshold)
+
     return {
         **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
         "init": cfg.init.name,
         "steps": cfg.steps,
-        "converged_at_orient": metrics.converged_at(steps, [r["orient_err_deg"] for r in history], conv.orient_err_deg),
-        "converged_at_loc": metrics.converged_at(steps, [r["loc_err_m"] for r in history], conv.loc_err_m),
-        "converged_at_pred": metrics.converged_at(steps, [r["pred_err_m"] for r in history], conv.pred_err_m),
+        "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
+        "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
+        "converged_at_pred": converged("pred_err_m", conv.pred_err_m),
         "final_orient_err_deg": last["orient_err_deg"],
         "final_axis_err_deg": last["axis_err_deg"],
         "final_loc_err_m": last["loc_err_m"],

@@ -8,6 +8,7 @@ defaults:
   - noise: sim
   - init: sim
   - camera: none
+  - world: sim                   # or world=dataset world.path=data.csv (recorded data)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
   - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster

@@ -14,7 +14,7 @@ from bodyschema.runner import JOINT_COLUMNS, METRIC_COLUMNS, TIMING_COLUMNS, run
 from bodyschema.selectors import Selector
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
-GROUPS = ["robot", "estimator", "selector", "noise", "init", "camera"]
+GROUPS = ["robot", "estimator", "selector", "noise", "init", "camera", "world"]
 OPTIONS = [(g, p.stem) for g in GROUPS for p in sorted((CONF / g).glob("*.yaml"))]
 SCRIPT = str(Path(sys.executable).with_name("bodyschema-run"))
 
@@ -27,8 +27,14 @@ def _compose(*overrides):
 @pytest.mark.parametrize("group, option", OPTIONS, ids=[f"{g}={o}" for g, o in OPTIONS])
 def test_every_group_option_composes_and_instantiates(group, option):
     overrides = [f"{group}={option}"]
+    data = CONF.parent / "tests" / "data"
     if (group, option) == ("robot", "file"):
-        overrides.append(f"robot.path={CONF.parent / 'tests' / 'data' / 'two_link.yaml'}")
+        overrides.append(f"robot.path={data / 'two_link.yaml'}")
+    if (group, option) == ("robot", "urdf"):
+        overrides += [f"robot.path={data / 'two_link.urdf'}", "robot.base_link=base", "robot.tip_link=fore",
+                      "robot.marker=[0.25,0,0]"]  # fmt: skip
+    if (group, option) == ("world", "dataset"):
+        overrides.append("world.path=unused.csv")
     cfg = RunConfig.from_dictconfig(_compose(*overrides))
     assert isinstance(build_component(cfg.estimator, "estimator"), Estimator)
     assert isinstance(build_component(cfg.selector, "selector"), Selector)

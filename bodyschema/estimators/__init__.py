@@ -56,3 +56,45 @@ class Estimator(ABC):
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Predicted marker position, shape (3,) or (m, 3)."""
         return self.chain.forward(theta)
+
+    # Saving and restoring the learned state: every attribute learned from data (trailing ``_``,
+    # and the filter symbols x, P, R, Q) as plain YAML-able data, so a Learner can continue exactly.
+    _STATE_SYMBOLS = ("x", "P", "R", "Q")
+
+    def state(self) -> dict:
+        """The learned state as plain lists and numbers (see :meth:`restore`)."""
+        return {k: _to_plain(v) for k, v in vars(self).items() if k.endswith("_") or k in self._STATE_SYMBOLS}
+
+    def restore(self, state: dict) -> "Estimator":
+        """Set the learned state saved by :meth:`state` (after :meth:`start` with the same prior)."""
+        for key, value in state.items():
+            setattr(self, key, _from_plain(value))
+        return self
+
+
+def _to_plain(value):
+    if isinstance(value, Chain):
+        return {"__chain__": value.params().tolist()}
+    if isinstance(value, NoiseModel):
+        return {"__noise__": [value.measurement_var_m2, value.state_noise_var, value.sensor_var_m2]}
+    if isinstance(value, np.ndarray):
+        return {"__array__": value.tolist()}
+    if isinstance(value, list):
+        return [_to_plain(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def _from_plain(value):
+    from bodyschema.kinematics import chain_from_params
+
+    if isinstance(value, dict) and "__chain__" in value:
+        return chain_from_params(np.array(value["__chain__"]))
+    if isinstance(value, dict) and "__noise__" in value:
+        return NoiseModel(*value["__noise__"])
+    if isinstance(value, dict) and "__array__" in value:
+        return np.array(value["__array__"], dtype=float)
+    if isinstance(value, list):
+        return [_from_plain(v) for v in value]
+    return value

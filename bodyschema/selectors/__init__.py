@@ -27,10 +27,19 @@ class NoVisibleConfiguration(RuntimeError):
 class Selector(ABC):
     #: whether the selector needs the estimator's covariance
     needs_covariance: bool = False
+    #: whether the selector can choose among a finite set of recorded rows (:meth:`choose`)
+    can_choose: bool = False
 
     @abstractmethod
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """Next configuration (n,) radians within ``robot.lower``/``robot.upper``."""
+
+    def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
+        """Index of the next of a finite set of ``candidates`` (m, n), e.g. the rows of a recorded data set."""
+        raise ValueError(
+            f"selector {type(self).__name__} searches the continuous joint box and cannot choose among "
+            "recorded rows; use selector=pool or selector=random"
+        )
 
 
 class ActiveSelector(Selector):

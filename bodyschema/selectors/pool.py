@@ -17,6 +17,8 @@ __all__ = ["PoolSelector"]
 
 
 class PoolSelector(ActiveSelector):
+    can_choose = True
+
     def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, n_candidates: int = 10_000):
         super().__init__(criterion, criterion_params)
         if n_candidates < 1:

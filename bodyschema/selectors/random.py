@@ -15,10 +15,16 @@ __all__ = ["RandomSelector"]
 
 
 class RandomSelector(Selector):
+    can_choose = True
+
     """Uniform in the box; ``max_tries`` batches of 256 draws before giving up under a camera."""
 
     def __init__(self, max_tries: int = 100):
         self.max_tries = max_tries
+
+    def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
+        """A uniformly random candidate: recorded rows are then used in a random order."""
+        return int(rng.integers(len(candidates)))
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         if robot.camera is None:

@@ -1,0 +1,166 @@
+"""Recorded data sets: joint angles and measured marker positions, one row per measurement.
+
+Format: CSV with a header; joint columns ``q1 … qn`` (radians, in chain order) and
+``x, y, z`` (metres, measurement frame); other columns are ignored. Every cell is
+checked: a missing column, a joint count that does not match the prior robot, a
+non-numeric or non-finite value, or units clearly off (|q| > 4π rad, |x|,|y|,|z| >
+100 m) raise a ``ValueError`` naming the file, the line and the column — or, with
+``skip_bad_rows``, drop those rows with a warning that says how many.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from bodyschema.observations import NoiseModel
+from bodyschema.robots import Robot
+
+__all__ = ["Dataset", "read_dataset", "write_dataset", "MAX_ABS_ANGLE_RAD", "MAX_ABS_POSITION_M"]
+
+MAX_ABS_ANGLE_RAD = 4 * math.pi
+MAX_ABS_POSITION_M = 100.0
+
+
+@dataclass(frozen=True, eq=False)
+class Dataset:
+    """Recorded measurements: ``theta`` (m, n) radians, ``y`` (m, 3) metres, and their file lines."""
+
+    theta: np.ndarray
+    y: np.ndarray
+    lines: np.ndarray
+    source: str
+
+    def __len__(self) -> int:
+        return self.theta.shape[0]
+
+    def split(self, test_fraction: float, rng: np.random.Generator) -> tuple["Dataset", "Dataset"]:
+        """(training rows, held-out rows), a random split drawn from ``rng``."""
+        if not 0.0 < test_fraction < 1.0:
+            raise ValueError(f"world.test_fraction must be in (0, 1), got {test_fraction}")
+        order = rng.permutation(len(self))
+        n_test = max(1, int(round(test_fraction * len(self))))
+        if n_test >= len(self):
+            raise ValueError(f"{self.source}: {len(self)} rows leave none for training at test_fraction {test_fraction}")
+        test, train = np.sort(order[:n_test]), np.sort(order[n_test:])
+        return self._subset(train), self._subset(test)
+
+    def _subset(self, rows: np.ndarray) -> "Dataset":
+        return Dataset(self.theta[rows], self.y[rows], self.lines[rows], self.source)
+
+
+def _joint_columns(columns: list[str]) -> list[str]:
+    joints = sorted((c for c in columns if c.startswith("q") and c[1:].isdigit()), key=lambda c: int(c[1:]))
+    return joints
+
+
+def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False) -> Dataset:
+    """Read and validate a recorded data set for a robot of ``n_joints`` joints."""
+    path = Path(path)
+    try:
+        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such data file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: cannot read data file ({exc})") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise ValueError(f"{path}: not a CSV table ({str(exc).strip().splitlines()[0]})") from None
+    columns = [str(c).strip() for c in table.columns]
+    table.columns = columns
+    for column in ("x", "y", "z"):
+        if column not in columns:
+            raise ValueError(f"{path}: missing column '{column}' (header: {', '.join(columns)})")
+    joints = _joint_columns(columns)
+    expected = [f"q{i}" for i in range(1, n_joints + 1)]
+    if joints != expected:
+        found = ", ".join(joints) or "none"
+        raise ValueError(f"{path}: joint columns {found} do not match the prior robot's {n_joints} joints "
+                         f"(expected q1 … q{n_joints})")  # fmt: skip
+    if table.empty:
+        raise ValueError(f"{path}: no data rows")
+    values = {}
+    bad = np.zeros(len(table), dtype=bool)
+    first_problem = None
+    for column in expected + ["x", "y", "z"]:
+        numbers = pd.to_numeric(table[column].str.strip(), errors="coerce").to_numpy(dtype=float)
+        limit = MAX_ABS_ANGLE_RAD if column.startswith("q") else MAX_ABS_POSITION_M
+        problem = ~np.isfinite(numbers) | (np.abs(numbers) > limit)
+        if problem.any() and first_problem is None:
+            row = int(np.flatnonzero(problem)[0])
+            raw = table[column].iloc[row]
+            unit = "rad (|q| must be <= 4π)" if column.startswith("q") else "m (|x|,|y|,|z| must be <= 100 m)"
+            reason = "is not a finite number" if not np.isfinite(numbers[row]) else f"is out of range in {unit}"
+            first_problem = f"{path}: line {row + 2}, column '{column}': value {raw!r} {reason}"
+        bad |= problem
+        values[column] = numbers
+    if bad.any():
+        if not skip_bad_rows:
+            more = f" ({int(bad.sum())} bad rows in all; world.skip_bad_rows=true skips them)" if bad.sum() > 1 else ""
+            raise ValueError(first_problem + more)
+        print(f"warning: {path}: skipped {int(bad.sum())} of {len(table)} rows with bad values "
+              f"(first: {first_problem.split(': ', 1)[1]})", file=sys.stderr)  # fmt: skip
+        if bad.all():
+            raise ValueError(f"{path}: every row has a bad value")
+    keep = ~bad
+    theta = np.column_stack([values[c] for c in expected])[keep]
+    y = np.column_stack([values[c] for c in ("x", "y", "z")])[keep]
+    return Dataset(theta, y, np.flatnonzero(keep) + 2, str(path))
+
+
+def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int, rng: np.random.Generator) -> Dataset:
+    """Simulate ``n_rows`` measurements of ``robot`` (uniform in its box, visible to its camera if any)
+    with the sensor noise of ``noise`` and write them in the recorded format."""
+    sigma = math.sqrt(noise.simulated_var_m2)
+    thetas, ys = [], []
+    while sum(len(t) for t in thetas) < n_rows:
+        theta = robot.sample(rng, n_rows)
+        y_true = robot.chain.forward(theta)
+        seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
+        thetas.append(theta[seen])
+        ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
+    theta, y = np.vstack(thetas)[:n_rows], np.vstack(ys)[:n_rows]
+    table = pd.DataFrame(theta, columns=[f"q{i + 1}" for i in range(robot.n_joints)])
+    table[["x", "y", "z"]] = y
+    table.to_csv(path, index=False, float_format="%.17g")
+    return Dataset(theta, y, np.arange(n_rows) + 2, str(path))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``bodyschema-dataset``: write a simulated data set (and the truth and a perturbed prior) to try the tool."""
+    import argparse
+
+    from bodyschema import robots
+
+    parser = argparse.ArgumentParser(prog="bodyschema-dataset", description=main.__doc__.split(":", 1)[1].strip())
+    parser.add_argument("--robot", default="baltazar", help="a built-in robot name or a YAML robot file")
+    parser.add_argument("--rows", type=int, default=500)
+    parser.add_argument("--sensor-var-m2", type=float, default=1e-4, help="sensor noise variance per coordinate")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="the data CSV to write")
+    parser.add_argument("--truth-out", type=Path, help="also write the true robot (YAML)")
+    parser.add_argument("--prior-out", type=Path, help="also write a perturbed prior robot (YAML)")
+    parser.add_argument("--prior-angle-deg", type=float, default=5.0)
+    parser.add_argument("--prior-length-m", type=float, default=0.02)
+    args = parser.parse_args(argv)
+    try:
+        robot = robots.load(args.robot) if args.robot in robots.BUILTIN else robots.from_yaml(args.robot)
+        if args.rows < 1:
+            raise ValueError(f"--rows must be >= 1, got {args.rows}")
+        rng = np.random.default_rng(args.seed)
+        write_dataset(args.out, robot, NoiseModel(args.sensor_var_m2), args.rows, rng)
+        if args.truth_out:
+            robots.to_yaml(robot, args.truth_out)
+        if args.prior_out:
+            prior = robots.perturb(robot.chain, rng, math.radians(args.prior_angle_deg), args.prior_length_m)
+            robots.to_yaml(robot.with_chain(prior), args.prior_out)
+    except ValueError as exc:
+        print(f"bodyschema-dataset: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    for path in (args.out, args.truth_out, args.prior_out):
+        if path:
+            print(path)

@@ -1,0 +1,83 @@
+"""Identifiability diagnostics of a learned chain from the data it was learned from.
+
+The stacked Jacobian of every configuration used is taken at the final estimate
+and reduced to the 4 n + 3 observable coordinates (each axis and axis point
+only moves across its axis; see :func:`bodyschema.criteria.observable_basis`),
+so a full rank means every observable parameter is determined by the data.
+Observability indices follow Sun & Hollerbach (2008) on the unscaled reduced
+Jacobian with singular values σ_1 ≥ … ≥ σ_r over m measurements:
+O1 = (σ_1⋯σ_r)^(1/r)/√m, O2 = σ_r/σ_1 (inverse condition number), O3 = σ_r,
+O4 = σ_r²/σ_1 (noise amplification index).
+Posterior standard deviations per joint are the largest across-axis deviations
+of its axis (degrees) and its axis point (metres), from the estimator's
+covariance or, without one, from the data's Fisher information.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from bodyschema.criteria import normal_plane_basis, observable_basis
+from bodyschema.kinematics import Chain
+
+__all__ = ["diagnose", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M"]
+
+AXIS_SD_WARN_DEG = 5.0
+POINT_SD_WARN_M = 0.05
+
+
+def _normal_plane_sd(block: np.ndarray, basis: np.ndarray) -> float:
+    projected = basis.T @ block @ basis
+    return float(math.sqrt(max(np.linalg.eigvalsh(projected).max(), 0.0)))
+
+
+def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, covariance: np.ndarray | None,
+             measurement_var_m2: float) -> dict:  # fmt: skip
+    """Diagnostics of ``chain`` learned from configurations ``thetas`` (m, n), as a JSON-ready dict."""
+    n = chain.n_joints
+    warnings: list[str] = []
+    U = observable_basis(chain)
+    thetas = np.asarray(thetas, dtype=float).reshape(-1, n)
+    out: dict = {"n_measurements": int(thetas.shape[0]), "n_observable_parameters": 4 * n + 3}
+    if thetas.shape[0] == 0:
+        out.update(rank=0, condition_number=None, observability={"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0})
+        warnings.append("no measurements: nothing is identified beyond the prior")
+        J = np.zeros((0, U.shape[1]))
+    else:
+        J = chain.param_jacobian(thetas).reshape(-1, chain.n_params) @ U
+        sv = np.linalg.svd(J, compute_uv=False)
+        rank = int(np.linalg.matrix_rank(J))
+        s_max = float(sv[0])
+        s_min = float(sv[U.shape[1] - 1]) if sv.size >= U.shape[1] else 0.0
+        out["rank"] = rank
+        out["condition_number"] = s_max / s_min if s_min > 0 else None
+        full = sv[: U.shape[1]] if sv.size >= U.shape[1] else np.r_[sv, np.zeros(U.shape[1] - sv.size)]
+        o1 = float(np.exp(np.mean(np.log(full))) / math.sqrt(thetas.shape[0])) if s_min > 0 else 0.0
+        out["observability"] = {"O1": o1, "O2": s_min / s_max, "O3": s_min, "O4": s_min**2 / s_max}
+        if rank < U.shape[1]:
+            warnings.append(f"the data determine only {rank} of the {U.shape[1]} observable parameters "
+                            "(rank-deficient Jacobian): more varied configurations are needed")  # fmt: skip
+    if covariance is not None:
+        P = np.asarray(covariance)
+    else:
+        info = J.T @ J / measurement_var_m2
+        P = U @ np.linalg.pinv(info) @ U.T if J.size and out.get("rank") == U.shape[1] else None
+    basis = normal_plane_basis(chain.axes)
+    joints = []
+    for i, name in enumerate(joint_names):
+        entry = {"joint": name, "axis_sd_deg": None, "location_sd_m": None}
+        if P is not None:
+            entry["axis_sd_deg"] = math.degrees(_normal_plane_sd(P[6 * i : 6 * i + 3, 6 * i : 6 * i + 3], basis[i]))
+            entry["location_sd_m"] = _normal_plane_sd(P[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6], basis[i])
+            if entry["axis_sd_deg"] > AXIS_SD_WARN_DEG:
+                warnings.append(f"joint '{name}': axis not identifiable from the data collected "
+                                f"(posterior sd {entry['axis_sd_deg']:.1f} deg > {AXIS_SD_WARN_DEG} deg)")  # fmt: skip
+            if entry["location_sd_m"] > POINT_SD_WARN_M:
+                warnings.append(f"joint '{name}': axis location poorly identified "
+                                f"(posterior sd {entry['location_sd_m'] * 1e3:.0f} mm > {POINT_SD_WARN_M * 1e3:.0f} mm)")  # fmt: skip
+        joints.append(entry)
+    out["joints"] = joints
+    out["warnings"] = warnings
+    return out

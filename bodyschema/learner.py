@@ -1,0 +1,154 @@
+"""The Learner: body-schema learning driven from your own robot loop (ask/tell).
+
+::
+
+    from bodyschema import Learner, robots
+    learner = Learner(robots.from_yaml("prior.yaml"), estimator="rls", selector="direct",
+                      noise_var_m2=1e-4, seed=0)
+    theta = learner.suggest()          # next configuration (n,), within limits (and camera)
+    learner.observe(theta, y)          # one measured marker position (3,)
+    learner.robot, learner.covariance  # current estimate; learner.predict(theta) -> (3,)
+    learner.save("model.yaml")         # Learner.load("model.yaml") continues where it stopped
+
+Estimators and selectors are built from the same config files as ``bodyschema-run``
+(``conf/estimator/NAME.yaml``, ``conf/selector/NAME.yaml``), with ``estimator_params`` /
+``selector_params`` overriding their values; the random stream is the runner's
+selector stream for ``seed``, so the same inputs give the same proposals as a run.
+"""
+
+from __future__ import annotations
+
+import importlib.resources
+from pathlib import Path
+
+import numpy as np
+import yaml
+from omegaconf import OmegaConf
+
+from bodyschema import robots
+from bodyschema.config import ConfigError, build_component
+from bodyschema.estimators import Estimator
+from bodyschema.observations import NoiseModel
+from bodyschema.robots import Robot
+from bodyschema.runner import RunStreams
+from bodyschema.selectors import Selector
+
+__all__ = ["Learner"]
+
+
+def _component(group: str, name: str, params: dict | None):
+    files = importlib.resources.files("bodyschema.conf") / group
+    path = files / f"{name}.yaml"
+    if not path.is_file():
+        options = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".yaml"))
+        raise ConfigError(f"{group} '{name}' is unknown; choose one of {', '.join(options)}")
+    node = OmegaConf.to_container(OmegaConf.merge(OmegaConf.load(str(path)), params or {}))
+    return node, build_component(node, group)
+
+
+class Learner:
+    """Parameters
+    ----------
+    robot : Robot — the prior model (names, limits, camera and a nominal chain)
+    estimator, selector : names of ``conf/estimator/`` and ``conf/selector/`` options
+    noise_var_m2 : measurement variance per coordinate (m²); state_noise_var : σ_Q²
+    prior_var : array (6 n + 3,), optional — prior variances; default from ``init`` (a nominal
+        model a few centimetres off: uniform 5°/3 cm)
+    seed : int — seeds the selector's random stream
+    estimator_params, selector_params : dict — override config values
+    """
+
+    def __init__(self, robot: Robot, estimator: str = "rls", selector: str = "direct", noise_var_m2: float = 1e-4,
+                 state_noise_var: float = 1e-8, prior_var: np.ndarray | None = None, seed: int = 0,
+                 estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal"):  # fmt: skip
+        self.estimator_name, self.selector_name = estimator, selector
+        self.estimator_params, self.selector_params = estimator_params, selector_params
+        self.noise = NoiseModel(noise_var_m2, state_noise_var)
+        self.seed = seed
+        self.init = init
+        _, self.estimator_ = _component("estimator", estimator, estimator_params)
+        _, self.selector_ = _component("selector", selector, selector_params)
+        if self.selector_.needs_covariance and not self.estimator_.has_covariance:
+            raise ConfigError(f"selector '{selector}' needs a covariance, which estimator '{estimator}' does not keep")
+        if prior_var is None:
+            from bodyschema.config import InitConfig
+
+            init_node = OmegaConf.load(str(importlib.resources.files("bodyschema.conf") / "init" / f"{init}.yaml"))
+            prior_var = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(InitConfig), init_node)).prior_variance(
+                robot.n_joints
+            )
+        self.prior_robot_ = robot
+        self.estimator_.start(robot.chain, np.asarray(prior_var, dtype=float), self.noise)
+        self.rng_ = RunStreams.from_seed(seed).selector
+        self.n_observations_ = 0
+
+    @property
+    def estimator(self) -> Estimator:
+        return self.estimator_
+
+    @property
+    def selector(self) -> Selector:
+        return self.selector_
+
+    @property
+    def robot(self) -> Robot:
+        """The prior robot with the current estimate of the chain."""
+        return self.prior_robot_.with_chain(self.estimator_.chain)
+
+    @property
+    def covariance(self) -> np.ndarray | None:
+        return self.estimator_.covariance
+
+    def suggest(self) -> np.ndarray:
+        """The next configuration to measure, (n,) radians."""
+        return self.selector_.propose(self.estimator_, self.robot, self.rng_)
+
+    def choose(self, candidates: np.ndarray) -> int:
+        """Index of the best of ``candidates`` (m, n), e.g. the configurations a planner can reach."""
+        return self.selector_.choose(self.estimator_, self.robot, np.asarray(candidates, dtype=float), self.rng_)
+
+    def observe(self, theta: np.ndarray, y: np.ndarray) -> "Learner":
+        """Learn from one measurement: configuration (n,) radians, marker position (3,) metres."""
+        theta, y = np.asarray(theta, dtype=float), np.asarray(y, dtype=float)
+        if theta.shape != (self.prior_robot_.n_joints,) or y.shape != (3,):
+            raise ValueError(f"observe takes theta ({self.prior_robot_.n_joints},) and y (3,), "
+                             f"got {theta.shape} and {y.shape}")  # fmt: skip
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(y))):
+            raise ValueError("observe: theta and y must be finite")
+        self.estimator_.update(theta, y)
+        self.n_observations_ += 1
+        return self
+
+    def predict(self, theta: np.ndarray) -> np.ndarray:
+        return self.estimator_.predict(theta)
+
+    def save(self, path: str | Path) -> None:
+        """The learned robot (YAML robot format) plus a ``learner:`` section to continue from."""
+        doc = yaml.safe_load(robots.to_yaml_text(self.robot))
+        doc["learner"] = {
+            "estimator": self.estimator_name, "selector": self.selector_name,
+            "estimator_params": self.estimator_params or {}, "selector_params": self.selector_params or {},
+            "noise_var_m2": self.noise.measurement_var_m2, "state_noise_var": self.noise.state_noise_var,
+            "seed": self.seed, "init": self.init, "n_observations": self.n_observations_,
+            "prior": yaml.safe_load(robots.to_yaml_text(self.prior_robot_)),
+            "estimator_state": self.estimator_.state(),
+            "rng_state": self.rng_.bit_generator.state,
+        }  # fmt: skip
+        Path(path).write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Learner":
+        """A learner saved with :meth:`save`, ready to continue."""
+        path = Path(path)
+        doc = yaml.safe_load(path.read_text())
+        if not isinstance(doc, dict) or "learner" not in doc:
+            raise ValueError(f"{path}: no 'learner' section; it was not written by Learner.save")
+        state = doc["learner"]
+        prior = robots.robot_from_dict(state["prior"], f"{path} (learner.prior)")
+        learner = cls(prior, state["estimator"], state["selector"], state["noise_var_m2"], state["state_noise_var"],
+                      seed=state["seed"], estimator_params=state["estimator_params"] or None,
+                      selector_params=state["selector_params"] or None, init=state["init"])  # fmt: skip
+        learner.estimator_.restore(state["estimator_state"])
+        learner.rng_.bit_generator.state = state["rng_state"]
+        learner.n_observations_ = state["n_observations"]
+        return learner

@@ -1,0 +1,7 @@
+# @package _global_
+# Simulation: the robot config is the truth; the learner starts from it perturbed by init.
+world:
+  name: sim
+  path: null
+  test_fraction: 0.2
+  skip_bad_rows: false
