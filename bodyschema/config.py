@@ -231,3 +231,72 @@ def build_component(node: dict, kind: str, **kwargs):
     except Exception as exc:  # Hydra wraps import and argument errors alike
         cause = exc.__cause__ or exc
         raise ConfigError(f"{kind} '{node.get('name')}': cannot build {node['_target_']}: {cause}") from None
+
+
+def check_group_choices(args: list[str]) -> None:
+    """Refuse an unknown option of a config group on the command line, sweeps included.
+
+    Hydra would stop with a multi-line message and exit code 1 while composing; this names the
+    group, the value and the choices in one line first. The choices come from Hydra's own config
+    loader, so launcher plugins (joblib, submitit, ray) are listed when installed.
+    """
+    from hydra import initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import OverrideParseException
+
+    candidates = [a for a in args if "=" in a and not a.startswith("-")]
+    try:
+        overrides = OverridesParser.create().parse_overrides(candidates)
+    except OverrideParseException as exc:
+        raise ConfigError(f"cannot parse the command line: {str(exc).splitlines()[0]}") from None
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        loader = GlobalHydra.instance().config_loader()
+
+        def groups(parent: str = "") -> set[str]:
+            found = set()
+            for name in loader.list_groups(parent):
+                path = f"{parent}/{name}" if parent else name
+                found |= {path} | groups(path)
+            return found
+
+        known = groups()
+        for override in overrides:
+            group = override.key_or_group
+            if override.is_delete() or group not in known:
+                continue
+            options = loader.get_group_options(group)
+            values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [
+                override.get_value_element_as_str()]  # fmt: skip
+            for value in values:
+                if value not in options and value != "null":
+                    raise ConfigError(f"{group}={value}: no such {group}; choose one of {', '.join(options)}")
+        # Compose every sweep value once (the other sweeps at their first value), so that any other
+        # composition error, e.g. a key the chosen selector does not have, is one line too.
+        from hydra import compose
+
+        kept = [(o, t) for o, t in zip(overrides, candidates) if not o.key_or_group.startswith("hydra")]
+        first = {
+            i: f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}" if o.is_sweep_override() else t
+            for i, (o, t) in enumerate(kept)
+        }
+        variants = [list(first.values())]
+        for i, (o, _) in enumerate(kept):
+            if o.is_sweep_override():
+                for value in list(o.sweep_string_iterator())[1:]:
+                    variants.append([*first.values()][:i] + [f"{o.get_key_element()}={value}"] + [*first.values()][i + 1 :])
+        for variant in variants:
+            try:
+                compose(config_name="config", overrides=variant)
+            except Exception as exc:  # Hydra's composition errors have no common base class
+                text = f"{exc}\n{exc.__cause__ or ''}"
+                lines = [line.strip() for line in text.splitlines() if line.strip()]
+                detail = next((line for line in lines[1:] if line.startswith(("Key", "Could not find"))), "")
+                raise ConfigError(" ".join(filter(None, [lines[0] if lines else repr(exc), detail]))) from None
+
+
+def check_positive_int(value, key: str) -> int:
+    """``value`` as an int if it is a positive integer, else a ConfigError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+    return value

@@ -173,10 +173,24 @@ def _number(value, where: str) -> float:
     return out
 
 
-def _vector(value, where: str) -> list[float]:
+MAX_ABS_LENGTH_M = 100.0  # beyond this a length is surely in the wrong unit (mm for m)
+MAX_ABS_ANGLE_RAD = 4 * math.pi  # beyond this a limit is surely in degrees
+
+
+def _vector(value, where: str, max_abs: float | None = None) -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise ValueError(f"{where}: expected a list of 3 numbers, got {value!r}")
-    return [_number(v, where) for v in value]
+    out = [_number(v, where) for v in value]
+    if max_abs is not None and max(abs(v) for v in out) > max_abs:
+        raise ValueError(f"{where}: {value!r} is beyond ±{max_abs:g} m; lengths are in metres")
+    return out
+
+
+def _angle(value, where: str) -> float:
+    out = _number(value, where)
+    if abs(out) > MAX_ABS_ANGLE_RAD:
+        raise ValueError(f"{where}: {value!r} is beyond ±4π; angles are in radians")
+    return out
 
 
 def from_yaml(path: str | Path) -> Robot:
@@ -218,18 +232,18 @@ def robot_from_dict(doc, source: str, default_name: str = "robot") -> Robot:
         axis = _vector(joint["axis"], f"{source}: {label}: key 'axis'")
         if math.hypot(*axis) == 0.0:
             raise ValueError(f"{source}: {label}: key 'axis' has zero length")
-        lo = _number(joint["lower"], f"{source}: {label}: key 'lower'")
-        hi = _number(joint["upper"], f"{source}: {label}: key 'upper'")
+        lo = _angle(joint["lower"], f"{source}: {label}: key 'lower'")
+        hi = _angle(joint["upper"], f"{source}: {label}: key 'upper'")
         if lo > hi:
             raise ValueError(f"{source}: {label}: key 'lower' ({lo}) is greater than 'upper' ({hi})")
         names.append(joint["name"])
         axes.append(axis)
-        points.append(_vector(joint["point"], f"{source}: {label}: key 'point'"))
+        points.append(_vector(joint["point"], f"{source}: {label}: key 'point'", MAX_ABS_LENGTH_M))
         lower.append(lo)
         upper.append(hi)
     if len(set(names)) != len(names):
         raise ValueError(f"{source}: joint names are not unique")
-    marker = _vector(doc["marker"], f"{source}: key 'marker'")
+    marker = _vector(doc["marker"], f"{source}: key 'marker'", MAX_ABS_LENGTH_M)
     n = len(names)
     home = [0.0] * n
     if "home" in doc:

@@ -20,8 +20,8 @@ from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
 from bodyschema import datasets, diagnostics, metrics, robots, urdf
-from bodyschema.config import ConfigError, RunConfig, build_component
-from bodyschema.estimators import Estimator
+from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
+from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
 from bodyschema.results import CsvLog, write_atomic
 from bodyschema.selectors import NoVisibleConfiguration, Selector
@@ -31,6 +31,7 @@ __all__ = ["run", "main", "summarise", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMIN
 METRIC_COLUMNS = (
     "robot", "estimator", "selector", "noise", "seed", "step",
     "orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m", "pred_err_m", "trace_p",
+    "n_repairs", "n_rejected",
 )  # fmt: skip
 JOINT_COLUMNS = (
     "step", "joint", "axis_err_deg", "loc_err_m",
@@ -107,15 +108,27 @@ def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig, world)
         )
 
 
+def _check_camera_sees_something(robot: robots.Robot, name: str) -> None:
+    """A camera that sees none of 2,000 configurations (seeded, not the run's streams) is a config error."""
+    if robot.camera is None:
+        return
+    sample = robot.sample(np.random.default_rng(0), 2000)
+    if not robot.camera.visible(robot.chain.forward(sample)).any():
+        raise ConfigError(f"camera '{name}' sees the marker in none of 2000 sampled configurations of robot "
+                          f"'{robot.name}'; check camera.position, camera.direction and camera.half_angle_deg")  # fmt: skip
+
+
 def build_world(cfg: RunConfig, noise, streams: RunStreams):
     """(world, the robot the learner starts from) for the run's world config."""
     camera = cfg.camera.build()
     if cfg.world.name == "sim":
         truth = cfg.robot.load().with_camera(camera)
+        _check_camera_sees_something(truth, cfg.camera.name)
         prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
         world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
         return world, truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
     prior = cfg.robot.load().with_camera(camera)
+    _check_camera_sees_something(prior, cfg.camera.name)
     data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows)
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
     if cfg.steps > len(train):
@@ -169,6 +182,10 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             cov = estimator.covariance
             row = {**labels, "step": step, **world.evaluate(est)}
             row["trace_p"] = None if cov is None else float(np.trace(cov))
+            bad = [k for k, v in row.items() if isinstance(v, float) and not np.isfinite(v)]
+            if bad:  # never write NaN metrics silently
+                raise NumericalError(f"metric {', '.join(bad)} is not finite at step {step}")
+            row.update(n_repairs=estimator.n_repairs_, n_rejected=estimator.n_rejected_)
             metric_log.append(row)
             history.append(row)
             progress.show(row)
@@ -254,11 +271,26 @@ def main(cfg: DictConfig) -> None:
         # One BLAS thread: parallel jobs share the cores, and the matrices here are small.
         with threadpool_limits(limits=1):
             path = run(run_cfg, out_dir)
-    except (ValueError, NoVisibleConfiguration) as exc:  # config, files, camera: one line, exit code 2
+    except (ValueError, NoVisibleConfiguration, NumericalError) as exc:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        # config, files, camera: one line, exit code 2; a filter that cannot be repaired: exit code 3
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
-        sys.exit(2)
+        sys.exit(3 if isinstance(exc, NumericalError) else 2)
     print(path)
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The ``bodyschema-run`` console script: check the config group choices, then run Hydra."""
+    try:
+        check_group_choices(sys.argv[1:])
+    except ConfigError as exc:
+        if os.environ.get("HYDRA_FULL_ERROR") == "1":
+            raise
+        print(f"bodyschema-run: error: {exc}", file=sys.stderr)
+        sys.exit(2)
     main()
+
+
+if __name__ == "__main__":
+    cli()

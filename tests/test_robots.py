@@ -76,6 +76,9 @@ def _valid():
         (lambda d: d["joints"][1].__setitem__("lower", 1.0), "joint 'elbow': key 'lower' \\(1.0\\) is greater"),
         (lambda d: d["joints"][0].__setitem__("upper", "wide"), "joint 'shoulder': key 'upper': expected a number"),
         (lambda d: d.__setitem__("marker", [0, "x", 0]), "key 'marker': expected a number"),
+        (lambda d: d.__setitem__("marker", [300, 0, -300]), "key 'marker': .* is beyond ±100 m; lengths are in metres"),
+        (lambda d: d["joints"][0].__setitem__("upper", 90), "joint 'shoulder': key 'upper': 90 is beyond ±4π"),
+        (lambda d: d["joints"][1].__setitem__("point", [0, float("nan"), 0]), "joint 'elbow': key 'point': value nan"),
     ],
 )
 def test_invalid_yaml_names_file_joint_and_key(tmp_path, corrupt, message):

@@ -7,14 +7,13 @@ tr(H_ref P H_refᵀ), averaged over the workspace. The reference set is drawn on
 
 import numpy as np
 
+from bodyschema.config import check_positive_int
 from bodyschema.criteria import Criterion
 
 
 class VOptimal(Criterion):
     def __init__(self, n_reference: int = 100):
-        if n_reference < 1:
-            raise ValueError(f"criterion n_reference must be >= 1, got {n_reference}")
-        self.n_reference = n_reference
+        self.n_reference = check_positive_int(n_reference, "criterion n_reference")
 
     def weight(self, chain, robot, rng):
         if getattr(self, "reference_", None) is None or self.reference_.shape[1] != robot.n_joints:

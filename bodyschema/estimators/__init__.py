@@ -21,14 +21,58 @@ import numpy as np
 from bodyschema.kinematics import Chain
 from bodyschema.observations import NoiseModel
 
-__all__ = ["Estimator"]
+__all__ = ["Estimator", "NumericalError", "repair_covariance", "EIGEN_FLOOR"]
+
+#: relative floor of the covariance eigenvalues after a repair (times the largest eigenvalue)
+EIGEN_FLOOR = 1e-12
+
+
+class NumericalError(RuntimeError):
+    """The estimate cannot be repaired (it became non-finite); the run must stop."""
+
+
+def repair_covariance(P: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(P, repaired): P itself if symmetric positive definite, else symmetrised with its
+    eigenvalues floored at ``EIGEN_FLOOR`` × the largest (at least 1e-300).
+
+    The Cholesky factorisation is the cheap definiteness test on every update; the eigen-
+    decomposition only runs when it fails.
+    """
+    if not np.all(np.isfinite(P)):
+        raise NumericalError("the covariance has non-finite entries")
+    sym = 0.5 * (P + P.T)
+    try:
+        np.linalg.cholesky(sym)
+        return sym, False
+    except np.linalg.LinAlgError:
+        values, vectors = np.linalg.eigh(sym)
+        floor = max(EIGEN_FLOOR * float(values.max()), 1e-300)
+        fixed = (vectors * np.maximum(values, floor)) @ vectors.T
+        return 0.5 * (fixed + fixed.T), True
 
 
 class Estimator(ABC):
-    """Base class: learned state ends in ``_`` and exists after :meth:`start`."""
+    """Base class: learned state ends in ``_`` and exists after :meth:`start`.
+
+    Health counters (reported in metrics.csv): ``n_repairs_`` covariance repairs and
+    ``n_rejected_`` observations skipped because they (or the prediction) were not finite.
+    """
 
     #: whether :attr:`covariance` is available (active selectors need it)
     has_covariance: bool = False
+    n_repairs_: int = 0
+    n_rejected_: int = 0
+
+    def _finite_observation(self, y: np.ndarray, *predicted: np.ndarray) -> bool:
+        """Count and refuse an observation whose innovation would not be finite."""
+        if np.all(np.isfinite(y)) and all(np.all(np.isfinite(a)) for a in predicted):
+            return True
+        self.n_rejected_ += 1
+        return False
+
+    def _check_estimate(self, x: np.ndarray) -> None:
+        if not np.all(np.isfinite(x)):
+            raise NumericalError(f"estimator {type(self).__name__}: the estimate became non-finite")
 
     @abstractmethod
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "Estimator":

@@ -10,10 +10,12 @@ The covariance is the Gauss–Newton approximation at the solution,
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import numpy as np
 from scipy.optimize import least_squares
 
-from bodyschema.estimators import Estimator
+from bodyschema.estimators import Estimator, repair_covariance
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
@@ -26,10 +28,8 @@ class BatchMAP(Estimator):
     has_covariance = True
 
     def __init__(self, refit_every: int = 10, max_nfev: int = 50, tol: float = 1e-10):
-        if refit_every < 1:
-            raise ValueError(f"estimator.refit_every must be >= 1, got {refit_every}")
-        self.refit_every = refit_every
-        self.max_nfev = max_nfev
+        self.refit_every = check_positive_int(refit_every, "estimator.refit_every")
+        self.max_nfev = check_positive_int(max_nfev, "estimator.max_nfev")
         self.tol = tol
 
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "BatchMAP":
@@ -58,14 +58,18 @@ class BatchMAP(Estimator):
         sigma = np.sqrt(self.noise_.measurement_var_m2)
         res = least_squares(self._residuals, self.x_, jac=self._jacobian, args=(thetas, ys, sigma), method="lm",
                             xtol=self.tol, ftol=self.tol, gtol=self.tol, max_nfev=self.max_nfev)  # fmt: skip
+        self._check_estimate(res.x)
         self.x_ = res.x
         J = res.jac
-        self.P_ = np.linalg.inv(J.T @ J)  # Gauss-Newton covariance of the whitened problem
-        self.P_ = 0.5 * (self.P_ + self.P_.T)
+        # Gauss-Newton covariance of the whitened problem (the prior rows keep JᵀJ invertible)
+        self.P_, repaired = repair_covariance(np.linalg.inv(J.T @ J))
+        self.n_repairs_ += repaired
         self.n_fits_ += 1
         return self
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> "BatchMAP":
+        if not self._finite_observation(np.asarray(y, dtype=float)):
+            return self
         self.thetas_.append(np.asarray(theta, dtype=float))
         self.ys_.append(np.asarray(y, dtype=float))
         if len(self.ys_) % self.refit_every == 0:

@@ -19,6 +19,8 @@ The gradients come from the twist Jacobian by the chain rule (∂ŷ/∂l_j = Σ_
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import numpy as np
 
 from bodyschema.estimators import Estimator
@@ -59,12 +61,10 @@ class Hersch(Estimator):
                            ("outlier_m", outlier_m)):  # fmt: skip
             if not value > 0:
                 raise ValueError(f"estimator.{key} must be > 0, got {value}")
-        if repeats < 1:
-            raise ValueError(f"estimator.repeats must be >= 1, got {repeats}")
         self.step_length_m = step_length_m
         self.step_angle_rad = step_angle_rad
         self.outlier_m = outlier_m
-        self.repeats = repeats
+        self.repeats = check_positive_int(repeats, "estimator.repeats")
 
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "Hersch":
         self.noise_ = noise
@@ -74,6 +74,8 @@ class Hersch(Estimator):
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> "Hersch":
         n = self.axes_.shape[0]
+        if not self._finite_observation(y):
+            return self
         for _ in range(self.repeats):
             y_pred, H = forward_and_jacobian(chain_from_links(self.axes_, self.links_), theta)
             e = y - y_pred
@@ -92,6 +94,7 @@ class Hersch(Estimator):
             if norm_a > 0:
                 axes = self.axes_ + self.step_angle_rad * grad_w / norm_a
                 self.axes_ = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+        self._check_estimate(np.r_[self.axes_.ravel(), self.links_.ravel()])
         return self
 
     @property

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.estimators import Estimator
+from bodyschema.estimators import Estimator, repair_covariance
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
@@ -79,9 +79,15 @@ class RLS(Estimator):
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> "RLS":
         y_pred, H = forward_and_jacobian(self.chain_, theta)
-        self.x, self.P, self.y, self.S, self.K = rls_update(self.x, self.P, y, y_pred, H, self.R)
+        if not self._finite_observation(y, y_pred, H):
+            return self
+        x, P, self.y, self.S, self.K = rls_update(self.x, self.P, y, y_pred, H, self.R)
+        self._check_estimate(x)
         if self.Q:
-            self.P[np.diag_indices_from(self.P)] += self.Q
+            P[np.diag_indices_from(P)] += self.Q
+        self.P, repaired = repair_covariance(P)
+        self.n_repairs_ += repaired
+        self.x = x
         chain = chain_from_params(self.x)
         self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
         self.x = self.chain_.params()

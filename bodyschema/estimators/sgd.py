@@ -33,9 +33,12 @@ class SGD(Estimator):
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> "SGD":
         y_pred, H = forward_and_jacobian(self.chain_, theta)
+        if not self._finite_observation(y, y_pred, H):
+            return self
         e = y - y_pred
         if np.linalg.norm(e) <= self.outlier_m:
             x = self.chain_.params() + self.learning_rate * (H.T @ e)
+            self._check_estimate(x)
             self.chain_ = canonicalize(chain_from_params(x), self.reference_)
         return self
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.estimators import Estimator
+from bodyschema.estimators import Estimator, repair_covariance
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_many
 from bodyschema.observations import NoiseModel
 
@@ -78,11 +78,17 @@ class UKF(Estimator):
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> "UKF":
         theta = np.asarray(theta, dtype=float)
-        self.x, self.P, self.y, self.S, self.K = ukf_update(
+        if not self._finite_observation(y):
+            return self
+        x, P, self.y, self.S, self.K = ukf_update(
             self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_
         )
+        self._check_estimate(x)
         if self.Q:
-            self.P[np.diag_indices_from(self.P)] += self.Q
+            P[np.diag_indices_from(P)] += self.Q
+        self.P, repaired = repair_covariance(P)
+        self.n_repairs_ += repaired
+        self.x = x
         self.chain_ = canonicalize(chain_from_params(self.x), self.reference_)
         self.x = self.chain_.params()
         return self

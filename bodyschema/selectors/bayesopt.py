@@ -8,6 +8,8 @@ are refitted every ``refit_every`` points and warm-started between selections.
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import numpy as np
 from scipy.stats import qmc
 
@@ -31,12 +33,12 @@ class BayesOptSelector(ActiveSelector):
         refit_every: int = 10,
     ):
         super().__init__(criterion, criterion_params)
-        if not 1 <= n_initial <= max_evals:
-            raise ValueError(f"selector needs 1 <= n_initial <= max_evals, got {n_initial}, {max_evals}")
-        self.max_evals = max_evals
-        self.n_initial = n_initial
-        self.ei_max_evals = ei_max_evals
-        self.refit_every = refit_every
+        self.max_evals = check_positive_int(max_evals, "selector.max_evals")
+        self.n_initial = check_positive_int(n_initial, "selector.n_initial")
+        self.ei_max_evals = check_positive_int(ei_max_evals, "selector.ei_max_evals")
+        self.refit_every = check_positive_int(refit_every, "selector.refit_every")
+        if n_initial > max_evals:
+            raise ValueError(f"selector.n_initial ({n_initial}) must not exceed selector.max_evals ({max_evals})")
         self.gp_ = GaussianProcess()
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:

@@ -8,6 +8,8 @@ internal buffer (copied before use), and a non-finite objective aborts nlopt 2.1
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import nlopt
 import numpy as np
 
@@ -73,9 +75,7 @@ class DirectSelector(ActiveSelector):
         super().__init__(criterion, criterion_params)
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-        if max_evals < 1:
-            raise ValueError(f"selector.max_evals must be a positive integer, got {max_evals}")
-        self.max_evals = max_evals
+        self.max_evals = check_positive_int(max_evals, "selector.max_evals")
         self.algorithm = algorithm
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:

@@ -7,6 +7,8 @@ from the run's random stream; on recorded data it is the rows not yet used
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import numpy as np
 
 from bodyschema.estimators import Estimator
@@ -21,9 +23,7 @@ class PoolSelector(ActiveSelector):
 
     def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, n_candidates: int = 10_000):
         super().__init__(criterion, criterion_params)
-        if n_candidates < 1:
-            raise ValueError(f"selector.n_candidates must be >= 1, got {n_candidates}")
-        self.n_candidates = n_candidates
+        self.n_candidates = check_positive_int(n_candidates, "selector.n_candidates")
 
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """Index of the best of ``candidates`` (m, n); invisible candidates are never chosen."""

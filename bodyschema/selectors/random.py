@@ -5,6 +5,8 @@ With a camera, configurations whose predicted marker it cannot see are rejected.
 
 from __future__ import annotations
 
+from bodyschema.config import check_positive_int
+
 import numpy as np
 
 from bodyschema.estimators import Estimator
@@ -20,7 +22,7 @@ class RandomSelector(Selector):
     """Uniform in the box; ``max_tries`` batches of 256 draws before giving up under a camera."""
 
     def __init__(self, max_tries: int = 100):
-        self.max_tries = max_tries
+        self.max_tries = check_positive_int(max_tries, "selector.max_tries")
 
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """A uniformly random candidate: recorded rows are then used in a random order."""
