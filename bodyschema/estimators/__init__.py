@@ -18,10 +18,10 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from bodyschema.kinematics import Chain
+from bodyschema.kinematics import Chain, canonicalize, chain_from_params
 from bodyschema.observations import NoiseModel
 
-__all__ = ["Estimator", "NumericalError", "repair_covariance", "EIGEN_FLOOR"]
+__all__ = ["Estimator", "ParameterFilter", "NumericalError", "repair_covariance", "EIGEN_FLOOR"]
 
 #: relative floor of the covariance eigenvalues after a repair (times the largest eigenvalue)
 EIGEN_FLOOR = 1e-12
@@ -116,6 +116,62 @@ class Estimator(ABC):
         return self
 
 
+class ParameterFilter(Estimator):
+    """A Gaussian filter on the flat chain parameters with no dynamics (RLS/EKF, UKF).
+
+    Subclasses provide only the measurement update; this class keeps the filterpy-named state
+    (``x``, ``P``, ``R``, ``Q``, last ``y``, ``S``, ``K``), adds the stabilising noise Q = σ_Q² I
+    after every update, checks and repairs the covariance, and canonicalises the estimate
+    (unit axes, axis points nearest the prior's) so the unobservable directions never drift.
+    """
+
+    has_covariance = True
+    canonical: bool = True
+
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "ParameterFilter":
+        prior_var = np.asarray(prior_var, dtype=float)
+        if prior_var.shape != (prior.n_params,):
+            raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
+        self.noise_ = noise
+        self.reference_ = np.array(prior.points)
+        self.chain_ = canonicalize(prior, self.reference_) if self.canonical else prior
+        self.x = self.chain_.params()
+        self.P = np.diag(prior_var)
+        self.R = noise.measurement_var_m2 * np.eye(3)
+        self.Q = noise.state_noise_var
+        self.K = self.y = self.S = None
+        self.n_updates_ = 0
+        return self
+
+    @abstractmethod
+    def measurement_update(self, theta: np.ndarray, y: np.ndarray):
+        """(x_post, P_post, innovation, S, K) for one observation, or None to reject it."""
+
+    def update(self, theta: np.ndarray, y: np.ndarray) -> "ParameterFilter":
+        result = self.measurement_update(np.asarray(theta, dtype=float), y)
+        if result is None:
+            return self
+        x, P, self.y, self.S, self.K = result
+        self._check_estimate(x)
+        if self.Q:
+            P[np.diag_indices_from(P)] += self.Q
+        self.P, repaired = repair_covariance(P)
+        self.n_repairs_ += repaired
+        chain = chain_from_params(x)
+        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
+        self.x = self.chain_.params()
+        self.n_updates_ += 1
+        return self
+
+    @property
+    def chain(self) -> Chain:
+        return self.chain_
+
+    @property
+    def covariance(self) -> np.ndarray:
+        return self.P
+
+
 def _to_plain(value):
     if isinstance(value, Chain):
         return {"__chain__": value.params().tolist()}
@@ -131,8 +187,6 @@ def _to_plain(value):
 
 
 def _from_plain(value):
-    from bodyschema.kinematics import chain_from_params
-
     if isinstance(value, dict) and "__chain__" in value:
         return chain_from_params(np.array(value["__chain__"]))
     if isinstance(value, dict) and "__noise__" in value:

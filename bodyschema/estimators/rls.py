@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.estimators import Estimator, repair_covariance
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
-from bodyschema.observations import NoiseModel
+from bodyschema.estimators import ParameterFilter
+from bodyschema.kinematics import forward_and_jacobian
 
 __all__ = ["RLS", "rls_update"]
 
@@ -42,7 +41,7 @@ def rls_update(
     return x_post, P_post, innovation, S, K
 
 
-class RLS(Estimator):
+class RLS(ParameterFilter):
     """Extended-Kalman-style recursive least squares on the twist parameters.
 
     Parameters
@@ -57,47 +56,11 @@ class RLS(Estimator):
     K : (p, 3) last gain; y : (3,) last innovation; S : (3, 3) last innovation covariance.
     """
 
-    has_covariance = True
-
     def __init__(self, canonical: bool = True):
         self.canonical = canonical
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "RLS":
-        prior_var = np.asarray(prior_var, dtype=float)
-        if prior_var.shape != (prior.n_params,):
-            raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
-        self.noise_ = noise
-        self.reference_ = np.array(prior.points)
-        self.chain_ = canonicalize(prior, self.reference_) if self.canonical else prior
-        self.x = self.chain_.params()
-        self.P = np.diag(prior_var)
-        self.R = noise.measurement_var_m2 * np.eye(3)
-        self.Q = noise.state_noise_var
-        self.K = self.y = self.S = None
-        self.n_updates_ = 0
-        return self
-
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "RLS":
+    def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         y_pred, H = forward_and_jacobian(self.chain_, theta)
         if not self._finite_observation(y, y_pred, H):
-            return self
-        x, P, self.y, self.S, self.K = rls_update(self.x, self.P, y, y_pred, H, self.R)
-        self._check_estimate(x)
-        if self.Q:
-            P[np.diag_indices_from(P)] += self.Q
-        self.P, repaired = repair_covariance(P)
-        self.n_repairs_ += repaired
-        self.x = x
-        chain = chain_from_params(self.x)
-        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
-        self.x = self.chain_.params()
-        self.n_updates_ += 1
-        return self
-
-    @property
-    def chain(self) -> Chain:
-        return self.chain_
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self.P
+            return None
+        return rls_update(self.x, self.P, y, y_pred, H, self.R)

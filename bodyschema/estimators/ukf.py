@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.estimators import Estimator, repair_covariance
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_many
-from bodyschema.observations import NoiseModel
+from bodyschema.estimators import ParameterFilter
+from bodyschema.kinematics import forward_many
 
 __all__ = ["UKF", "sigma_weights", "ukf_update"]
 
@@ -49,54 +48,26 @@ def ukf_update(x, P, y, h, R, lam, wm, wc):
     return x_post, 0.5 * (P_post + P_post.T), innovation, S, K
 
 
-class UKF(Estimator):
+class UKF(ParameterFilter):
     """Parameters: ``alpha``, ``beta``, ``kappa`` of the scaled unscented transform.
 
     The defaults (α = 1, β = 0, κ = 0) give λ = 0: equal positive weights 1/(2p)
     and no central point, which keeps P⁺ positive semi-definite.
     """
 
-    has_covariance = True
-
     def __init__(self, alpha: float = 1.0, beta: float = 0.0, kappa: float = 0.0):
         self.alpha = alpha
         self.beta = beta
         self.kappa = kappa
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "UKF":
-        self.noise_ = noise
-        self.reference_ = np.array(prior.points)
-        self.chain_ = canonicalize(prior, self.reference_)
-        self.x = self.chain_.params()
-        self.P = np.diag(np.asarray(prior_var, dtype=float))
-        self.R = noise.measurement_var_m2 * np.eye(3)
-        self.Q = noise.state_noise_var
+    def start(self, prior, prior_var, noise) -> "UKF":
+        super().start(prior, prior_var, noise)
         self.lam_, self.wm_, self.wc_ = sigma_weights(self.x.size, self.alpha, self.beta, self.kappa)
         if not self.x.size + self.lam_ > 0:
             raise ValueError(f"estimator: p + lambda must be > 0, got {self.x.size + self.lam_}")
         return self
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "UKF":
-        theta = np.asarray(theta, dtype=float)
+    def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         if not self._finite_observation(y):
-            return self
-        x, P, self.y, self.S, self.K = ukf_update(
-            self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_
-        )
-        self._check_estimate(x)
-        if self.Q:
-            P[np.diag_indices_from(P)] += self.Q
-        self.P, repaired = repair_covariance(P)
-        self.n_repairs_ += repaired
-        self.x = x
-        self.chain_ = canonicalize(chain_from_params(self.x), self.reference_)
-        self.x = self.chain_.params()
-        return self
-
-    @property
-    def chain(self) -> Chain:
-        return self.chain_
-
-    @property
-    def covariance(self) -> np.ndarray:
-        return self.P
+            return None
+        return ukf_update(self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_)
