@@ -5,7 +5,6 @@ tr(H_ref P H_refᵀ), averaged over the workspace. The reference set is drawn on
 (first call) from the joint box; G is recomputed at every estimate.
 """
 
-import numpy as np
 
 from bodyschema.config import check_positive_int
 from bodyschema.criteria import Criterion
