@@ -1,7 +1,7 @@
 """Benchmark: speed and quality of choosing the next configuration (issue 3 targets).
 
-Filter states are taken from a real RLS run (ten steps from 5 to 300 of a random-exploration run
-from the sim initial error), so the criterion sees realistic covariances. For baltazar and arm12
+Filter states are taken from real RLS runs (ten steps from 5 to 300 of three random-exploration
+runs, seeds 0-2, from the sim initial error: 30 states), so the criterion sees realistic covariances. For baltazar and arm12
 it prints, in one run:
   - criterion evaluations per second: compiled single call (nlopt's path) and batch (pool), next
     to a plain numpy closed form and the Joseph-form oracle (criteria/reference.py);
@@ -28,6 +28,7 @@ from bodyschema.selectors.direct import DirectSelector
 from bodyschema.selectors.pool import PoolSelector
 
 STATE_STEPS = (5, 10, 20, 30, 50, 75, 100, 150, 200, 300)
+RUN_SEEDS = (0, 1, 2)
 
 
 def filter_states(robot, seed=0):
@@ -64,10 +65,11 @@ def timed(fn):
 def main() -> None:
     rng = np.random.default_rng(1)
     criterion = criteria.get("a_opt")
-    print("selection benchmark (criterion a_opt; medians over filter states at steps", STATE_STEPS, ")")
+    print(f"selection benchmark (criterion a_opt; medians over filter states at steps {STATE_STEPS} "
+          f"of runs with seeds {RUN_SEEDS})")  # fmt: skip
     for name in ("baltazar", "arm12"):
         robot = robots.load(name)
-        states = filter_states(robot)
+        states = [state for seed in RUN_SEEDS for state in filter_states(robot, seed)]
         prepared = [criterion.prepare(s.chain, s.P, s.measurement_cov, robot, rng) for s in states]
         best = [p.gains(robot.sample(rng, 100_000)).max() for p in prepared]
         p0 = prepared[len(prepared) // 2]
@@ -87,11 +89,12 @@ def main() -> None:
             print(f"    {label:42s} {1 / t:12,.0f}/s  {t * 1e6:9.2f} µs  {t_ref / t:7.1f}x oracle")
         print(f"    -> 2000 evaluations: compiled {2000 * t_single * 1e3:.1f} ms, plain numpy {2000 * t_numpy:.2f} s")
 
-        print(f"  {'selector':30s} {'median time':>12s} {'quality median':>15s} {'min':>6s}")
+        print(f"  {'selector':30s} {'median time':>12s} {'quality median':>15s} {'min':>6s} {'>= 0.97':>9s}")
         rows = []
-        for budget in (500, 1000, 2000, 4000):
-            rows.append((f"DIRECT-L, {budget} evals", DirectSelector(max_evals=budget), 3))
-        rows.append(("DIRECT (unbiased), 1000 evals", DirectSelector(max_evals=1000, algorithm="GN_DIRECT"), 3))
+        for budget in (500, 1000, 2000):
+            rows.append((f"DIRECT-L, {budget} evals", DirectSelector(max_evals=budget), 2))
+        rows.append(("DIRECT-L, 1000, linear map", DirectSelector(max_evals=1000, box_map="linear"), 2))
+        rows.append(("DIRECT (unbiased), 1000 evals", DirectSelector(max_evals=1000, algorithm="GN_DIRECT"), 2))
         rows.append(("pool, 10,000 candidates", PoolSelector(n_candidates=10_000), 3))
         rows.append(("BO, 60 evals (30 LHS)", BayesOptSelector(), 1))
         for label, selector, repeats in rows:
@@ -102,8 +105,9 @@ def main() -> None:
                     t, theta = timed(lambda: selector.propose(state, robot, rng))
                     times.append(t)
                 quality.append(prep.gain(theta) / b)
+            share = sum(q >= 0.97 for q in quality) / len(quality)
             print(f"  {label:30s} {statistics.median(times) * 1e3:9.1f} ms {statistics.median(quality):15.3f}"
-                  f" {min(quality):6.3f}")  # fmt: skip
+                  f" {min(quality):6.3f} {share:9.0%}")  # fmt: skip
 
 
 if __name__ == "__main__":

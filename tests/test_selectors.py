@@ -46,6 +46,8 @@ def test_bad_selector_settings_are_refused():
         DirectSelector(algorithm="GN_CRS2")
     with pytest.raises(ValueError, match="selector.max_evals must be a positive integer"):
         DirectSelector(max_evals=0)
+    with pytest.raises(ValueError, match="selector.box_map .warped. is not one of cosine, linear"):
+        DirectSelector(box_map="warped")
     with pytest.raises(ValueError, match="n_candidates"):
         PoolSelector(n_candidates=0)
 

@@ -1,6 +1,12 @@
 """DIRECT-L global search of the criterion over the joint box (the paper's selector).
 
 nlopt runs on the box mapped to the unit cube with an exact evaluation budget.
+The map is ``cosine`` by default, θ = lower + span·(1 − cos πu)/2, or ``linear``,
+θ = lower + span·u. The most informative configurations sit near the joint limits
+(largest lever arms), while DIRECT samples the centres of its rectangles (its
+first trisection tries 1/6, 1/2 and 5/6 of each side); the cosine map puts those
+at 7 %, 50 % and 93 % of the range, so the search reaches the faces of the box
+sooner. It is a change of variables only: same algorithm, same budget, same box.
 Two nlopt pitfalls are handled here: its objective argument is a view of an
 internal buffer (copied before use), and a non-finite objective aborts nlopt 2.11
 (mapped to the worst value, zero gain).
@@ -17,7 +23,7 @@ from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 from bodyschema.selectors import ActiveSelector
 
-__all__ = ["DirectSelector", "ALGORITHMS"]
+__all__ = ["DirectSelector", "maximise_in_box", "ALGORITHMS", "BOX_MAPS"]
 
 ALGORITHMS = (
     "GN_DIRECT", "GN_DIRECT_L", "GN_DIRECT_L_RAND", "GN_DIRECT_NOSCAL", "GN_DIRECT_L_NOSCAL",
@@ -25,21 +31,29 @@ ALGORITHMS = (
 )  # fmt: skip
 
 
-def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: int, algorithm: str, seed: int):
+BOX_MAPS = ("cosine", "linear")
+
+
+def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: int, algorithm: str, seed: int,
+                    box_map: str = "linear"):  # fmt: skip
     """Maximise ``objective(theta) -> float`` over the box with an nlopt DIRECT variant.
 
+    ``box_map`` maps nlopt's unit cube to the box (``linear`` or ``cosine``, see the module).
     Exactly ``max_evals`` evaluations are spent (nlopt is stopped at the budget).
-    Returns the best configuration (n,) and its value.
+    Returns the best configuration (n,), its value and the evaluations spent.
     """
     n = lower.size
     span = upper - lower
     best = {"theta": lower + 0.5 * span, "value": -np.inf, "evals": 0}
+    cosine = box_map == "cosine"
+    middle, half = lower + 0.5 * span, 0.5 * span
 
     def f(u, grad):
         if best["evals"] >= max_evals:
             raise nlopt.ForcedStop
         best["evals"] += 1
-        theta = lower + np.array(u) * span  # np.array copies nlopt's buffer
+        u = np.array(u)  # copies nlopt's buffer
+        theta = middle - half * np.cos(np.pi * u) if cosine else lower + u * span
         value = objective(theta)
         if not np.isfinite(value):
             value = 0.0
@@ -63,7 +77,8 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
 
 class DirectSelector(ActiveSelector):
     """Parameters: criterion, criterion_params (see ActiveSelector); ``max_evals`` criterion
-    evaluations per selection; ``algorithm`` an nlopt DIRECT variant (default ``GN_DIRECT_L``)."""
+    evaluations per selection; ``algorithm`` an nlopt DIRECT variant (default ``GN_DIRECT_L``);
+    ``box_map`` how the unit cube maps to the joint box (``cosine``, default, or ``linear``)."""
 
     def __init__(
         self,
@@ -71,10 +86,14 @@ class DirectSelector(ActiveSelector):
         criterion_params: dict | None = None,
         max_evals: int = 1000,
         algorithm: str = "GN_DIRECT_L",
+        box_map: str = "cosine",
     ):
         super().__init__(criterion, criterion_params)
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
+        if box_map not in BOX_MAPS:
+            raise ValueError(f"selector.box_map '{box_map}' is not one of {', '.join(BOX_MAPS)}")
+        self.box_map = box_map
         self.max_evals = check_positive_int(max_evals, "selector.max_evals")
         self.algorithm = algorithm
 
@@ -82,6 +101,6 @@ class DirectSelector(ActiveSelector):
         prepared = self.prepared(estimator, robot, rng)
         seed = int(rng.integers(2**31 - 1))
         theta, _, self.last_evals_ = maximise_in_box(
-            prepared.gain, robot.lower, robot.upper, self.max_evals, self.algorithm, seed
+            prepared.gain, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
         )
         return self.ensure_visible(theta, estimator, robot, rng)
