@@ -93,7 +93,7 @@ def main() -> None:
         rows = []
         for budget in (500, 1000, 2000):
             rows.append((f"DIRECT-L, {budget} evals", DirectSelector(max_evals=budget), 2))
-        rows.append(("DIRECT-L, 1000, linear map", DirectSelector(max_evals=1000, box_map="linear"), 2))
+        rows.append(("DIRECT-L, 1000, cosine map", DirectSelector(max_evals=1000, box_map="cosine"), 2))
         rows.append(("DIRECT (unbiased), 1000 evals", DirectSelector(max_evals=1000, algorithm="GN_DIRECT"), 2))
         rows.append(("pool, 10,000 candidates", PoolSelector(n_candidates=10_000), 3))
         rows.append(("BO, 60 evals (30 LHS)", BayesOptSelector(), 1))

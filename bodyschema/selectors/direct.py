@@ -1,12 +1,13 @@
 """DIRECT-L global search of the criterion over the joint box (the paper's selector).
 
 nlopt runs on the box mapped to the unit cube with an exact evaluation budget.
-The map is ``cosine`` by default, θ = lower + span·(1 − cos πu)/2, or ``linear``,
-θ = lower + span·u. The most informative configurations sit near the joint limits
-(largest lever arms), while DIRECT samples the centres of its rectangles (its
-first trisection tries 1/6, 1/2 and 5/6 of each side); the cosine map puts those
-at 7 %, 50 % and 93 % of the range, so the search reaches the faces of the box
-sooner. It is a change of variables only: same algorithm, same budget, same box.
+The map is ``linear`` by default (the paper's), θ = lower + span·u, or ``cosine``,
+θ = lower + span·(1 − cos πu)/2. The configurations of largest one-step gain sit
+near the joint limits, while DIRECT samples rectangle centres (its first
+trisection tries 1/6, 1/2 and 5/6 of each side); the cosine map puts those at 7 %,
+50 % and 93 % of the range, so the search reaches the faces sooner and finds
+better one-step gains. It is not the default because it learns worse where the
+linearisation is poor: see the README (box maps).
 Two nlopt pitfalls are handled here: its objective argument is a view of an
 internal buffer (copied before use), and a non-finite objective aborts nlopt 2.11
 (mapped to the worst value, zero gain).
@@ -78,7 +79,7 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
 class DirectSelector(ActiveSelector):
     """Parameters: criterion, criterion_params (see ActiveSelector); ``max_evals`` criterion
     evaluations per selection; ``algorithm`` an nlopt DIRECT variant (default ``GN_DIRECT_L``);
-    ``box_map`` how the unit cube maps to the joint box (``cosine``, default, or ``linear``)."""
+    ``box_map`` how the unit cube maps to the joint box (``linear``, default, or ``cosine``)."""
 
     def __init__(
         self,
@@ -86,7 +87,7 @@ class DirectSelector(ActiveSelector):
         criterion_params: dict | None = None,
         max_evals: int = 1000,
         algorithm: str = "GN_DIRECT_L",
-        box_map: str = "cosine",
+        box_map: str = "linear",
     ):
         super().__init__(criterion, criterion_params)
         if algorithm not in ALGORITHMS:
