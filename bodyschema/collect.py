@@ -74,13 +74,14 @@ def collect(sweep_dirs: list[Path], out_dir: Path) -> dict[str, Path]:
               file=sys.stderr)  # fmt: skip
     out_dir.mkdir(parents=True, exist_ok=True)
     keys_by_job = {job: job_keys(job) for job in jobs}
+    labels_by_job = {job: pd.read_csv(job / "summary.csv", dtype=str, keep_default_na=False).iloc[0] for job in jobs}
     sweep_keys = list(dict.fromkeys(k for keys in keys_by_job.values() for k in keys))
     paths = {}
     for table in TABLES:
         frames = []
         for job in jobs:
             frame = pd.read_csv(job / f"{table}.csv", dtype=str, keep_default_na=False)
-            labels = pd.read_csv(job / "summary.csv", dtype=str, keep_default_na=False).iloc[0]
+            labels = labels_by_job[job]
             extra = {k: keys_by_job[job].get(k, "") for k in sweep_keys if k not in frame.columns}
             extra.update({k: labels[k] for k in _RUN_LABELS if k not in frame.columns and k not in extra})
             frames.append(frame.assign(**extra)[list(extra) + list(frame.columns)])

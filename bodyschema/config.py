@@ -276,15 +276,13 @@ def check_group_choices(args: list[str]) -> None:
         from hydra import compose
 
         kept = [(o, t) for o, t in zip(overrides, candidates) if not o.key_or_group.startswith("hydra")]
-        first = {
-            i: f"{o.get_key_element()}={next(iter(o.sweep_string_iterator()))}" if o.is_sweep_override() else t
-            for i, (o, t) in enumerate(kept)
-        }
-        variants = [list(first.values())]
-        for i, (o, _) in enumerate(kept):
-            if o.is_sweep_override():
-                for value in list(o.sweep_string_iterator())[1:]:
-                    variants.append([*first.values()][:i] + [f"{o.get_key_element()}={value}"] + [*first.values()][i + 1 :])
+        choices = [
+            [f"{o.get_key_element()}={v}" for v in o.sweep_string_iterator()] if o.is_sweep_override() else [t]
+            for o, t in kept
+        ]
+        first = [values[0] for values in choices]
+        variants = [first] + [first[:i] + [value] + first[i + 1 :] for i, values in enumerate(choices)
+                              for value in values[1:]]  # fmt: skip
         for variant in variants:
             try:
                 compose(config_name="config", overrides=variant)

@@ -38,7 +38,8 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
     """Diagnostics of ``chain`` learned from configurations ``thetas`` (m, n), as a JSON-ready dict."""
     n = chain.n_joints
     warnings: list[str] = []
-    U = observable_basis(chain)
+    basis = normal_plane_basis(chain.axes)
+    U = observable_basis(chain, basis)
     thetas = np.asarray(thetas, dtype=float).reshape(-1, n)
     out: dict = {"n_measurements": int(thetas.shape[0]), "n_observable_parameters": 4 * n + 3}
     if thetas.shape[0] == 0:
@@ -64,7 +65,6 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
     else:
         info = J.T @ J / measurement_var_m2
         P = U @ np.linalg.pinv(info) @ U.T if J.size and out.get("rank") == U.shape[1] else None
-    basis = normal_plane_basis(chain.axes)
     joints = []
     for i, name in enumerate(joint_names):
         entry = {"joint": name, "axis_sd_deg": None, "location_sd_m": None}

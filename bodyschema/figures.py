@@ -197,11 +197,12 @@ def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: 
 
 
 def save(fig: plt.Figure, path_stem: str | Path) -> list[Path]:
-    """Write ``path_stem``.png (150 dpi) and .pdf; returns both paths."""
+    """Write ``path_stem``.png (150 dpi) and .pdf, without timestamps; returns both paths."""
     stem = Path(path_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    fig.savefig(paths[0], dpi=150)
-    fig.savefig(paths[1])
+    # No timestamps in the files, so that `make figures` on the same tables gives the same bytes.
+    fig.savefig(paths[0], dpi=150, metadata={"Software": None})
+    fig.savefig(paths[1], metadata={"CreationDate": None, "Producer": None, "Creator": None})
     plt.close(fig)
     return paths

@@ -124,13 +124,13 @@ class Learner:
 
     def save(self, path: str | Path) -> None:
         """The learned robot (YAML robot format) plus a ``learner:`` section to continue from."""
-        doc = yaml.safe_load(robots.to_yaml_text(self.robot))
+        doc = robots.robot_to_dict(self.robot)
         doc["learner"] = {
             "estimator": self.estimator_name, "selector": self.selector_name,
             "estimator_params": self.estimator_params or {}, "selector_params": self.selector_params or {},
             "noise_var_m2": self.noise.measurement_var_m2, "state_noise_var": self.noise.state_noise_var,
             "seed": self.seed, "init": self.init, "n_observations": self.n_observations_,
-            "prior": yaml.safe_load(robots.to_yaml_text(self.prior_robot_)),
+            "prior": robots.robot_to_dict(self.prior_robot_),
             "estimator_state": self.estimator_.state(),
             "rng_state": self.rng_.bit_generator.state,
         }  # fmt: skip

@@ -15,7 +15,7 @@ import pandas as pd
 
 from bodyschema import figures, robots
 
-__all__ = ["build_all", "main", "FIGURE_COMMANDS"]
+__all__ = ["build_all", "main"]
 
 PAPER_FIGURES = {
     "fig3_baltazar": "Fig. 3: simulated 6-joint Baltazar",
@@ -23,23 +23,25 @@ PAPER_FIGURES = {
     "fig5_real": "Fig. 5: baltazar4, real-robot setting",
     "doubled_init": "baltazar4, real setting, doubled initial error (90°, 0.8 m)",
 }
-#: figure stem -> the command that regenerates it (shown in the report)
-FIGURE_COMMANDS: dict[str, str] = {}
 
 
 def _read(path: Path) -> pd.DataFrame:
     return pd.read_csv(path)
 
 
-def build_all(results_dir: str | Path) -> list[Path]:
-    """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``."""
+def build_all(results_dir: str | Path, commands: dict[str, str] | None = None) -> list[Path]:
+    """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``.
+
+    ``commands``, if given, receives figure stem -> the command that regenerates it (for the report).
+    """
     results_dir = Path(results_dir)
     out = results_dir / "figures"
     written: list[Path] = []
 
     def emit(fig, stem: str, command: str) -> None:
         written.extend(figures.save(fig, out / stem))
-        FIGURE_COMMANDS[stem] = command
+        if commands is not None:
+            commands[stem] = command
 
     for preset, title in PAPER_FIGURES.items():
         metrics_csv = results_dir / preset / "metrics.csv"

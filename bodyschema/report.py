@@ -262,13 +262,14 @@ NOTES = {
 
 def main(argv: list[str] | None = None) -> None:
     """``make report``: figures first, then results/REPORT.md."""
-    from bodyschema.plot import FIGURE_COMMANDS, build_all
+    from bodyschema.plot import build_all
 
     argv = sys.argv[1:] if argv is None else argv
     results = Path(argv[0]) if argv else Path("results")
-    build_all(results)
+    commands: dict[str, str] = {}
+    build_all(results, commands)
     claims = evaluate_claims(results)
-    text = render(claims, NOTES, dict(FIGURE_COMMANDS), results)
+    text = render(claims, NOTES, commands, results)
     (results / "REPORT.md").write_text(text)
     print(results / "REPORT.md")
 

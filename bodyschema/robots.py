@@ -23,7 +23,7 @@ import yaml
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, canonicalize
 
-__all__ = ["Robot", "load", "from_yaml", "to_yaml", "from_urdf", "to_urdf", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "from_urdf", "to_urdf", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
 
 _DEG40 = math.radians(40.0)
 
@@ -145,6 +145,12 @@ def to_yaml(robot: Robot, path: str | Path) -> None:
 
 
 def to_yaml_text(robot: Robot) -> str:
+    """The YAML robot document of ``robot`` (see :func:`robot_to_dict`)."""
+    return yaml.safe_dump(robot_to_dict(robot), sort_keys=False, default_flow_style=None)
+
+
+def robot_to_dict(robot: Robot) -> dict:
+    """The YAML robot document as plain data; the inverse of :func:`robot_from_dict`."""
     doc = {
         "name": robot.name,
         "joints": [
@@ -161,7 +167,7 @@ def to_yaml_text(robot: Robot) -> str:
     }
     if np.any(robot.home != 0.0):
         doc["home"] = [float(h) for h in robot.home]
-    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    return doc
 
 
 def _number(value, where: str) -> float:

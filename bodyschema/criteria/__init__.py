@@ -138,10 +138,13 @@ def normal_plane_basis(axes: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.stack([e1, e2], axis=2))
 
 
-def observable_basis(chain: Chain) -> np.ndarray:
-    """Block-diagonal U (6 n + 3, 4 n + 3): normal-plane bases for each axis and point, I for the marker."""
+def observable_basis(chain: Chain, basis: np.ndarray | None = None) -> np.ndarray:
+    """Block-diagonal U (6 n + 3, 4 n + 3): normal-plane bases for each axis and point, I for the marker.
+
+    ``basis`` (n, 3, 2) is :func:`normal_plane_basis` of the chain's axes, computed here if not given.
+    """
     n = chain.n_joints
-    basis = normal_plane_basis(chain.axes)
+    basis = normal_plane_basis(chain.axes) if basis is None else basis
     U = np.zeros((6 * n + 3, 4 * n + 3))
     for i in range(n):
         U[6 * i : 6 * i + 3, 4 * i : 4 * i + 2] = basis[i]
@@ -171,14 +174,14 @@ class Prepared:
     def __init__(self, chain: Chain, P: np.ndarray, R: np.ndarray, G: np.ndarray | None, camera: Camera | None):
         self.chain, self.P, self.R, self.G, self.camera = chain, P, R, G, camera
         self.kind = LOGDET if G is None else TRACE
-        U = observable_basis(chain)
+        self._basis = normal_plane_basis(chain.axes)
+        U = observable_basis(chain, self._basis)
         self.Q = np.ascontiguousarray(U.T @ P @ U if G is None else np.hstack([U.T @ P @ U, U.T @ P @ G @ P @ U]))
         self.logdet_R = float(np.linalg.slogdet(R)[1])
         self._cam = _camera_array(camera)
         r = U.shape[1]
         self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)), np.empty((3, self.Q.shape[1])))
         self._args = (chain.axes, chain.points, chain.marker)
-        self._basis = normal_plane_basis(chain.axes)
 
     def gain(self, theta: np.ndarray) -> float:
         """Gain of one configuration (n,) radians; 0 where the camera cannot see the marker."""
