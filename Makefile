@@ -6,17 +6,23 @@ BIN    := $(VENV)/bin
 # The paper's experiments (SPEC §5) and the criteria comparison: about 16 minutes on 2 cores.
 PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
 
-.PHONY: run test bench reproduce figures report clean
+# Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.gz).
+RESULTS ?= results
+
+.PHONY: run test lint wheel-check bench reproduce figures report mutation clean
 
 $(PY):
+	@echo "make: creating the virtual environment $(VENV) (first run only)"
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
-$(VENV)/.installed-run: pyproject.toml | $(PY)
+$(VENV)/.installed-run: pyproject.toml setup.py | $(PY)
+	@echo "make: installing bodyschema and its dependencies into $(VENV) (first run only; 1-2 minutes)"
 	$(PY) -m pip install -q -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(PY)
+$(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
+	@echo "make: installing bodyschema with the test extra into $(VENV) (first run only; 1-2 minutes)"
 	$(PY) -m pip install -q -e '.[test]'
 	touch $@ $(VENV)/.installed-run
 
@@ -31,30 +37,40 @@ run: $(VENV)/.installed-run
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q $(PYTEST_ARGS)
 
+## lint: ruff over the package, tests and scripts (CI runs it)
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check .
+
+## wheel-check: build the wheel, install it in a clean venv, run smoke + collect + plot from it (CI runs it)
+wheel-check:
+	bash scripts/check_wheel.sh $(PYTHON)
+
 ## bench: speed benchmarks, each against a plain reference in the same run
 bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_kinematics.py
 	$(PY) scripts/bench_selection.py
 	$(PY) scripts/bench_estimators.py
 
-## reproduce: every paper preset as a sweep on all cores (resumable), collected into results/NAME/
+## reproduce: every paper preset as a sweep on all cores (resumable), collected into $(RESULTS)/NAME/
+## (compact tables); wall times go to outputs/reproduce-times-DATE.txt (not tracked)
 reproduce: $(VENV)/.installed-run
-	@mkdir -p results
+	@mkdir -p $(RESULTS) outputs
 	@for preset in $(PRESETS); do \
 	  start=$$(date +%s); \
+	  echo "make reproduce: $$preset (log: multirun-$$preset.log)" >&2; \
 	  $(BIN)/bodyschema-run -m experiment=$$preset progress=false > multirun-$$preset.log 2>&1 \
 	    || { tail -20 multirun-$$preset.log; exit 1; }; \
-	  $(BIN)/bodyschema-collect multirun/$$preset --out results/$$preset > /dev/null || exit 1; \
+	  $(BIN)/bodyschema-collect multirun/$$preset --out $(RESULTS)/$$preset --compact > /dev/null || exit 1; \
 	  echo "$$preset: $$(( $$(date +%s) - start )) s wall"; \
-	done | tee results/reproduce-times.txt
+	done | tee outputs/reproduce-times-$$(date +%Y-%m-%d).txt
 
 ## figures: every figure from the committed tables in results/ (no simulation) -> results/figures/
 figures: $(VENV)/.installed-run
-	$(PY) -c "from bodyschema.plot import figures_main; figures_main()" results
+	$(PY) -c "from bodyschema.plot import figures_main; figures_main()" $(RESULTS)
 
 ## report: figures, then results/REPORT.md with every claim of the paper beside our measurement
 report: $(VENV)/.installed-run
-	$(PY) -m bodyschema.report results
+	$(PY) -m bodyschema.report $(RESULTS)
 
 clean:
-	rm -rf outputs multirun multirun-*.log .pytest_cache
+	rm -rf outputs multirun multirun-*.log .pytest_cache build

@@ -1,4 +1,8 @@
-"""Collect a sweep into one tidy table per kind: ``bodyschema-collect SWEEP_DIR [...] --out DIR``.
+"""Collect a sweep into one tidy table per kind: ``bodyschema-collect SWEEP_DIR [...] [--out DIR]``.
+
+The tables go to ``--out``, by default to ``SWEEP_DIR-collected`` beside the first sweep
+directory, never into the committed ``results/`` unless ``--out`` names it (``make reproduce``
+does, with ``--compact``: floats rounded to 6 significant digits, gzip-compressed).
 
 Every job directory below the sweep directories that holds a completion marker
 contributes its ``metrics.csv``, ``joints.csv`` and ``summary.csv``; the sweep keys
@@ -18,9 +22,10 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
+from bodyschema.results import table_path, write_table
 from bodyschema.runner import COMPLETE_MARKER
 
-__all__ = ["collect", "job_dirs", "job_keys", "main"]
+__all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main"]
 
 TABLES = ("metrics", "joints", "summary")
 _SKIP_KEYS = ("hydra.", "experiment", "method", "progress", "resume")
@@ -57,8 +62,14 @@ def _numeric_sort_key(column: pd.Series) -> pd.Series:
     return as_number if as_number.notna().all() else column
 
 
-def collect(sweep_dirs: list[Path], out_dir: Path) -> dict[str, Path]:
-    """Write ``out_dir/{metrics,joints,summary}.csv``; returns their paths."""
+def default_out_dir(sweep_dir: Path) -> Path:
+    """``SWEEP_DIR-collected``, beside the sweep (outside it, so a later collect does not read it back)."""
+    sweep_dir = Path(sweep_dir)
+    return sweep_dir.parent / f"{sweep_dir.resolve().name}-collected"
+
+
+def collect(sweep_dirs: list[Path], out_dir: Path, compact: bool = False) -> dict[str, Path]:
+    """Write ``out_dir/{metrics,joints,summary,timing}.csv`` (``.csv.gz`` if ``compact``); returns their paths."""
     jobs: list[Path] = []
     incomplete: list[Path] = []
     for sweep in sweep_dirs:
@@ -89,11 +100,10 @@ def collect(sweep_dirs: list[Path], out_dir: Path) -> dict[str, Path]:
         order = [c for c in sweep_keys + list(_RUN_LABELS) if c in data.columns and c != "seed"] + ["seed"]
         order += ["step"] if "step" in data.columns else []
         data = data.sort_values(order, key=_numeric_sort_key, kind="mergesort")  # stable: joints keep chain order
-        paths[table] = out_dir / f"{table}.csv"
-        data.to_csv(paths[table], index=False)
+        paths[table] = write_table(data, out_dir, table, compact)
         if table == "summary":
-            paths["timing"] = out_dir / "timing.csv"
-            _timing_table(jobs, data[order[:-1] if "step" in order else order]).to_csv(paths["timing"], index=False)
+            timing = _timing_table(jobs, data[order[:-1] if "step" in order else order])
+            paths["timing"] = write_table(timing.astype(str), out_dir, "timing", compact)
     return paths
 
 
@@ -115,11 +125,17 @@ def _timing_table(jobs: list[Path], keys: pd.DataFrame) -> pd.DataFrame:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bodyschema-collect", description=__doc__.splitlines()[0])
     parser.add_argument("sweep_dirs", nargs="+", type=Path, metavar="SWEEP_DIR")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default results/NAME of the first)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder (default: SWEEP_DIR-collected beside the first sweep directory)")  # fmt: skip
+    parser.add_argument("--compact", action="store_true",
+                        help="round floats to 6 significant digits and gzip (NAME.csv.gz), as in results/")  # fmt: skip
     args = parser.parse_args(argv)
-    out = args.out or Path("results") / args.sweep_dirs[0].resolve().name
+    out = args.out or default_out_dir(args.sweep_dirs[0])
+    existing = [name for name in (*TABLES, "timing") if table_path(out, name) is not None]
+    if existing:
+        print(f"bodyschema-collect: replacing the tables in {out} ({', '.join(existing)})", file=sys.stderr)
     try:
-        paths = collect(args.sweep_dirs, out)
+        paths = collect(args.sweep_dirs, out, args.compact)
     except ValueError as exc:
         print(f"bodyschema-collect: error: {exc}", file=sys.stderr)
         sys.exit(2)

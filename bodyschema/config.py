@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 import hydra.utils
 import numpy as np
@@ -39,9 +39,9 @@ class RobotConfig:
     ``path``, ``base_link``, ``tip_link`` and ``marker`` (in the tip link's frame, metres)."""
 
     name: str = "baltazar"
-    path: Optional[str] = None
-    base_link: Optional[str] = None
-    tip_link: Optional[str] = None
+    path: str | None = None
+    base_link: str | None = None
+    tip_link: str | None = None
     marker: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
     def load(self) -> robots.Robot:
@@ -69,7 +69,7 @@ class NoiseConfig:
     name: str = "sim"
     measurement_var_m2: float = 1e-4
     state_noise_var: float = 0.0
-    sensor_var_m2: Optional[float] = None
+    sensor_var_m2: float | None = None
 
     def model(self) -> NoiseModel:
         try:
@@ -91,8 +91,8 @@ class InitConfig:
     mode: str = "uniform"
     angle_deg: float = 30.0
     length_m: float = 0.15
-    axis_sd: Optional[float] = None
-    point_sd_m: Optional[float] = None
+    axis_sd: float | None = None
+    point_sd_m: float | None = None
 
     @property
     def angle_rad(self) -> float:
@@ -137,7 +137,7 @@ class WorldConfig:
     (recorded rows in ``path``; the robot config is the prior)."""
 
     name: str = "sim"
-    path: Optional[str] = None
+    path: str | None = None
     test_fraction: float = 0.2
     skip_bad_rows: bool = False
 
@@ -210,7 +210,7 @@ class RunConfig:
         self.camera.build()
 
     @classmethod
-    def from_dictconfig(cls, cfg: DictConfig) -> "RunConfig":
+    def from_dictconfig(cls, cfg: DictConfig) -> RunConfig:
         """Validate a composed config; extra top-level keys (hydra, experiment) are ignored."""
         keys = {f for f in cls.__dataclass_fields__}
         plain = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k in keys}

@@ -39,7 +39,7 @@ class Dataset:
     def __len__(self) -> int:
         return self.theta.shape[0]
 
-    def split(self, test_fraction: float, rng: np.random.Generator) -> tuple["Dataset", "Dataset"]:
+    def split(self, test_fraction: float, rng: np.random.Generator) -> tuple[Dataset, Dataset]:
         """(training rows, held-out rows), a random split drawn from ``rng``."""
         if not 0.0 < test_fraction < 1.0:
             raise ValueError(f"world.test_fraction must be in (0, 1), got {test_fraction}")
@@ -50,7 +50,7 @@ class Dataset:
         test, train = np.sort(order[:n_test]), np.sort(order[n_test:])
         return self._subset(train), self._subset(test)
 
-    def _subset(self, rows: np.ndarray) -> "Dataset":
+    def _subset(self, rows: np.ndarray) -> Dataset:
         return Dataset(self.theta[rows], self.y[rows], self.lines[rows], self.source)
 
 

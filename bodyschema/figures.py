@@ -59,17 +59,41 @@ def _label(method: str) -> str:
     return METHOD_LABELS.get(method, method)
 
 
-def _group_column(table: pd.DataFrame, by: str) -> str:
-    if by not in table.columns:
-        raise ValueError(f"table has no column '{by}' to group by; columns: {', '.join(table.columns)}")
-    return by
+#: Columns that label a run, in the order ``by="auto"`` tries them.
+_LABEL_COLUMNS = ("method", "robot", "estimator", "selector", "noise", "init", "sensor")
+
+
+def group_column(table: pd.DataFrame, by: str = "auto") -> tuple[pd.DataFrame, str]:
+    """(table, the column whose values get one line each).
+
+    ``by="auto"`` takes ``method`` where the table has method names (a preset sweep); otherwise the
+    run labels that differ between rows, joined (``rls+direct``), so that a plain ``seed=range(…)``
+    sweep or a sweep over ``selector=`` plots sensibly; one group if nothing differs.
+    """
+    if by != "auto":
+        if by not in table.columns:
+            raise ValueError(f"table has no column '{by}' to group by; columns: {', '.join(table.columns)}")
+        return table, by
+    def filled(column: str) -> bool:
+        return column in table.columns and table[column].notna().any() and (table[column].astype(str) != "").any()
+
+    if filled("method"):
+        return table, "method"
+    varying = [c for c in _LABEL_COLUMNS[1:] if filled(c) and table[c].nunique() > 1]
+    keys = varying or [c for c in ("estimator", "selector") if filled(c)]
+    if not keys:
+        return table.assign(run="all runs"), "run"
+    label = table[keys].astype(str).agg("+".join, axis=1)
+    return table.assign(run=label), "run"
 
 
 def _band(ax, table: pd.DataFrame, metric: str, by: str) -> None:
     """Median line and inter-quartile band over seeds, one per group."""
     groups = sorted(table[by].astype(str).unique())
     for group in groups:
-        rows = table[table[by].astype(str) == group]
+        rows = table[table[by].astype(str) == group].dropna(subset=[metric])
+        if rows.empty:  # e.g. no orientation error on recorded data
+            continue
         stats = rows.groupby("step")[metric].quantile([0.25, 0.5, 0.75]).unstack()
         colour = method_colour(group, groups)
         ax.plot(stats.index, stats[0.5], color=colour, lw=1.6, label=_label(group))
@@ -83,10 +107,11 @@ def _band(ax, table: pd.DataFrame, metric: str, by: str) -> None:
     ax.grid(True, which="major", alpha=0.3)
 
 
-def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "method",
+def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "auto",
                        panels: tuple[str, ...] = PANELS) -> plt.Figure:  # fmt: skip
-    """The paper's Figs. 3-5: one panel per metric against observations, median and IQR per method."""
-    by = _group_column(metrics, by)
+    """The paper's Figs. 3-5: one panel per metric against observations, median and IQR per method
+    (or per ``by`` column; see :func:`group_column`)."""
+    metrics, by = group_column(metrics, by)
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False)
     for ax, metric, letter in zip(axes[0], panels, "abcdefgh"):
         if metric not in metrics.columns:

@@ -101,7 +101,7 @@ class Chain:
         """Flat parameter vector, shape (6 n + 3,)."""
         return params_from_chain(self)
 
-    def allclose(self, other: "Chain", atol: float = 1e-12) -> bool:
+    def allclose(self, other: Chain, atol: float = 1e-12) -> bool:
         return bool(np.allclose(self.params(), other.params(), rtol=0.0, atol=atol))
 
 

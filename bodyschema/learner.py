@@ -107,7 +107,7 @@ class Learner:
         """Index of the best of ``candidates`` (m, n), e.g. the configurations a planner can reach."""
         return self.selector_.choose(self.estimator_, self.robot, np.asarray(candidates, dtype=float), self.rng_)
 
-    def observe(self, theta: np.ndarray, y: np.ndarray) -> "Learner":
+    def observe(self, theta: np.ndarray, y: np.ndarray) -> Learner:
         """Learn from one measurement: configuration (n,) radians, marker position (3,) metres."""
         theta, y = np.asarray(theta, dtype=float), np.asarray(y, dtype=float)
         if theta.shape != (self.prior_robot_.n_joints,) or y.shape != (3,):
@@ -137,7 +137,7 @@ class Learner:
         Path(path).write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
 
     @classmethod
-    def load(cls, path: str | Path) -> "Learner":
+    def load(cls, path: str | Path) -> Learner:
         """A learner saved with :meth:`save`, ready to continue."""
         path = Path(path)
         doc = yaml.safe_load(path.read_text())

@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from bodyschema import figures, robots
+from bodyschema.results import read_table
 
 __all__ = ["build_all", "main"]
 
@@ -25,14 +26,15 @@ PAPER_FIGURES = {
 }
 
 
-def _read(path: Path) -> pd.DataFrame:
-    return pd.read_csv(path)
+#: The presets whose tables ``make figures`` reads; any other folder under results/ is ignored.
+KNOWN_PRESETS = (*PAPER_FIGURES, "criteria", "criteria_bayesopt")
 
 
-def build_all(results_dir: str | Path, commands: dict[str, str] | None = None) -> list[Path]:
+def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, verbose: bool = False) -> list[Path]:
     """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``.
 
-    ``commands``, if given, receives figure stem -> the command that regenerates it (for the report).
+    ``commands``, if given, receives figure stem -> the command that regenerates it (for the report);
+    ``verbose`` says each figure on stderr as it is written.
     """
     results_dir = Path(results_dir)
     out = results_dir / "figures"
@@ -40,22 +42,23 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None) -
 
     def emit(fig, stem: str, command: str) -> None:
         written.extend(figures.save(fig, out / stem))
+        if verbose:
+            print(f"  figure {out / stem}.png", file=sys.stderr, flush=True)
         if commands is not None:
             commands[stem] = command
 
     for preset, title in PAPER_FIGURES.items():
-        metrics_csv = results_dir / preset / "metrics.csv"
-        if metrics_csv.exists():
-            emit(figures.convergence_figure(_read(metrics_csv), title), preset,
-                 f"bodyschema-plot {metrics_csv} --out {out / preset}")  # fmt: skip
-            summary = _read(results_dir / preset / "summary.csv")
+        metrics = read_table(results_dir / preset, "metrics")
+        if metrics is not None:
+            emit(figures.convergence_figure(metrics, title), preset,
+                 f"bodyschema-plot {results_dir / preset / 'metrics.csv.gz'} --out {out / preset}")  # fmt: skip
+            summary = read_table(results_dir / preset, "summary")
             emit(figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"),
                                              f"{title}: observations to converge"),
                  f"{preset}_converged", "make figures")  # fmt: skip
 
-    joints_csv = results_dir / "fig5_real" / "joints.csv"
-    if joints_csv.exists():
-        joints = _read(joints_csv)
+    joints = read_table(results_dir / "fig5_real", "joints")
+    if joints is not None:
         run = joints[(joints["method"] == "rls_direct") & (joints["seed"] == 0)]
         if not run.empty:
             truth = robots.load("baltazar4")
@@ -63,15 +66,15 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None) -
                                                   "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
                  "fig6_joints", "make figures")  # fmt: skip
 
-    criteria = [results_dir / name / "metrics.csv" for name in ("criteria", "criteria_bayesopt")]
-    if criteria[0].exists():
-        table = pd.concat([_read(c) for c in criteria if c.exists()], ignore_index=True)
+    criteria = [read_table(results_dir / name, "metrics") for name in ("criteria", "criteria_bayesopt")]
+    if criteria[0] is not None:
+        table = pd.concat([c for c in criteria if c is not None], ignore_index=True)
         emit(figures.criteria_figure(table, "Design criteria and search methods (RLS, sim noise, 300 observations)"),
              "criteria", "make figures")  # fmt: skip
 
-    timing_tables = sorted(results_dir.glob("*/timing.csv"))
+    timing_tables = [t for t in (read_table(results_dir / preset, "timing") for preset in KNOWN_PRESETS) if t is not None]
     if timing_tables:
-        timing = pd.concat([_read(t) for t in timing_tables], ignore_index=True)
+        timing = pd.concat(timing_tables, ignore_index=True)
         n_joints = {name: robots.load(name).n_joints for name in timing["robot"].unique() if name in robots.BUILTIN}
         emit(figures.selection_time_figure(timing[timing["robot"].isin(n_joints)], n_joints),
              "selection_time", "make figures")  # fmt: skip
@@ -83,7 +86,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("table", type=Path, metavar="RESULTS_CSV", help="a collected metrics.csv")
     parser.add_argument("--metric", action="append", default=None,
                         help=f"a column to plot (repeatable; default {' '.join(figures.PANELS)})")  # fmt: skip
-    parser.add_argument("--by", default="method", help="column whose values get one line each (default method)")
+    parser.add_argument("--by", default="auto",
+                        help="column whose values get one line each (default: method, or the run labels that differ)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=None, help="output path without suffix (default: beside the table)")
     parser.add_argument("--title", default=None)
     args = parser.parse_args(argv)
@@ -95,13 +99,12 @@ def main(argv: list[str] | None = None) -> None:
         for column in ("step", "seed"):
             if column not in table.columns:
                 raise ValueError(f"{args.table}: missing column '{column}'")
-        by = args.by if args.by in table.columns or args.by != "method" else "selector"
         panels = tuple(args.metric or figures.PANELS)
-        fig = figures.convergence_figure(table, args.title or args.table.parent.name, by=by, panels=panels)
+        fig = figures.convergence_figure(table, args.title or args.table.parent.name, by=args.by, panels=panels)
     except ValueError as exc:
         print(f"bodyschema-plot: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    stem = args.out or args.table.with_name(args.table.stem + "_plot")
+    stem = args.out or args.table.with_name(args.table.name.split(".")[0] + "_plot")
     for path in figures.save(fig, stem):
         print(path)
 
@@ -109,6 +112,7 @@ def main(argv: list[str] | None = None) -> None:
 def figures_main() -> None:
     """``make figures``: rebuild every figure under results/figures."""
     results = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results")
+    print(f"make figures: every figure from the tables in {results}/ (about 10 s)", file=sys.stderr, flush=True)
     for path in build_all(results):
         print(path)
 

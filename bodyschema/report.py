@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bodyschema.results import read_table
+
 __all__ = ["Claim", "converged_steps", "evaluate_claims", "render", "main"]
 
 
@@ -54,8 +56,7 @@ def _median_converged(values: pd.Series) -> float:
 
 
 def _load(results: Path, preset: str, table: str) -> pd.DataFrame | None:
-    path = results / preset / f"{table}.csv"
-    return pd.read_csv(path) if path.exists() else None
+    return read_table(results / preset, table)
 
 
 def _convergence_claim(results, preset, method, claim, paper, kind, number, note_if_not="") -> Claim:
@@ -267,10 +268,14 @@ def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     results = Path(argv[0]) if argv else Path("results")
     commands: dict[str, str] = {}
-    build_all(results, commands)
+    print(f"make report: figures from the tables in {results}/", file=sys.stderr, flush=True)
+    build_all(results, commands, verbose=True)
+    print("make report: evaluating the paper's claims on the tables", file=sys.stderr, flush=True)
     claims = evaluate_claims(results)
     text = render(claims, NOTES, commands, results)
     (results / "REPORT.md").write_text(text)
+    print(f"make report: wrote {results / 'REPORT.md'} ({sum(c.holds == 'yes' for c in claims)} of "
+          f"{len(claims)} claims hold)", file=sys.stderr)  # fmt: skip
     print(results / "REPORT.md")
 
 

@@ -3,15 +3,25 @@
 CSV tables are append-only: the header first, then each row as one whole line,
 flushed at once. Small documents (model.yaml) are replaced atomically. Floats
 are written with ``repr`` (shortest exact form), so equal runs give equal bytes.
+
+Collected tables (``bodyschema-collect``) are plain CSV, or, for the committed
+``results/``, *compact*: floats rounded to ``COMPACT_DIGITS`` significant digits
+and gzip-compressed with a fixed timestamp (``NAME.csv.gz``, byte-reproducible and
+read by pandas directly). :func:`read_table` reads either form.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Iterable
 
-__all__ = ["CsvLog", "write_atomic", "format_value"]
+import pandas as pd
+
+__all__ = ["CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
+
+#: Significant digits kept in compact tables: errors of 1e-6 relative, far below run-to-run noise.
+COMPACT_DIGITS = 6
 
 
 def format_value(value) -> str:
@@ -47,7 +57,7 @@ class CsvLog:
     def close(self) -> None:
         self._file.close()
 
-    def __enter__(self) -> "CsvLog":
+    def __enter__(self) -> CsvLog:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -60,3 +70,51 @@ def write_atomic(path: str | Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def table_path(folder: str | Path, name: str) -> Path | None:
+    """``folder/name.csv.gz`` or ``folder/name.csv``, whichever exists (compact first), else None."""
+    for suffix in (".csv.gz", ".csv"):
+        path = Path(folder) / f"{name}{suffix}"
+        if path.exists():
+            return path
+    return None
+
+
+def read_table(folder: str | Path, name: str) -> pd.DataFrame | None:
+    """The collected table ``name`` of ``folder`` (plain or compact), or None if it has none."""
+    path = table_path(folder, name)
+    return None if path is None else pd.read_csv(path)
+
+
+def _round_text(column: pd.Series, digits: int) -> pd.Series:
+    """Text cells of a float column rounded to ``digits`` significant digits; other columns unchanged."""
+    numbers = pd.to_numeric(column, errors="coerce")
+    is_number = numbers.notna()
+    if not is_number.any() or not (is_number | (column == "")).all():
+        return column  # text or mixed column: keep as is
+    if not column[is_number].str.contains(r"[.eE]").any():
+        return column  # integers (steps, seeds, counts) stay exact
+    out = column.copy()
+    out[is_number] = [f"{x:.{digits}g}" for x in numbers[is_number]]
+    return out
+
+
+def write_table(frame: pd.DataFrame, folder: str | Path, name: str, compact: bool = False) -> Path:
+    """Write a table of text cells as ``name.csv``, or rounded and gzipped as ``name.csv.gz``.
+
+    The other form of the same table is removed, so that a folder never holds two versions.
+    The file is written beside its destination and renamed, so an interruption leaves the old one.
+    """
+    folder = Path(folder)
+    path = folder / f"{name}.csv.gz" if compact else folder / f"{name}.csv"
+    other = folder / f"{name}.csv" if compact else folder / f"{name}.csv.gz"
+    tmp = path.with_name(f".{path.name}.tmp")
+    if compact:
+        frame = frame.apply(_round_text, digits=COMPACT_DIGITS)
+        frame.to_csv(tmp, index=False, compression={"method": "gzip", "mtime": 0, "compresslevel": 9})
+    else:
+        frame.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+    other.unlink(missing_ok=True)
+    return path

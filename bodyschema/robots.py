@@ -73,11 +73,11 @@ class Robot:
     def n_joints(self) -> int:
         return self.chain.n_joints
 
-    def with_chain(self, chain: Chain) -> "Robot":
+    def with_chain(self, chain: Chain) -> Robot:
         """The same robot (names, limits) with another chain."""
         return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home, self.camera)
 
-    def with_camera(self, camera: Camera | None) -> "Robot":
+    def with_camera(self, camera: Camera | None) -> Robot:
         """The same robot seen through ``camera`` (None: everything is visible)."""
         return Robot(self.name, self.chain, self.joint_names, self.lower, self.upper, self.home, camera)
 

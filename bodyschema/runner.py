@@ -56,7 +56,7 @@ class RunStreams:
     selector: np.random.Generator
 
     @classmethod
-    def from_seed(cls, seed: int) -> "RunStreams":
+    def from_seed(cls, seed: int) -> RunStreams:
         return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
 
 

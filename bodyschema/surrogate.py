@@ -80,7 +80,7 @@ class GaussianProcess:
         alpha = cho_solve(c, y)
         return float(0.5 * y @ alpha + np.sum(np.log(np.diag(c[0]))))
 
-    def fit(self, X: np.ndarray, y: np.ndarray, optimise: bool = True) -> "GaussianProcess":
+    def fit(self, X: np.ndarray, y: np.ndarray, optimise: bool = True) -> GaussianProcess:
         """Condition on data; with ``optimise`` refit the hyperparameters by marginal likelihood."""
         X = np.asarray(X, dtype=float)
         y = np.asarray(y, dtype=float)

@@ -72,7 +72,7 @@ def test_hersch_converges_but_needs_more_observations_than_rls():
                 curve.append(_errors(robot, est, T, Y))
         curves.append(curve)
         rls, _, rng2 = _start(RLS(), robot, seed, 5.0, 0.02, NoiseModel(1e-10, 1e-8))
-        for step in range(1, checkpoints[-1] + 1):
+        for step in range(1, checkpoints[-1] + 1):  # noqa: B007 (step is read after the loop)
             theta = robot.sample(rng2)
             rls.update(theta, robot.chain.forward(theta))
             if _errors(robot, rls, T, Y) <= curve[-1]:

@@ -30,9 +30,9 @@ def _summary(converged):
     """converged: {method: [(orient, loc), ...] per seed}; None = never."""
     rows = []
     for method, per_seed in converged.items():
-        for seed, (o, l) in enumerate(per_seed):
+        for seed, (o, loc) in enumerate(per_seed):
             rows.append({"method": method, "seed": seed, "robot": "baltazar4", "converged_at_orient": o,
-                         "converged_at_loc": l, "converged_at_pred": None,
+                         "converged_at_loc": loc, "converged_at_pred": None,
                          "final_orient_err_deg": 1.0 + (method == "rls_random") + seed * 0.1,
                          "final_loc_err_m": 0.01, "final_pred_err_m": 0.01})  # fmt: skip
     return pd.DataFrame(rows)

@@ -22,7 +22,7 @@ from bodyschema.estimators.rls import RLS
 from bodyschema.estimators.ukf import UKF
 from bodyschema.kinematics import Chain
 from bodyschema.observations import NoiseModel, SimulatedWorld
-from bodyschema.runner import COMPLETE_MARKER, METRIC_COLUMNS, JOINT_COLUMNS
+from bodyschema.runner import COMPLETE_MARKER, JOINT_COLUMNS, METRIC_COLUMNS
 
 BIN = Path(sys.executable).parent
 

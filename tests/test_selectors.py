@@ -2,6 +2,7 @@
 and the paper's behaviour (active beats random)."""
 
 import numpy as np
+import pandas as pd
 import pytest
 from hydra import compose, initialize_config_module
 
@@ -15,8 +16,6 @@ from bodyschema.selectors.bayesopt import BayesOptSelector
 from bodyschema.selectors.direct import DirectSelector
 from bodyschema.selectors.pool import PoolSelector
 from bodyschema.selectors.random import RandomSelector
-
-import pandas as pd
 
 NOISE = NoiseModel(1e-4, 0.0)
 

@@ -5,7 +5,7 @@ import filecmp
 import itertools
 import subprocess
 import sys
-import tomllib
+import zipfile
 from pathlib import Path
 
 import pandas as pd
@@ -66,12 +66,19 @@ def test_paper_presets_match_spec_scenarios():
     assert (fig4.robot.name, fig4.steps, fig4.noise.measurement_var_m2) == ("arm12", 1000, 1e-4)
 
 
-def test_every_config_folder_is_packaged():
-    packages = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
-    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    for folder in (ROOT / "conf").rglob("*.yaml"):
-        package = ".".join(["bodyschema", *folder.parent.relative_to(ROOT).parts])
-        assert package in packages and package in data, package
+def test_wheel_holds_every_module_and_config_file(tmp_path):
+    """The built wheel (not the editable install) carries every module of bodyschema/ and every
+    file of conf/ (as bodyschema/conf/): a package missed by discovery fails here."""
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                          "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert res.returncode == 0, res.stderr[-2000:]
+    (wheel,) = tmp_path.glob("bodyschema-*.whl")
+    shipped = set(zipfile.ZipFile(wheel).namelist())
+    expected = {p.relative_to(ROOT).as_posix() for p in (ROOT / "bodyschema").rglob("*.py")}
+    expected |= {"bodyschema/" + p.relative_to(ROOT).as_posix() for p in (ROOT / "conf").rglob("*")
+                 if p.is_file() and p.suffix in (".py", ".yaml")}  # fmt: skip
+    assert expected - shipped == set()
+    assert "bodyschema/conf/selector/direct.yaml" in shipped and "bodyschema/criteria/v_opt.py" in shipped
 
 
 def _sweep(sweep_dir, *overrides, launcher=("hydra.launcher.n_jobs=2",)):

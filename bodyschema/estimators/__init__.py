@@ -75,11 +75,11 @@ class Estimator(ABC):
             raise NumericalError(f"estimator {type(self).__name__}: the estimate became non-finite")
 
     @abstractmethod
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "Estimator":
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> Estimator:
         """Reset to the prior estimate ``prior`` with diagonal variance ``prior_var`` (p,)."""
 
     @abstractmethod
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "Estimator":
+    def update(self, theta: np.ndarray, y: np.ndarray) -> Estimator:
         """Learn from one observation: configuration (n,) radians, marker position (3,) metres."""
 
     @property
@@ -109,7 +109,7 @@ class Estimator(ABC):
         """The learned state as plain lists and numbers (see :meth:`restore`)."""
         return {k: _to_plain(v) for k, v in vars(self).items() if k.endswith("_") or k in self._STATE_SYMBOLS}
 
-    def restore(self, state: dict) -> "Estimator":
+    def restore(self, state: dict) -> Estimator:
         """Set the learned state saved by :meth:`state` (after :meth:`start` with the same prior)."""
         for key, value in state.items():
             setattr(self, key, _from_plain(value))
@@ -128,7 +128,7 @@ class ParameterFilter(Estimator):
     has_covariance = True
     canonical: bool = True
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "ParameterFilter":
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> ParameterFilter:
         prior_var = np.asarray(prior_var, dtype=float)
         if prior_var.shape != (prior.n_params,):
             raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
@@ -147,7 +147,7 @@ class ParameterFilter(Estimator):
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         """(x_post, P_post, innovation, S, K) for one observation, or None to reject it."""
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "ParameterFilter":
+    def update(self, theta: np.ndarray, y: np.ndarray) -> ParameterFilter:
         result = self.measurement_update(np.asarray(theta, dtype=float), y)
         if result is None:
             return self

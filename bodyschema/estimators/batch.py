@@ -10,11 +10,10 @@ The covariance is the Gauss–Newton approximation at the solution,
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import numpy as np
 from scipy.optimize import least_squares
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator, repair_covariance
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
@@ -32,7 +31,7 @@ class BatchMAP(Estimator):
         self.max_nfev = check_positive_int(max_nfev, "estimator.max_nfev")
         self.tol = tol
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "BatchMAP":
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> BatchMAP:
         self.noise_ = noise
         self.x_prior_ = prior.params()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
@@ -52,7 +51,7 @@ class BatchMAP(Estimator):
         _, H = forward_and_jacobian(chain_from_params(x), thetas)
         return np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / self.prior_sd_)])
 
-    def fit(self) -> "BatchMAP":
+    def fit(self) -> BatchMAP:
         """Refit on every observation so far (warm-started from the last solution)."""
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
         sigma = np.sqrt(self.noise_.measurement_var_m2)
@@ -67,7 +66,7 @@ class BatchMAP(Estimator):
         self.n_fits_ += 1
         return self
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "BatchMAP":
+    def update(self, theta: np.ndarray, y: np.ndarray) -> BatchMAP:
         if not self._finite_observation(np.asarray(y, dtype=float)):
             return self
         self.thetas_.append(np.asarray(theta, dtype=float))

@@ -19,10 +19,9 @@ The gradients come from the twist Jacobian by the chain rule (∂ŷ/∂l_j = Σ_
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import numpy as np
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.kinematics import Chain, forward_and_jacobian
 from bodyschema.observations import NoiseModel
@@ -66,13 +65,13 @@ class Hersch(Estimator):
         self.outlier_m = outlier_m
         self.repeats = check_positive_int(repeats, "estimator.repeats")
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "Hersch":
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> Hersch:
         self.noise_ = noise
         self.axes_, self.links_ = links_from_chain(prior)
         self.n_skipped_ = 0
         return self
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "Hersch":
+    def update(self, theta: np.ndarray, y: np.ndarray) -> Hersch:
         n = self.axes_.shape[0]
         if not self._finite_observation(y):
             return self

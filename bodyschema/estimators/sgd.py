@@ -25,13 +25,13 @@ class SGD(Estimator):
         self.learning_rate = learning_rate
         self.outlier_m = outlier_m
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> "SGD":
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> SGD:
         self.noise_ = noise
         self.reference_ = np.array(prior.points)
         self.chain_ = canonicalize(prior, self.reference_)
         return self
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> "SGD":
+    def update(self, theta: np.ndarray, y: np.ndarray) -> SGD:
         y_pred, H = forward_and_jacobian(self.chain_, theta)
         if not self._finite_observation(y, y_pred, H):
             return self

@@ -60,7 +60,7 @@ class UKF(ParameterFilter):
         self.beta = beta
         self.kappa = kappa
 
-    def start(self, prior, prior_var, noise) -> "UKF":
+    def start(self, prior, prior_var, noise) -> UKF:
         super().start(prior, prior_var, noise)
         self.lam_, self.wm_, self.wc_ = sigma_weights(self.x.size, self.alpha, self.beta, self.kappa)
         if not self.x.size + self.lam_ > 0:

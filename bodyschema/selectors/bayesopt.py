@@ -8,11 +8,10 @@ are refitted every ``refit_every`` points and warm-started between selections.
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import numpy as np
 from scipy.stats import qmc
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 from bodyschema.selectors import ActiveSelector

@@ -15,11 +15,10 @@ internal buffer (copied before use), and a non-finite objective aborts nlopt 2.1
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import nlopt
 import numpy as np
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 from bodyschema.selectors import ActiveSelector

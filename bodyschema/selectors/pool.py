@@ -7,10 +7,9 @@ from the run's random stream; on recorded data it is the rows not yet used
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import numpy as np
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 from bodyschema.selectors import ActiveSelector, NoVisibleConfiguration

@@ -5,10 +5,9 @@ With a camera, configurations whose predicted marker it cannot see are rejected.
 
 from __future__ import annotations
 
-from bodyschema.config import check_positive_int
-
 import numpy as np
 
+from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 from bodyschema.selectors import NoVisibleConfiguration, Selector

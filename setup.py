@@ -1,0 +1,20 @@
+"""Package discovery that cannot drift from the source tree.
+
+``bodyschema/`` and its subpackages are found by setuptools' ``find_packages``; the Hydra config
+tree ``conf/`` ships as the package ``bodyschema.conf`` (so that ``pkg://bodyschema.conf`` resolves
+from an installed wheel), and every folder below it becomes a subpackage carrying its YAML files.
+Everything else lives in ``pyproject.toml``.
+"""
+
+from pathlib import Path
+
+from setuptools import find_namespace_packages, find_packages, setup
+
+here = Path(__file__).parent
+conf_packages = ["bodyschema.conf"] + [f"bodyschema.conf.{p}" for p in find_namespace_packages(str(here / "conf"), exclude=["*__pycache__*"])]
+
+setup(
+    packages=find_packages(include=["bodyschema", "bodyschema.*"]) + conf_packages,
+    package_dir={"bodyschema": "bodyschema", "bodyschema.conf": "conf"},
+    package_data={package: ["*.yaml"] for package in conf_packages},
+)
