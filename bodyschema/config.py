@@ -29,6 +29,10 @@ __all__ = [
 ]
 
 
+#: Keys that control how a run is carried out, not what it computes: left out of the config digest.
+RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:")
+
+
 class ConfigError(ValueError):
     """A configuration value is wrong; the message names the key and the allowed values."""
 
@@ -169,11 +173,12 @@ class RunConfig:
     selector: Any = None
     resume: bool = True  # run control, not part of the experiment: excluded from config_digest
     progress: bool = True
+    progress_every_s: float = 10.0  # off a terminal, a progress line every this many seconds
 
     def config_digest(self) -> str:
         """SHA-256 of everything that determines the results (not resume/progress)."""
         doc = OmegaConf.to_yaml(OmegaConf.structured(self))
-        doc = "\n".join(line for line in doc.splitlines() if not line.startswith(("resume:", "progress:")))
+        doc = "\n".join(line for line in doc.splitlines() if not line.startswith(RUN_CONTROL_KEYS))
         return hashlib.sha256(doc.encode()).hexdigest()
 
     def __post_init__(self) -> None:

@@ -23,6 +23,7 @@ from bodyschema import datasets, diagnostics, metrics, robots, urdf
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
+from bodyschema.progress import RunProgress
 from bodyschema.results import CsvLog, write_atomic
 from bodyschema.selectors import NoVisibleConfiguration, Selector
 
@@ -61,29 +62,6 @@ class RunStreams:
 
 
 COMPLETE_MARKER = "complete.json"
-
-
-class _Progress:
-    """One self-overwriting line per run on a terminal; silent otherwise."""
-
-    def __init__(self, label: str, total: int, enabled: bool):
-        self.label, self.total = label, total
-        self.enabled = enabled and sys.stderr.isatty()
-
-    def show(self, row: dict) -> None:
-        if self.enabled:
-            errors = "  ".join(
-                f"{key} {row[key] * scale:.{digits}f} {unit}"
-                for key, scale, digits, unit in (("orient_err_deg", 1, 2, "deg"), ("loc_err_m", 1e3, 1, "mm"),
-                                                 ("pred_err_m", 1e3, 1, "mm"))
-                if row.get(key) is not None
-            )  # fmt: skip
-            sys.stderr.write(f"\r{self.label}: step {row['step']}/{self.total}  {errors}   ")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
@@ -167,8 +145,8 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         "seed": cfg.seed,
     }
     metrics_path = out_dir / "metrics.csv"
-    progress = _Progress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
-                         cfg.steps, cfg.progress)  # fmt: skip
+    progress = RunProgress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
+                           cfg.steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
     history: list[dict] = []
     observed: list[np.ndarray] = []
     with (
@@ -277,13 +255,45 @@ def main(cfg: DictConfig) -> None:
         # config, files, camera: one line, exit code 2; a filter that cannot be repaired: exit code 3
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(3 if isinstance(exc, NumericalError) else 2)
-    print(path)
+    shown = _display_path(path)
+    print(shown)
+    if str(HydraConfig.get().mode) != "RunMode.MULTIRUN":
+        print(final_message(path.parent, shown), file=sys.stderr)
+
+
+def _display_path(path: Path) -> Path:
+    """``path`` relative to the working directory when it lies below it (as a user typed it)."""
+    try:
+        return path.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        return path
+
+
+def final_message(out_dir: Path, metrics_shown: Path) -> str:
+    """What a finished run tells its user: final errors and where to look next."""
+    import pandas as pd
+
+    summary = pd.read_csv(out_dir / "summary.csv").iloc[0]
+    parts = []
+    for key, scale, unit, label in (("final_orient_err_deg", 1, "°", "orientation"), ("final_loc_err_m", 1e3, " mm",
+                                    "location"), ("final_pred_err_m", 1e3, " mm", "prediction")):  # fmt: skip
+        if pd.notna(summary.get(key)):
+            parts.append(f"{label} {summary[key] * scale:.2f}{unit}")
+    folder = metrics_shown.parent
+    return (f"after {summary['n_observed']} observations: {', '.join(parts)} "
+            f"(summary: {folder / 'summary.csv'}; learned robot: {folder / 'model.yaml'}; "
+            f"plot: bodyschema-plot {metrics_shown})")  # fmt: skip
+
+
+#: Hydra flags whose arguments are not overrides (shell completion install/query, help): not checked.
+_NOT_OVERRIDES = ("-sc", "--shell-completion", "-h", "--help", "-hh", "--hydra-help")
 
 
 def cli() -> None:
     """The ``bodyschema-run`` console script: check the config group choices, then run Hydra."""
     try:
-        check_group_choices(sys.argv[1:])
+        if not any(arg in _NOT_OVERRIDES for arg in sys.argv[1:]):
+            check_group_choices(sys.argv[1:])
     except ConfigError as exc:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise

@@ -11,6 +11,7 @@ defaults:
   - world: sim                   # or world=dataset world.path=data.csv (recorded data)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
+  - override hydra/help: bodyschema   # bodyschema-run --help: groups, keys, usage
   - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster
 
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
@@ -24,13 +25,17 @@ converged:       # thresholds of converged-at in summary.csv (first step after w
   pred_err_m: 0.01
 
 resume: true     # skip a run whose directory already holds a complete result for the same config
-progress: true   # a progress line per run on a terminal (quiet when stderr is not a TTY)
+progress: true   # a progress line per run (in place on a terminal, else every progress_every_s seconds)
+progress_every_s: 10
 
 hydra:
+  callbacks:
+    sweep_progress:                         # a multirun says jobs done / total and time left after each job
+      _target_: bodyschema.progress.SweepProgress
   job:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [experiment, hydra.launcher.n_jobs, hydra.sweep.dir, progress, resume]
+        exclude_keys: [experiment, hydra.launcher.n_jobs, hydra.sweep.dir, progress, progress_every_s, resume]
   sweep:
     subdir: ${hydra:job.override_dirname}   # e.g. method=rls_direct,seed=3: stable, so sweeps resume

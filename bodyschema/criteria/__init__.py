@@ -19,6 +19,7 @@ criterion is one module in this package that sets ``CRITERION`` to its class.
 from __future__ import annotations
 
 import importlib
+import inspect
 import pkgutil
 from abc import ABC, abstractmethod
 
@@ -220,8 +221,20 @@ def available() -> list[str]:
 
 
 def get(name: str, **params) -> Criterion:
-    """A criterion by module name, built with its parameters."""
+    """A criterion by module name, built with its parameters.
+
+    Parameters set to None are left at the criterion's default (the selector configs declare every
+    documented parameter as null, so that none needs Hydra's ``+``); a parameter that is set but
+    that the criterion does not take is an error naming it, never silently ignored.
+    """
     if name not in available():
         raise ValueError(f"selector.criterion '{name}' is unknown; choose one of {', '.join(available())}")
     module = importlib.import_module(f"{__name__}.{name}")
-    return module.CRITERION(**params)
+    signature = inspect.signature(module.CRITERION)
+    accepted = {p.name for p in signature.parameters.values() if p.kind is p.POSITIONAL_OR_KEYWORD}
+    given = {k: v for k, v in params.items() if v is not None}
+    unknown = sorted(set(given) - accepted)
+    if unknown:
+        takes = f"takes {', '.join(sorted(accepted))}" if accepted else "takes no parameters"
+        raise ValueError(f"selector.criterion_params.{unknown[0]}={given[unknown[0]]!r}: criterion '{name}' {takes}")
+    return module.CRITERION(**given)

@@ -2,7 +2,9 @@
 name: bayesopt
 _target_: bodyschema.selectors.bayesopt.BayesOptSelector
 criterion: a_opt
-criterion_params: {}
+criterion_params:         # the chosen criterion's own parameters; null = the criterion's default
+  length_scale_m: null    # a_opt_weighted: metres per radian of axis error (default 0.3)
+  n_reference: null       # v_opt: reference configurations averaged over (default 100)
 max_evals: 60             # criterion evaluations per selection, the Latin-hypercube points included
 n_initial: 30             # Latin-hypercube initial points
 ei_max_evals: 300         # DIRECT-L evaluations of EI per BO iteration

@@ -2,5 +2,7 @@
 name: pool
 _target_: bodyschema.selectors.pool.PoolSelector
 criterion: a_opt
-criterion_params: {}
+criterion_params:         # the chosen criterion's own parameters; null = the criterion's default
+  length_scale_m: null    # a_opt_weighted: metres per radian of axis error (default 0.3)
+  n_reference: null       # v_opt: reference configurations averaged over (default 100)
 n_candidates: 10000       # configurations drawn afresh each step from the run's random stream

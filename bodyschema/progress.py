@@ -1,0 +1,128 @@
+"""Progress a person can see: one run's progress line, and a sweep's jobs done / total with time left.
+
+:class:`RunProgress` rewrites one line in place on a terminal; when stderr is not a terminal (a log
+file, CI, a batch job) it prints a plain line every ``every_s`` seconds instead, so a long run is
+never silent. :class:`SweepProgress` is a Hydra callback (``hydra.callbacks`` in ``conf/config.yaml``):
+at the start of a multirun it counts the jobs, and after each job it prints
+``sweep: 7/40 jobs done (2 skipped as complete), 1m20s elapsed, about 6m left``. Jobs may finish in
+other processes (joblib workers, Slurm nodes), so the count is read from the sweep folder itself
+(the ``complete.json`` markers) rather than kept in memory.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+from hydra.experimental.callback import Callback
+from omegaconf import DictConfig
+
+__all__ = ["RunProgress", "SweepProgress", "format_duration", "count_sweep_jobs"]
+
+COMPLETE_MARKER = "complete.json"
+_STATE_FILE = ".sweep-progress.json"
+
+
+def format_duration(seconds: float) -> str:
+    """``42s``, ``3m05s``, ``1h02m``."""
+    seconds = max(0, int(round(seconds)))
+    if seconds < 60:
+        return f"{seconds}s"
+    if seconds < 3600:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+
+
+class RunProgress:
+    """Progress of one run on stderr: in place on a terminal, else a line every ``every_s`` seconds."""
+
+    _ERRORS = (("orient_err_deg", 1, 2, "deg"), ("loc_err_m", 1e3, 1, "mm"), ("pred_err_m", 1e3, 1, "mm"))
+
+    def __init__(self, label: str, total: int, enabled: bool, every_s: float = 10.0, stream=None):
+        self.label, self.total, self.every_s = label, total, every_s
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = enabled and self.stream.isatty()
+        self.start = time.monotonic()
+        self.last_line = self.start
+
+    def _text(self, row: dict) -> str:
+        errors = "  ".join(f"{key} {row[key] * scale:.{digits}f} {unit}" for key, scale, digits, unit in self._ERRORS
+                           if row.get(key) is not None)  # fmt: skip
+        elapsed = time.monotonic() - self.start
+        step = row["step"]
+        left = f", about {format_duration(elapsed / step * (self.total - step))} left" if 0 < step < self.total else ""
+        return f"{self.label}: step {step}/{self.total}  {errors}  ({format_duration(elapsed)}{left})"
+
+    def show(self, row: dict) -> None:
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write(f"\r{self._text(row)}   ")
+            self.stream.flush()
+            return
+        now = time.monotonic()
+        if now - self.last_line >= self.every_s:
+            self.last_line = now
+            print(self._text(row), file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+
+
+def count_sweep_jobs(hydra_cfg: DictConfig) -> int | None:
+    """Number of jobs a basic-sweeper multirun will launch (preset params and command line), or None."""
+    try:
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        params = hydra_cfg.sweeper.get("params") or {}
+        arguments = [f"{key}={value}" for key, value in params.items()] + list(hydra_cfg.overrides.task)
+        overrides = OverridesParser.create().parse_overrides(arguments)
+        return sum(len(batch) for batch in BasicSweeper.split_arguments(overrides, None))
+    except Exception:  # another sweeper, or a Hydra version with another internal API: no total
+        return None
+
+
+def _complete_jobs(sweep_dir: Path) -> int:
+    return sum(1 for _ in sweep_dir.rglob(COMPLETE_MARKER))
+
+
+class SweepProgress(Callback):
+    """Hydra callback: ``sweep: done/total jobs, elapsed, time left`` on stderr after every job."""
+
+    def on_multirun_start(self, config: DictConfig, **kwargs) -> None:
+        sweep_dir = Path(config.hydra.sweep.dir)
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        total = count_sweep_jobs(config.hydra)
+        already = _complete_jobs(sweep_dir)
+        state = {"start": time.time(), "total": total, "already_complete": already}
+        (sweep_dir / _STATE_FILE).write_text(json.dumps(state) + "\n")
+        jobs = f"{total} jobs" if total is not None else "jobs"
+        print(f"sweep: {jobs} into {sweep_dir}" + (f" ({already} already complete)" if already else ""),
+              file=sys.stderr, flush=True)  # fmt: skip
+        if re.search(r"\d{4}-\d{2}-\d{2}", str(sweep_dir)):  # Hydra's dated default: a rerun would start afresh
+            print(f"sweep: to resume it if interrupted, rerun the same command with hydra.sweep.dir={sweep_dir}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+
+    def on_job_end(self, config: DictConfig, job_return=None, **kwargs) -> None:
+        if str(config.hydra.get("mode")) != "RunMode.MULTIRUN":
+            return
+        try:
+            sweep_dir = Path(config.hydra.sweep.dir)
+            state = json.loads((sweep_dir / _STATE_FILE).read_text())
+        except (OSError, ValueError, KeyError, AttributeError):
+            return  # a single run, or a sweep started without this callback
+        done = _complete_jobs(sweep_dir)
+        elapsed = time.time() - state["start"]
+        total = state["total"]
+        new = done - state["already_complete"]
+        line = f"sweep: {done}/{total} jobs done" if total else f"sweep: {done} jobs done"
+        line += f", {format_duration(elapsed)} elapsed"
+        if total and 0 < new and done < total:
+            line += f", about {format_duration(elapsed / new * (total - done))} left"
+        print(line, file=sys.stderr, flush=True)

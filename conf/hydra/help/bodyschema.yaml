@@ -1,0 +1,36 @@
+# `bodyschema-run --help`: what the runner does, its config groups and the composed config.
+app_name: bodyschema-run
+header: |-
+  ${hydra.help.app_name}: a robot learns its own kinematic model (body schema) from observations of its
+  hand and chooses the next arm configuration that teaches it most (Martinez-Cantin, Lopes & Montesano,
+  ICRA 2010). One run writes metrics.csv, joints.csv, timing.csv, summary.csv, model.yaml, model.urdf
+  and diagnostics.json into its run directory; -m runs a sweep (one job per combination).
+
+  Usage: bodyschema-run [GROUP=OPTION ...] [KEY=VALUE ...]          one run
+         bodyschema-run -m experiment=fig3_baltazar                 a paper preset (20 seeds per method)
+         bodyschema-run -m 'seed=range(0,20)' selector=random,direct  any sweep
+footer: |-
+  Groups:
+    robot       the true robot (simulation) or the prior model (recorded data)
+    estimator   the learner: rls (EKF), ukf, batch (MAP / Levenberg-Marquardt), hersch, sgd
+    selector    how the next configuration is chosen: random, direct (DIRECT-L), pool, bayesopt
+    method      a named estimator+selector pair (rls_direct, ...), as the presets sweep them
+    noise       measurement noise (m^2), stabilising state noise and the simulated sensor
+    init        the learner's initial error and prior covariance
+    camera      which configurations can be observed
+    world       sim (simulated robot) or dataset (world.path= a recorded CSV)
+    experiment  the paper's experiments as sweep presets
+
+  Main keys: seed, steps, eval_every, n_heldout, converged.{orient_err_deg,loc_err_m,pred_err_m},
+  resume, progress, progress_every_s; any key of the config below, e.g. selector.max_evals=2000.
+  Shell completion: eval "$$(bodyschema-run -sc install=bash)".  More: README.md and docs/.
+template: |-
+  ${hydra.help.header}
+
+  == Config groups (GROUP=OPTION) ==
+  $APP_CONFIG_GROUPS
+
+  == The composed config (with the options chosen above) ==
+  $CONFIG
+
+  ${hydra.help.footer}
