@@ -33,6 +33,12 @@ __all__ = [
 RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:")
 
 
+#: Launchers that come with an optional extra of the package: the extra to install for each.
+#: launcher option -> (the plugin's launcher option it needs, the extra that installs that plugin).
+LAUNCHER_EXTRAS = {"ray": ("ray", "parallel"), "slurm": ("submitit_slurm", "slurm"),
+                   "submitit_local": ("submitit_local", "slurm"), "submitit_slurm": ("submitit_slurm", "slurm")}
+
+
 class ConfigError(ValueError):
     """A configuration value is wrong; the message names the key and the allowed values."""
 
@@ -160,7 +166,7 @@ class RunConfig:
     """One learning run: robot, noise, initial error, estimator, selector, length and seed."""
 
     seed: int = 0
-    steps: int = 200
+    steps: Any = 200  # a positive integer, or "all" (every training row of a recorded data set)
     eval_every: int = 10
     n_heldout: int = 500
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -182,9 +188,15 @@ class RunConfig:
         return hashlib.sha256(doc.encode()).hexdigest()
 
     def __post_init__(self) -> None:
+        if self.steps == "all":
+            if self.world.name != "dataset":
+                raise ConfigError("steps=all means every row of a recorded data set; it needs world=dataset")
+        elif isinstance(self.steps, bool) or not isinstance(self.steps, int):
+            raise ConfigError(f"steps must be a positive integer or 'all', got {self.steps!r}")
         for key in ("steps", "eval_every", "n_heldout"):
-            if getattr(self, key) <= 0:
-                raise ConfigError(f"{key} must be a positive integer, got {getattr(self, key)}")
+            value = getattr(self, key)
+            if value != "all" and value <= 0:
+                raise ConfigError(f"{key} must be a positive integer, got {value}")
         if self.seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {self.seed}")
         if self.init.mode not in robots.PERTURB_MODES:
@@ -274,6 +286,10 @@ def check_group_choices(args: list[str]) -> None:
             values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [
                 override.get_value_element_as_str()]  # fmt: skip
             for value in values:
+                if group == "hydra/launcher" and value in LAUNCHER_EXTRAS and LAUNCHER_EXTRAS[value][0] not in options:
+                    extra = LAUNCHER_EXTRAS[value][1]
+                    raise ConfigError(f"hydra/launcher={value} needs the '{extra}' extra: "
+                                      f"pip install 'bodyschema[{extra}]'")  # fmt: skip
                 if value not in options and value != "null":
                     raise ConfigError(f"{group}={value}: no such {group}; choose one of {', '.join(options)}")
         # Compose every sweep value once (the other sweeps at their first value), so that any other

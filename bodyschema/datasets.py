@@ -1,7 +1,7 @@
 """Recorded data sets: joint angles and measured marker positions, one row per measurement.
 
-Format: CSV with a header; joint columns ``q1 … qn`` (radians, in chain order) and
-``x, y, z`` (metres, measurement frame); other columns are ignored. Every cell is
+Format: CSV with a header; joint columns ``q1 … qn`` (radians, in chain order) or named
+after the robot's joints, and ``x, y, z`` (metres, measurement frame); other columns are ignored. Every cell is
 checked: a missing column, a joint count that does not match the prior robot, a
 non-numeric or non-finite value, or units clearly off (|q| > 4π rad, |x|,|y|,|z| >
 100 m) raise a ``ValueError`` naming the file, the line and the column — or, with
@@ -59,8 +59,13 @@ def _joint_columns(columns: list[str]) -> list[str]:
     return joints
 
 
-def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False) -> Dataset:
-    """Read and validate a recorded data set for a robot of ``n_joints`` joints."""
+def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
+                 joint_names: list[str] | tuple[str, ...] | None = None) -> Dataset:  # fmt: skip
+    """Read and validate a recorded data set for a robot of ``n_joints`` joints.
+
+    The joint columns are ``q1 … qn`` or, if those are absent, the robot's ``joint_names``
+    (in any column order; the chain order is the names' order).
+    """
     path = Path(path)
     try:
         table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
@@ -77,10 +82,14 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False) -
             raise ValueError(f"{path}: missing column '{column}' (header: {', '.join(columns)})")
     joints = _joint_columns(columns)
     expected = [f"q{i}" for i in range(1, n_joints + 1)]
-    if joints != expected:
+    names = list(joint_names or [])
+    if joints != expected and not joints and names and all(n in columns for n in names):
+        expected = names  # the user's own joint names instead of q1 … qn
+    elif joints != expected:
         found = ", ".join(joints) or "none"
+        named = f" or the joint names {', '.join(names)}" if names else ""
         raise ValueError(f"{path}: joint columns {found} do not match the prior robot's {n_joints} joints "
-                         f"(expected q1 … q{n_joints})")  # fmt: skip
+                         f"(expected q1 … q{n_joints}{named})")  # fmt: skip
     if table.empty:
         raise ValueError(f"{path}: no data rows")
     values = {}
@@ -88,12 +97,13 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False) -
     first_problem = None
     for column in expected + ["x", "y", "z"]:
         numbers = pd.to_numeric(table[column].str.strip(), errors="coerce").to_numpy(dtype=float)
-        limit = MAX_ABS_ANGLE_RAD if column.startswith("q") else MAX_ABS_POSITION_M
+        is_joint = column not in ("x", "y", "z")
+        limit = MAX_ABS_ANGLE_RAD if is_joint else MAX_ABS_POSITION_M
         problem = ~np.isfinite(numbers) | (np.abs(numbers) > limit)
         if problem.any() and first_problem is None:
             row = int(np.flatnonzero(problem)[0])
             raw = table[column].iloc[row]
-            unit = "rad (|q| must be <= 4π)" if column.startswith("q") else "m (|x|,|y|,|z| must be <= 100 m)"
+            unit = "rad (|q| must be <= 4π)" if is_joint else "m (|x|,|y|,|z| must be <= 100 m)"
             reason = "is not a finite number" if not np.isfinite(numbers[row]) else f"is out of range in {unit}"
             first_problem = f"{path}: line {row + 2}, column '{column}': value {raw!r} {reason}"
         bad |= problem
@@ -137,7 +147,12 @@ def main(argv: list[str] | None = None) -> None:
     from bodyschema import robots
 
     parser = argparse.ArgumentParser(prog="bodyschema-dataset", description=main.__doc__.split(":", 1)[1].strip())
-    parser.add_argument("--robot", default="baltazar", help="a built-in robot name or a YAML robot file")
+    parser.add_argument("--robot", default="baltazar",
+                        help=f"a built-in robot ({', '.join(sorted(robots.BUILTIN))}), a YAML robot file or a URDF")
+    parser.add_argument("--base-link", help="URDF only: the link the chain starts at (the measurement frame)")
+    parser.add_argument("--tip-link", help="URDF only: the link that carries the marker")
+    parser.add_argument("--marker", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
+                        help="URDF only: the marker in the tip link's frame, metres")  # fmt: skip
     parser.add_argument("--rows", type=int, default=500)
     parser.add_argument("--sensor-var-m2", type=float, default=1e-4, help="sensor noise variance per coordinate")
     parser.add_argument("--seed", type=int, default=0)
@@ -148,7 +163,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--prior-length-m", type=float, default=0.02)
     args = parser.parse_args(argv)
     try:
-        robot = robots.load(args.robot) if args.robot in robots.BUILTIN else robots.from_yaml(args.robot)
+        robot = robots.load_any(args.robot, args.base_link, args.tip_link, args.marker)
         if args.rows < 1:
             raise ValueError(f"--rows must be >= 1, got {args.rows}")
         rng = np.random.default_rng(args.seed)

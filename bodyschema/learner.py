@@ -33,7 +33,10 @@ from bodyschema.robots import Robot
 from bodyschema.runner import RunStreams
 from bodyschema.selectors import Selector
 
-__all__ = ["Learner"]
+__all__ = ["Learner", "LIMIT_TOLERANCE_RAD"]
+
+#: How far a measured joint angle may lie beyond its limit (encoder overshoot) before observe refuses it.
+LIMIT_TOLERANCE_RAD = 1e-3
 
 
 def _component(group: str, name: str, params: dict | None):
@@ -115,6 +118,13 @@ class Learner:
                              f"got {theta.shape} and {y.shape}")  # fmt: skip
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(y))):
             raise ValueError("observe: theta and y must be finite")
+        robot = self.prior_robot_
+        outside = np.flatnonzero((theta < robot.lower - LIMIT_TOLERANCE_RAD) | (theta > robot.upper + LIMIT_TOLERANCE_RAD))
+        if outside.size:
+            j = int(outside[0])
+            raise ValueError(f"observe: theta[{j}] = {theta[j]:.6g} rad is outside the limits of joint "
+                             f"'{robot.joint_names[j]}' [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] "
+                             "(radians; check the units and the joint order)")  # fmt: skip
         self.estimator_.update(theta, y)
         self.n_observations_ += 1
         return self

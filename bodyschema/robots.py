@@ -23,7 +23,7 @@ import yaml
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, canonicalize
 
-__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "from_urdf", "to_urdf", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "from_urdf", "to_urdf", "load_any", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
 
 _DEG40 = math.radians(40.0)
 
@@ -209,8 +209,29 @@ def from_yaml(path: str | Path) -> Robot:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}, column {mark.column + 1}:" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ValueError(f"{path}:{where} not valid YAML ({problem})") from None
     return robot_from_dict(doc, str(path), default_name=path.stem)
+
+
+def load_any(spec: str | Path, base_link: str | None = None, tip_link: str | None = None,
+             marker=(0.0, 0.0, 0.0)) -> Robot:  # fmt: skip
+    """A robot from a built-in name, a YAML robot file or (``.urdf``, with ``base_link`` and ``tip_link``)
+    a URDF — what the command-line tools accept for ``--robot``; one-line errors that list the choices."""
+    spec = str(spec)
+    if spec in BUILTIN:
+        return load(spec)
+    path = Path(spec)
+    if path.suffix.lower() == ".urdf":
+        if not (base_link and tip_link):
+            raise ValueError(f"{spec}: a URDF needs --base-link and --tip-link (and --marker, in the tip frame)")
+        return from_urdf(path, base_link, tip_link, marker)
+    if not path.exists():
+        raise ValueError(f"{spec}: neither a built-in robot ({', '.join(sorted(BUILTIN))}) nor an existing "
+                         "YAML or URDF file")  # fmt: skip
+    return from_yaml(path)
 
 
 def robot_from_dict(doc, source: str, default_name: str = "robot") -> Robot:

@@ -107,9 +107,9 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         return world, truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
     prior = cfg.robot.load().with_camera(camera)
     _check_camera_sees_something(prior, cfg.camera.name)
-    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows)
+    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names)
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
-    if cfg.steps > len(train):
+    if cfg.steps != "all" and cfg.steps > len(train):
         raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
                           f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
     return DatasetWorld(train, heldout), prior
@@ -136,17 +136,18 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     selector: Selector = build_component(cfg.selector, "selector")
     _check_pair(estimator, selector, cfg, world)
     estimator.start(learner_robot.chain, cfg.init.prior_variance(learner_robot.n_joints), noise)
+    n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once
 
     labels = {
         "robot": learner_robot.name,
         "estimator": cfg.estimator["name"],
         "selector": cfg.selector["name"],
-        "noise": cfg.noise.name,
+        "noise": cfg.noise.name if cfg.world.name == "sim" else "recorded",
         "seed": cfg.seed,
     }
     metrics_path = out_dir / "metrics.csv"
     progress = RunProgress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
-                           cfg.steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
+                           n_steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
     history: list[dict] = []
     observed: list[np.ndarray] = []
     with (
@@ -181,7 +182,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             write_atomic(out_dir / "model.yaml", robots.to_yaml_text(learner_robot.with_chain(est)))
 
         evaluate(0)
-        for step in range(1, cfg.steps + 1):
+        for step in range(1, n_steps + 1):
             t0 = time.perf_counter()
             if world.finite:
                 k = selector.choose(estimator, learner_robot, world.candidates(), streams.selector)
@@ -196,7 +197,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
                 observed.append(theta)
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
-            if step % cfg.eval_every == 0 or step == cfg.steps:
+            if step % cfg.eval_every == 0 or step == n_steps:
                 evaluate(step)
     progress.close()
     final = learner_robot.with_chain(estimator.chain)
@@ -204,7 +205,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                   estimator.covariance, noise.measurement_var_m2)  # fmt: skip
     write_atomic(out_dir / "diagnostics.json", json.dumps(report, indent=2) + "\n")
-    summary = summarise(history, cfg)
+    summary = summarise(history, cfg, n_steps)
     summary["n_observed"] = len(observed)
     with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
         log.append(summary)
@@ -213,8 +214,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     return metrics_path
 
 
-def summarise(history: list[dict], cfg: RunConfig) -> dict:
-    """Converged-at steps and final errors of one run from its evaluated metric rows."""
+def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -> dict:
+    """Converged-at steps and final errors of one run from its evaluated metric rows
+    (``n_steps``: the run's length, when ``cfg.steps`` is ``"all"``)."""
     steps = np.array([r["step"] for r in history])
     conv = cfg.converged
     last = history[-1]
@@ -226,7 +228,7 @@ def summarise(history: list[dict], cfg: RunConfig) -> dict:
     return {
         **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
         "init": cfg.init.name,
-        "steps": cfg.steps,
+        "steps": cfg.steps if n_steps is None else n_steps,
         "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
         "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
         "converged_at_pred": converged("pred_err_m", conv.pred_err_m),

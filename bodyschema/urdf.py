@@ -95,7 +95,8 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
     links = {link.name for link in model.links}
     for key, link in (("base_link", base_link), ("tip_link", tip_link)):
         if link not in links:
-            raise ValueError(f"{path}: {key} '{link}' is not a link of robot '{model.name}'")
+            raise ValueError(f"{path}: {key} '{link}' is not a link of robot '{model.name}'; its links: "
+                             f"{', '.join(sorted(links))}")  # fmt: skip
     joint_to = {joint.child: joint for joint in model.joints}
     chain_joints = []
     link = tip_link
