@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
-# The paper's experiments (SPEC §5) and the criteria comparison: about 16 minutes on 2 cores.
+# The paper's experiments (docs/experiments.md) and the criteria comparison: about 16 minutes on 2 cores.
 PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
 
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.gz).

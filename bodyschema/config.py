@@ -154,7 +154,7 @@ class WorldConfig:
 
 @dataclass
 class ConvergedConfig:
-    """Thresholds of the converged-at metric (SPEC §6)."""
+    """Thresholds of the converged-at metric (docs/model.md)."""
 
     orient_err_deg: float = 2.0
     loc_err_m: float = 0.01

@@ -157,6 +157,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sensor-var-m2", type=float, default=1e-4, help="sensor noise variance per coordinate")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="the data CSV to write")
+    parser.add_argument("--build-error-deg", type=float, default=0.0,
+                        help="simulate a real arm that differs from --robot: axes tilted by up to this angle")
+    parser.add_argument("--build-error-m", type=float, default=0.0,
+                        help="... and axis points and marker off by up to this length (metres)")
     parser.add_argument("--truth-out", type=Path, help="also write the true robot (YAML)")
     parser.add_argument("--prior-out", type=Path, help="also write a perturbed prior robot (YAML)")
     parser.add_argument("--prior-angle-deg", type=float, default=5.0)
@@ -166,7 +170,12 @@ def main(argv: list[str] | None = None) -> None:
         robot = robots.load_any(args.robot, args.base_link, args.tip_link, args.marker)
         if args.rows < 1:
             raise ValueError(f"--rows must be >= 1, got {args.rows}")
+        if args.build_error_deg < 0 or args.build_error_m < 0:
+            raise ValueError("--build-error-deg and --build-error-m must be >= 0")
         rng = np.random.default_rng(args.seed)
+        if args.build_error_deg or args.build_error_m:  # the arm as built, not as drawn
+            built = robots.perturb(robot.chain, rng, math.radians(args.build_error_deg), args.build_error_m)
+            robot = robot.with_chain(built)
         write_dataset(args.out, robot, NoiseModel(args.sensor_var_m2), args.rows, rng)
         if args.truth_out:
             robots.to_yaml(robot, args.truth_out)

@@ -1,4 +1,4 @@
-"""Product-of-exponentials kinematics in point-on-axis form (SPEC §1).
+"""Product-of-exponentials kinematics in point-on-axis form (docs/model.md).
 
 Every quantity is expressed in the measurement frame (camera/base). Revolute
 joint ``i`` rotates points about the line through ``points[i]`` along

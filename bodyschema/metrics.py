@@ -1,4 +1,4 @@
-"""Convergence metrics of an estimated chain against the truth (SPEC §6).
+"""Convergence metrics of an estimated chain against the truth (docs/model.md).
 
 Every metric is invariant to the unobservable directions (axis scale, sliding
 an axis point along its axis): axes are normalised first and locations are

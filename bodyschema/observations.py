@@ -84,7 +84,7 @@ class SimulatedWorld:
         self.y_heldout = robot.chain.forward(self.theta_heldout) if len(self.theta_heldout) else np.zeros((0, 3))
 
     def evaluate(self, est: Chain) -> dict:
-        """SPEC §6 errors of ``est`` against the truth and on the noise-free held-out set."""
+        """docs/model.md errors of ``est`` against the truth and on the noise-free held-out set."""
         return metrics.evaluate(self.robot.chain, est, self.theta_heldout, self.y_heldout)
 
     def joint_errors(self, est: Chain) -> metrics.JointErrors | None:

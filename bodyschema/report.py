@@ -129,7 +129,7 @@ def _wrist_hardest(results: Path) -> Claim:
 
 
 def evaluate_claims(results: str | Path) -> list[Claim]:
-    """Every claim of SPEC §5 evaluated on the tables under ``results``."""
+    """Every claim of docs/experiments.md evaluated on the tables under ``results``."""
     results = Path(results)
     return [
         _convergence_claim(results, "fig5_real", "rls_random", "Real setting: RLS with random exploration converges",
@@ -239,7 +239,7 @@ NOTES = {
         "observations, far sooner than random (location column of the table above), and the orientation "
         "error drops into its band within about a hundred. What comes late is the orientation staying "
         "below 5° *to the end*: the σ_Q² oscillation still spikes past 5° now and then. Measured with "
-        "SPEC §6's definition and a threshold fixed before the runs; the paper's number comes from one "
+        "the definition in docs/model.md and a threshold fixed before the runs; the paper's number comes from one "
         "real run."
     ),
     "Doubled initial error: active learning converges": (
@@ -255,7 +255,7 @@ NOTES = {
     "The wrist joints are the hardest to learn": (
         "It holds on baltazar (joints 5-6). On arm12 the last joint (wrist deviation) is by far the hardest, "
         "but second comes the forearm rotation (joint 10), whose axis passes only 5 cm from the marker in "
-        "the arm12 geometry of SPEC §4 — a small lever arm, as for the wrist; the paper's 12-joint "
+        "the arm12 geometry of bodyschema/robots.py — a small lever arm, as for the wrist; the paper's 12-joint "
         "geometry is unpublished."
     ),
 }

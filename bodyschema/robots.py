@@ -1,4 +1,4 @@
-"""Robot models: a chain plus joint names, limits and home configuration (SPEC §4).
+"""Robot models: a chain plus joint names, limits and home configuration (docs/reference.md).
 
 Built-in robots (metres, base frame x forward, y left, z up): ``baltazar``
 (6 joints), ``baltazar4`` (its first four joints, wrist held at 0) and
@@ -284,7 +284,7 @@ def robot_from_dict(doc, source: str, default_name: str = "robot") -> Robot:
     return Robot(name, Chain(axes, points, marker), tuple(names), lower, upper, home)
 
 
-# --- initial error (SPEC §5) -------------------------------------------------------------------
+# --- initial error (docs/experiments.md) -------------------------------------------------------------------
 
 PERTURB_MODES = ("uniform", "exact")
 

@@ -2,7 +2,7 @@
 
 Prints time per configuration for the compiled batch path (10,000 configurations
 in one call), for single calls (what an optimiser does), and for a plain
-per-joint Python/numpy loop written from SPEC §1 in this file, with the ratio.
+per-joint Python/numpy loop written from docs/model.md in this file, with the ratio.
 Target (issue 2): batched <= 5 µs per configuration.
 """
 
@@ -16,7 +16,7 @@ from bodyschema import kinematics, robots
 
 
 def plain_forward_and_jacobian(chain: kinematics.Chain, theta: np.ndarray):
-    """Reference: SPEC §1 term by term, one joint at a time, numpy 3x3 products."""
+    """Reference: docs/model.md term by term, one joint at a time, numpy 3x3 products."""
     n = chain.n_joints
     unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
     rots = [kinematics.rotation_matrix(unit[i], theta[i]) for i in range(n)]

@@ -1,4 +1,4 @@
-"""Built-in robots against SPEC §4, the YAML format, and the initial-error generator."""
+"""Built-in robots against docs/reference.md, the YAML format, and the initial-error generator."""
 
 import math
 
@@ -10,8 +10,8 @@ from bodyschema import robots
 
 
 def test_baltazar_marker_travel_matches_spec():
-    # SPEC §4: marker travel per joint over ±40 deg with the others at 0 (chord of the arc).
-    # The SPEC rounds these figures (the chords are 0.553/0.321/0.450/0.455/0.064/0.129 m).
+    # docs/reference.md: marker travel per joint over ±40 deg with the others at 0 (chord of the arc).
+    # docs/reference.md rounds these figures (the chords are 0.553/0.321/0.450/0.455/0.064/0.129 m).
     robot = robots.load("baltazar")
     expected = [0.55, 0.33, 0.46, 0.47, 0.065, 0.13]
     for j, travel in enumerate(expected):

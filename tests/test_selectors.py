@@ -118,7 +118,7 @@ def test_baltazar_head_camera_sees_about_half_the_box():
 
 
 def test_active_beats_random_on_orientation_in_the_real_setting(tmp_path):
-    # SPEC §5: baltazar4, real noise, exact 45°/0.4 m initial error; compare at 150 observations.
+    # docs/experiments.md: baltazar4, real noise, exact 45°/0.4 m initial error; compare at 150 observations.
     wins = 0
     with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
         for seed in range(5):

@@ -1,4 +1,4 @@
-"""Design criteria: the expected information an observation at θ would bring (SPEC §3).
+"""Design criteria: the expected information an observation at θ would bring (docs/selection.md).
 
 An observation simulated at its most likely value leaves the mean unchanged, so
 the expected posterior covariance depends only on ``H = ∂h/∂x (x̂, θ)``. For a

@@ -1,4 +1,4 @@
-"""The stochastic-gradient body-schema learner of Hersch, Sauser & Billard (2008), SPEC §2.
+"""The stochastic-gradient body-schema learner of Hersch, Sauser & Billard (2008), docs/estimators.md.
 
 Its own parameterisation: joint k (0-based) rotates about the unit axis ``a_k``
 (in the frame left by the joints before it), then the chain translates by the link

@@ -1,4 +1,4 @@
-"""Recursive least squares / EKF parameter filter (SPEC §2; the paper's Eqs. 2-4, fixed).
+"""Recursive least squares / EKF parameter filter (docs/estimators.md; the paper's Eqs. 2-4, fixed).
 
 The state is the flat parameter vector of the chain; there are no dynamics
 beyond the stabilising noise ``Q = σ_Q² I`` added after every update.

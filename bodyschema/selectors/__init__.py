@@ -43,7 +43,7 @@ class Selector(ABC):
 
 
 class ActiveSelector(Selector):
-    """A selector that maximises a design criterion of the estimator's covariance (SPEC §3).
+    """A selector that maximises a design criterion of the estimator's covariance (docs/selection.md).
 
     Parameters
     ----------

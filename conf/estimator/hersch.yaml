@@ -1,4 +1,4 @@
-# Stochastic gradient learner of Hersch, Sauser & Billard 2008 (SPEC §2): fixed-length steps.
+# Stochastic gradient learner of Hersch, Sauser & Billard 2008 (docs/estimators.md): fixed-length steps.
 name: hersch
 _target_: bodyschema.estimators.hersch.Hersch
 step_length_m: 9.0e-5     # eta_l: length of the stacked link-vector step per update

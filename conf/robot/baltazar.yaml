@@ -1,3 +1,3 @@
-# Built-in robot, SPEC §4.
+# Built-in robot, docs/reference.md.
 name: baltazar
 path: null
