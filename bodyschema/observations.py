@@ -42,6 +42,9 @@ class NoiseModel:
     measurement_var_m2: float
     state_noise_var: float = 0.0
     sensor_var_m2: float | None = None
+    #: ``noise.measurement_var_m2=auto``: the estimator estimates R from the data (measurement_var_m2 is
+    #: then only a start); only estimators with ``estimates_noise`` accept it
+    estimate_measurement_var: bool = False
 
     def __post_init__(self) -> None:
         if not self.measurement_var_m2 > 0:

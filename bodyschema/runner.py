@@ -32,7 +32,7 @@ __all__ = ["run", "main", "summarise", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMIN
 METRIC_COLUMNS = (
     "robot", "estimator", "selector", "noise", "seed", "step",
     "orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m", "pred_err_m", "trace_p",
-    "n_repairs", "n_rejected",
+    "n_repairs", "n_rejected", "n_resolves", "measurement_var_m2",
 )  # fmt: skip
 JOINT_COLUMNS = (
     "step", "joint", "axis_err_deg", "loc_err_m",
@@ -79,6 +79,11 @@ def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig, world)
             f"selector '{cfg.selector['name']}' needs a covariance, which estimator "
             f"'{cfg.estimator['name']}' does not keep; use estimator=rls or selector=random"
         )
+    if cfg.noise.measurement_var_m2 == "auto" and not estimator.estimates_noise:
+        raise ConfigError(f"noise.measurement_var_m2=auto needs an estimator that estimates the noise "
+                          f"(estimator=robust); estimator '{cfg.estimator['name']}' needs a variance in m²")  # fmt: skip
+    if cfg.noise.measurement_var_m2 == "auto" and cfg.world.name == "sim" and cfg.noise.sensor_var_m2 is None:
+        raise ConfigError("noise.measurement_var_m2=auto in simulation needs noise.sensor_var_m2 (the simulated sensor)")
     if world.finite and not selector.can_choose:
         raise ConfigError(
             f"selector '{cfg.selector['name']}' searches the continuous joint box and cannot choose among the "
@@ -164,7 +169,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             bad = [k for k, v in row.items() if isinstance(v, float) and not np.isfinite(v)]
             if bad:  # never write NaN metrics silently
                 raise NumericalError(f"metric {', '.join(bad)} is not finite at step {step}")
-            row.update(n_repairs=estimator.n_repairs_, n_rejected=estimator.n_rejected_)
+            row.update(n_repairs=estimator.n_repairs_, n_rejected=estimator.n_rejected_,
+                       n_resolves=getattr(estimator, "n_resolves_", None),
+                       measurement_var_m2=float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else None)
             metric_log.append(row)
             history.append(row)
             progress.show(row)
@@ -202,8 +209,15 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     progress.close()
     final = learner_robot.with_chain(estimator.chain)
     write_atomic(out_dir / "model.urdf", urdf.to_urdf_text(final))
+    var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
-                                  estimator.covariance, noise.measurement_var_m2)  # fmt: skip
+                                  estimator.covariance, var_m2)  # fmt: skip
+    report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
+                       "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),
+                       "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip
+    if hasattr(estimator, "n_resolves_"):
+        report["resolves"] = {"count": estimator.n_resolves_, "last_at_observation": estimator.last_resolve_obs_,
+                              "inconsistency_alarms": estimator.n_inconsistent_}  # fmt: skip
     write_atomic(out_dir / "diagnostics.json", json.dumps(report, indent=2) + "\n")
     summary = summarise(history, cfg, n_steps)
     summary["n_observed"] = len(observed)

@@ -60,6 +60,8 @@ class Estimator(ABC):
 
     #: whether :attr:`covariance` is available (active selectors need it)
     has_covariance: bool = False
+    #: whether it estimates the measurement noise itself (accepts noise.measurement_var_m2=auto)
+    estimates_noise: bool = False
     n_repairs_: int = 0
     n_rejected_: int = 0
 
@@ -173,10 +175,13 @@ class ParameterFilter(Estimator):
 
 
 def _to_plain(value):
+    if isinstance(value, np.random.Generator):
+        return {"__rng__": value.bit_generator.state}
     if isinstance(value, Chain):
         return {"__chain__": value.params().tolist()}
     if isinstance(value, NoiseModel):
-        return {"__noise__": [value.measurement_var_m2, value.state_noise_var, value.sensor_var_m2]}
+        return {"__noise__": [value.measurement_var_m2, value.state_noise_var, value.sensor_var_m2,
+                              value.estimate_measurement_var]}
     if isinstance(value, np.ndarray):
         return {"__array__": value.tolist()}
     if isinstance(value, list):
@@ -187,6 +192,10 @@ def _to_plain(value):
 
 
 def _from_plain(value):
+    if isinstance(value, dict) and "__rng__" in value:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = value["__rng__"]
+        return rng
     if isinstance(value, dict) and "__chain__" in value:
         return chain_from_params(np.array(value["__chain__"]))
     if isinstance(value, dict) and "__noise__" in value:

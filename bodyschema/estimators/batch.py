@@ -18,7 +18,68 @@ from bodyschema.estimators import Estimator, repair_covariance
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
-__all__ = ["BatchMAP"]
+__all__ = ["BatchMAP", "map_fit", "MapFit"]
+
+
+class MapFit:
+    """Result of :func:`map_fit`: ``x`` (p,), Gauss–Newton covariance ``P`` (p, p), ``cost`` (½ Σ of the
+    squared whitened residuals, prior rows included), ``residual_ss_m2`` (Σ ‖y − h(x)‖², data only)."""
+
+    __slots__ = ("x", "P", "cost", "residual_ss_m2", "nfev")
+
+    def __init__(self, x, P, cost, residual_ss_m2, nfev):
+        self.x, self.P, self.cost, self.residual_ss_m2, self.nfev = x, P, cost, residual_ss_m2, nfev
+
+
+def _whitened(x, thetas, ys, sigma, x_prior, prior_sd):
+    y_pred, H = forward_and_jacobian(chain_from_params(x), thetas)
+    r = np.concatenate([((ys - y_pred) / sigma).ravel(), (x - x_prior) / prior_sd])
+    J = np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / prior_sd)])
+    return r, J
+
+
+def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, x_prior: np.ndarray,
+            prior_sd: np.ndarray, max_nfev: int = 50, tol: float = 1e-10, covariance: bool = True) -> MapFit:  # fmt: skip
+    """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖².
+
+    Parameters
+    ----------
+    x0 : (p,) start; thetas : (m, n) radians; ys : (m, 3) metres, measurement frame
+    sigma_m : measurement standard deviation per coordinate (m); x_prior, prior_sd : (p,)
+
+    The prior rows keep the problem well posed along the unobservable directions and when
+    3 m < p. ``P`` is the Gauss–Newton covariance (P0⁻¹ + Σ Hᵀ R⁻¹ H)⁻¹ at the solution.
+    """
+    cache: dict = {}
+
+    def both(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd)
+        return cache[key]
+
+    res = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], method="lm", xtol=tol, ftol=tol,
+                        gtol=tol, max_nfev=max_nfev)  # fmt: skip
+    m = len(ys)
+    residual_ss = float(np.sum((res.fun[: 3 * m] * sigma_m) ** 2))
+    # Predictions depend only on each axis's direction, and LM is free to shrink an axis, where the
+    # Jacobian's 1/‖w‖ swamps the prior rows in floating point: normalise the axes, then take the
+    # Gauss–Newton covariance there.
+    x = _unit_axes(res.x)
+    P = None
+    if covariance:
+        _, J = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd)
+        P = np.linalg.inv(J.T @ J)
+    return MapFit(x, P, float(res.cost), residual_ss, int(res.nfev))
+
+
+def _unit_axes(x: np.ndarray) -> np.ndarray:
+    """Flat parameters (p,) with every axis scaled to unit length."""
+    x = x.copy()
+    axes = x[:-3].reshape(-1, 6)[:, :3]
+    axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+    return x
 
 
 class BatchMAP(Estimator):
@@ -43,25 +104,15 @@ class BatchMAP(Estimator):
         self.n_fits_ = 0
         return self
 
-    def _residuals(self, x, thetas, ys, sigma):
-        y_pred, _ = forward_and_jacobian(chain_from_params(x), thetas)
-        return np.concatenate([((ys - y_pred) / sigma).ravel(), (x - self.x_prior_) / self.prior_sd_])
-
-    def _jacobian(self, x, thetas, ys, sigma):
-        _, H = forward_and_jacobian(chain_from_params(x), thetas)
-        return np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / self.prior_sd_)])
-
     def fit(self) -> BatchMAP:
         """Refit on every observation so far (warm-started from the last solution)."""
-        thetas, ys = np.array(self.thetas_), np.array(self.ys_)
         sigma = np.sqrt(self.noise_.measurement_var_m2)
-        res = least_squares(self._residuals, self.x_, jac=self._jacobian, args=(thetas, ys, sigma), method="lm",
-                            xtol=self.tol, ftol=self.tol, gtol=self.tol, max_nfev=self.max_nfev)  # fmt: skip
-        self._check_estimate(res.x)
-        self.x_ = res.x
-        J = res.jac
+        fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), sigma, self.x_prior_, self.prior_sd_,
+                      self.max_nfev, self.tol)  # fmt: skip
+        self._check_estimate(fit.x)
+        self.x_ = fit.x
         # Gauss-Newton covariance of the whitened problem (the prior rows keep JᵀJ invertible)
-        self.P_, repaired = repair_covariance(np.linalg.inv(J.T @ J))
+        self.P_, repaired = repair_covariance(fit.P)
         self.n_repairs_ += repaired
         self.n_fits_ += 1
         return self

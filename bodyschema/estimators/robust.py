@@ -1,0 +1,236 @@
+"""The robust learner: an EKF that is fast early, precise late and global when it is lost.
+
+Four parts around the RLS measurement update (docs/estimators.md, "The robust learner"):
+
+- **Stabilising noise as a strategy.** Q decays as σ_Q² · (t0 / (t0 + t))², where t counts the
+  updates since the filter was last (re)started, and only on the 4n+3 observable directions (a
+  nugget on all 6n+3 grows P without bound along the invisible ones). A failed consistency test
+  restarts the decay clock, so noise is injected again exactly when the filter is inconsistent.
+- **Consistency test.** The normalised innovation squared ε = νᵀS⁻¹ν is χ²(d) for a consistent
+  filter; the mean over the last ``nis_window_obs`` updates is compared with the upper
+  ``1 − nis_alpha`` quantile of χ²(N d)/N.
+- **Global recovery.** At a few early checkpoints (``resolve_at`` × the observable parameters / d
+  observations) and whenever the test fails, the MAP problem over all observations so far is solved
+  by Levenberg–Marquardt from ``n_starts`` starts (the current estimate, the prior and random draws
+  over the prior's box); the filter restarts at the lowest cost with the Gauss–Newton covariance.
+  Later checkpoints (every doubling) polish from the current estimate only.
+- **Noise from the data.** R = σ² I is estimated by covariance matching on the residuals after each
+  update, ``e eᵀ + H P⁺ Hᵀ`` (Mohamed & Schwarz 1999), averaged with a forgetting window of
+  ``noise_window_obs``, and set from the residuals of every re-solve; it starts at
+  ``noise.measurement_var_m2`` (or, for ``auto``, at a conservative 0.1 m standard deviation).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import chi2
+
+from bodyschema.config import check_positive_int
+from bodyschema.criteria import observable_basis
+from bodyschema.estimators import ParameterFilter, repair_covariance
+from bodyschema.estimators.batch import map_fit
+from bodyschema.estimators.rls import rls_update
+from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
+from bodyschema.observations import NoiseModel
+
+__all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts"]
+
+
+def nis(innovation: np.ndarray, S: np.ndarray) -> float:
+    """Normalised innovation squared νᵀ S⁻¹ ν (χ²(d) when the filter is consistent)."""
+    return float(innovation @ np.linalg.solve(S, innovation))
+
+
+def nis_upper_bound(window: int, d: int, alpha: float) -> float:
+    """Upper ``1 − alpha`` bound of the mean NIS over ``window`` steps: χ²⁻¹(1 − α; N d) / N."""
+    return float(chi2.ppf(1.0 - alpha, window * d) / window)
+
+
+def box_starts(x_prior: np.ndarray, prior_sd: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` starts (n, p) drawn uniformly over the prior's box x_prior ± √3 sd (the half-width of a
+    uniform error of that standard deviation), axes renormalised to unit length."""
+    half = math.sqrt(3.0) * prior_sd
+    starts = x_prior + rng.uniform(-1.0, 1.0, (n, x_prior.size)) * half
+    n_joints = (x_prior.size - 3) // 6
+    for j in range(n_joints):
+        axes = starts[:, 6 * j : 6 * j + 3]
+        starts[:, 6 * j : 6 * j + 3] = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+    return starts
+
+
+class RobustFilter(ParameterFilter):
+    """Parameters
+    ----------
+    decay_obs : float — t0 of the stabilising-noise decay σ_Q² (t0 / (t0 + t))², in observations
+    nis_window_obs : int — observations in the windowed consistency test
+    nis_alpha : float — false-alarm probability of one test
+    resolve_at : list of float — early multi-start checkpoints, in units of (4n+3)/d observations
+    n_starts : int — starts of a multi-start re-solve
+    start_max_nfev, polish_max_nfev : int — LM evaluations per start, and for the best start
+    polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
+    adapt_noise : bool — estimate R from the data (covariance matching)
+    noise_window_obs : float — forgetting window of the R estimate, in observations
+    iterations : int — measurement-update iterations (1 = EKF, more = iterated EKF)
+    seed : int — the random starts' stream
+
+    Learned state (filterpy names as in RLS, plus): ``R`` estimated, ``nis_`` recent values,
+    ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``.
+    """
+
+    #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
+    AUTO_START_VAR_M2 = 1e-2
+
+    def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
+                 resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
+                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, adapt_noise: bool = True,
+                 noise_window_obs: float = 50.0, iterations: int = 1, seed: int = 0, canonical: bool = True):  # fmt: skip
+        self.decay_obs = decay_obs
+        self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
+        self.nis_alpha = nis_alpha
+        self.resolve_at = tuple(resolve_at)
+        self.n_starts = check_positive_int(n_starts, "estimator.n_starts")
+        self.start_max_nfev = check_positive_int(start_max_nfev, "estimator.start_max_nfev")
+        self.polish_max_nfev = check_positive_int(polish_max_nfev, "estimator.polish_max_nfev")
+        self.polish_until_obs = polish_until_obs
+        self.adapt_noise = adapt_noise
+        self.noise_window_obs = noise_window_obs
+        self.iterations = check_positive_int(iterations, "estimator.iterations")
+        self.seed = seed
+        self.canonical = canonical
+        if not decay_obs > 0 or not noise_window_obs >= 1 or not 0 < nis_alpha < 1:
+            raise ValueError("estimator: decay_obs > 0, noise_window_obs >= 1 and 0 < nis_alpha < 1 are required")
+
+    estimates_noise = True
+
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> RobustFilter:
+        super().start(prior, prior_var, noise)
+        start_var = self.AUTO_START_VAR_M2 if noise.estimate_measurement_var else noise.measurement_var_m2
+        self.R = start_var * np.eye(3)
+        self.x_prior_ = self.x.copy()
+        self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
+        self.q0_ = float(noise.state_noise_var)
+        self.clock_ = 0.0  # updates since the filter was last (re)started: the decay's t
+        self.thetas_: list[np.ndarray] = []
+        self.ys_: list[np.ndarray] = []
+        self.nis_: list[float] = []
+        self.n_resolves_ = 0
+        self.n_inconsistent_ = 0
+        self.last_resolve_obs_ = 0
+        self.rng_ = np.random.default_rng(self.seed)
+        n = prior.n_joints
+        r = 4 * n + 3
+        self.checkpoints_ = sorted({max(1, math.ceil(c * r / 3)) for c in self.resolve_at})
+        self.nis_bound_ = nis_upper_bound(self.nis_window_obs, 3, self.nis_alpha)
+        return self
+
+    # --- the measurement update ------------------------------------------------------------------
+
+    def measurement_update(self, theta: np.ndarray, y: np.ndarray):
+        y_pred, H = forward_and_jacobian(self.chain_, theta)
+        if not self._finite_observation(y, y_pred, H):
+            return None
+        x_post, P_post, innovation, S, K = rls_update(self.x, self.P, y, y_pred, H, self.R)
+        for _ in range(self.iterations - 1):  # iterated EKF: relinearise at the updated estimate
+            xi = x_post
+            y_i, H_i = forward_and_jacobian(chain_from_params(xi), theta)
+            PHt = self.P @ H_i.T
+            S_i = H_i @ PHt + self.R
+            K_i = np.linalg.solve(S_i, PHt.T).T
+            x_post = self.x + K_i @ (y - y_i - H_i @ (self.x - xi))
+            IKH = np.eye(self.x.size) - K_i @ H_i
+            P_post = IKH @ self.P @ IKH.T + K_i @ self.R @ K_i.T
+        self.nis_.append(nis(innovation, S))
+        del self.nis_[: -self.nis_window_obs]
+        if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
+            y_after, H_after = forward_and_jacobian(chain_from_params(x_post), theta)
+            e = y - y_after
+            sample = float(e @ e + np.trace(H_after @ P_post @ H_after.T)) / 3.0
+            weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
+            self.R = ((1.0 - weight) * self.R[0, 0] + weight * sample) * np.eye(3)
+        return x_post, P_post, innovation, S, K
+
+    def _state_noise(self) -> np.ndarray:
+        """Q (p, p) for this step: the decayed σ_Q² on the observable directions of the estimate."""
+        q = self.q0_ * (self.decay_obs / (self.decay_obs + self.clock_)) ** 2
+        if q == 0.0:
+            return None
+        U = observable_basis(self.chain_)
+        return q * (U @ U.T)
+
+    def update(self, theta: np.ndarray, y: np.ndarray) -> RobustFilter:
+        theta = np.asarray(theta, dtype=float)
+        y = np.asarray(y, dtype=float)
+        result = self.measurement_update(theta, y)
+        if result is None:
+            return self
+        self.thetas_.append(theta)
+        self.ys_.append(y)
+        x, P, self.y, self.S, self.K = result
+        self._check_estimate(x)
+        Q = self._state_noise()
+        if Q is not None:
+            P = P + Q
+        self.P, repaired = repair_covariance(P)
+        self.n_repairs_ += repaired
+        chain = chain_from_params(x)
+        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
+        self.x = self.chain_.params()
+        self.n_updates_ += 1
+        self.clock_ += 1.0
+        m = len(self.ys_)
+        inconsistent = (len(self.nis_) == self.nis_window_obs and float(np.mean(self.nis_)) > self.nis_bound_
+                        and m - self.last_resolve_obs_ >= self.nis_window_obs)  # fmt: skip
+        if inconsistent:
+            self.n_inconsistent_ += 1
+        if m in self.checkpoints_ or (inconsistent and m >= self.checkpoints_[0]):
+            self.resolve(multistart=True)
+        elif inconsistent:
+            self.clock_ = 0.0  # too few observations to re-solve: inject noise again instead
+            self.nis_.clear()
+        elif m > self.checkpoints_[-1] and m <= self.polish_until_obs and (m & (m - 1)) == 0:
+            self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
+        return self
+
+    # --- global recovery ---------------------------------------------------------------------------
+
+    def resolve(self, multistart: bool = True) -> RobustFilter:
+        """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
+        thetas, ys = np.array(self.thetas_), np.array(self.ys_)
+        sigma = math.sqrt(self.R[0, 0])
+        starts = [self.x]
+        if multistart:
+            starts += [self.x_prior_, *box_starts(self.x_prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
+            screened = [map_fit(s, thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.start_max_nfev,
+                                covariance=False) for s in starts]  # fmt: skip
+            best_start = screened[int(np.argmin([f.cost for f in screened]))].x
+        else:
+            best_start = self.x
+        fit = map_fit(best_start, thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.polish_max_nfev)
+        self._check_estimate(fit.x)
+        m = len(ys)
+        r = 4 * self.chain_.n_joints + 3
+        if self.adapt_noise and 3 * m > 2 * r:  # residual variance of the fit, per coordinate
+            self.R = max(fit.residual_ss_m2 / (3 * m - r), 1e-300) * np.eye(3)
+            fit = map_fit(fit.x, thetas, ys, math.sqrt(self.R[0, 0]), self.x_prior_, self.prior_sd_,
+                          self.polish_max_nfev)  # fmt: skip
+        chain = chain_from_params(fit.x)
+        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
+        self.x = self.chain_.params()
+        self.P, repaired = repair_covariance(fit.P)
+        self.n_repairs_ += repaired
+        self.clock_ = float(m)  # the fit holds all m observations: the noise schedule continues from there
+        self.nis_.clear()
+        self.n_resolves_ += 1
+        self.last_resolve_obs_ = m
+        return self
+
+    @property
+    def measurement_cov(self) -> np.ndarray:
+        return self.R
+
+    @property
+    def measurement_var_m2(self) -> float:
+        """The current estimate of σ_R² (m² per coordinate)."""
+        return float(self.R[0, 0])

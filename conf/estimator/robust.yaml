@@ -1,0 +1,17 @@
+# The robust learner (docs/estimators.md): EKF update, decaying stabilising noise on the observable
+# directions, a windowed NIS consistency test, multi-start MAP re-solves, R estimated from the data.
+name: robust
+_target_: bodyschema.estimators.robust.RobustFilter
+decay_obs: 20.0           # t0 of the noise decay sigma_Q^2 (t0 / (t0 + t))^2, observations
+nis_window_obs: 20        # observations in the windowed consistency test
+nis_alpha: 1.0e-3         # false-alarm probability of one test
+resolve_at: [2.0, 4.0, 8.0]  # multi-start re-solves after these multiples of (4n+3)/3 observations
+n_starts: 24              # starts of a multi-start re-solve (estimate, prior, random over the prior's box)
+start_max_nfev: 12        # Levenberg-Marquardt evaluations per start
+polish_max_nfev: 60       # ... and for the best start
+polish_until_obs: 2000    # re-solve from the estimate at every doubling of the observations up to this
+adapt_noise: true         # estimate R by covariance matching (starts at noise.measurement_var_m2)
+noise_window_obs: 50.0    # forgetting window of the R estimate, observations
+iterations: 1             # measurement-update iterations (1: EKF; more: iterated EKF)
+seed: 0                   # the random starts' stream
+canonical: true
