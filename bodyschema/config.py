@@ -77,13 +77,19 @@ class NoiseConfig:
     """Measurement noise σ_R² (m² per axis), stabilising state noise σ_Q², simulated sensor noise."""
 
     name: str = "sim"
-    measurement_var_m2: float = 1e-4
+    measurement_var_m2: Any = 1e-4  # m² per coordinate, or "auto": estimated from the data (estimator=robust)
     state_noise_var: float = 0.0
     sensor_var_m2: float | None = None
 
     def model(self) -> NoiseModel:
+        auto = self.measurement_var_m2 == "auto"
+        value = self.measurement_var_m2
+        if not auto and (isinstance(value, (bool, str)) or value is None):
+            raise ConfigError(f"noise.measurement_var_m2 must be a variance in m² or 'auto', got {value!r}")
         try:
-            return NoiseModel(self.measurement_var_m2, self.state_noise_var, self.sensor_var_m2)
+            # with auto the value is only the estimator's start: the simulated sensor's variance if given
+            start = (self.sensor_var_m2 or 1e-2) if auto else float(value)
+            return NoiseModel(start, self.state_noise_var, self.sensor_var_m2, estimate_measurement_var=auto)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bodyschema.kinematics import joint_frames
 from bodyschema.observations import NoiseModel
 from bodyschema.robots import Robot
 
@@ -122,14 +123,44 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     return Dataset(theta, y, np.flatnonzero(keep) + 2, str(path))
 
 
-def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int, rng: np.random.Generator) -> Dataset:
+def gravity_torque(chain, theta: np.ndarray) -> np.ndarray:
+    """A gravity-torque proxy per joint (n,) at configuration ``theta`` (n,): the torque of equal point
+    masses at every later joint point and at the marker, about each joint's moved axis, with gravity
+    along −z of the measurement frame (units of mass × metres; only its shape matters here)."""
+    axes, points = joint_frames(chain, theta)
+    masses = np.vstack([points[1:], chain.forward(theta)[None]])  # the arm beyond each joint
+    g = np.array([0.0, 0.0, -1.0])
+    torque = np.empty(chain.n_joints)
+    for i in range(chain.n_joints):
+        arm = masses[i:] - points[i]
+        torque[i] = float(axes[i] @ np.cross(arm, g).sum(axis=0))
+    return torque
+
+
+def deflected(chain, theta: np.ndarray, deflection_rad: float, scale: np.ndarray) -> np.ndarray:
+    """Joint angles (m, n) actually reached when each joint sags by ``deflection_rad`` × its gravity
+    torque / ``scale`` (n,): a non-geometric error no axis or point of the chain can represent."""
+    return np.array([t + deflection_rad * gravity_torque(chain, t) / scale for t in np.atleast_2d(theta)])
+
+
+def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int, rng: np.random.Generator,
+                  deflection_rad: float = 0.0) -> Dataset:  # fmt: skip
     """Simulate ``n_rows`` measurements of ``robot`` (uniform in its box, visible to its camera if any)
-    with the sensor noise of ``noise`` and write them in the recorded format."""
+    with the sensor noise of ``noise`` and write them in the recorded format.
+
+    ``deflection_rad`` > 0 adds joint compliance: each joint deflects by up to about that angle in
+    proportion to its gravity torque (:func:`deflected`), while the file records the commanded angles —
+    as a real arm whose encoders sit on the motor side."""
     sigma = math.sqrt(noise.simulated_var_m2)
+    scale = None
+    if deflection_rad:
+        sample = robot.sample(np.random.default_rng(0), 200)
+        scale = np.maximum(np.abs([gravity_torque(robot.chain, t) for t in sample]).max(axis=0), 1e-12)
     thetas, ys = [], []
     while sum(len(t) for t in thetas) < n_rows:
         theta = robot.sample(rng, n_rows)
-        y_true = robot.chain.forward(theta)
+        reached = deflected(robot.chain, theta, deflection_rad, scale) if deflection_rad else theta
+        y_true = robot.chain.forward(reached)
         seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
         thetas.append(theta[seen])
         ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
@@ -161,6 +192,9 @@ def main(argv: list[str] | None = None) -> None:
                         help="simulate a real arm that differs from --robot: axes tilted by up to this angle")
     parser.add_argument("--build-error-m", type=float, default=0.0,
                         help="... and axis points and marker off by up to this length (metres)")
+    parser.add_argument("--gravity-deflection-deg", type=float, default=0.0,
+                        help="joint compliance: each joint sags by up to this angle with its gravity torque "
+                             "(a non-geometric error the model cannot represent)")  # fmt: skip
     parser.add_argument("--truth-out", type=Path, help="also write the true robot (YAML)")
     parser.add_argument("--prior-out", type=Path, help="also write a perturbed prior robot (YAML)")
     parser.add_argument("--prior-angle-deg", type=float, default=5.0)
@@ -176,7 +210,10 @@ def main(argv: list[str] | None = None) -> None:
         if args.build_error_deg or args.build_error_m:  # the arm as built, not as drawn
             built = robots.perturb(robot.chain, rng, math.radians(args.build_error_deg), args.build_error_m)
             robot = robot.with_chain(built)
-        write_dataset(args.out, robot, NoiseModel(args.sensor_var_m2), args.rows, rng)
+        if args.gravity_deflection_deg < 0:
+            raise ValueError("--gravity-deflection-deg must be >= 0")
+        write_dataset(args.out, robot, NoiseModel(args.sensor_var_m2), args.rows, rng,
+                      math.radians(args.gravity_deflection_deg))  # fmt: skip
         if args.truth_out:
             robots.to_yaml(robot, args.truth_out)
         if args.prior_out:

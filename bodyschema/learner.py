@@ -39,13 +39,15 @@ __all__ = ["Learner", "LIMIT_TOLERANCE_RAD"]
 LIMIT_TOLERANCE_RAD = 1e-3
 
 
-def _component(group: str, name: str, params: dict | None):
+def _component(group: str, name: str, params: dict | None, seed: int = 0):
     files = importlib.resources.files("bodyschema.conf") / group
     path = files / f"{name}.yaml"
     if not path.is_file():
         options = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".yaml"))
         raise ConfigError(f"{group} '{name}' is unknown; choose one of {', '.join(options)}")
-    node = OmegaConf.to_container(OmegaConf.merge(OmegaConf.load(str(path)), params or {}))
+    # a config node may take the run's seed (``seed: ${seed}``); here the Learner's seed is the run's
+    node = OmegaConf.merge({"seed": seed}, {"node": OmegaConf.load(str(path))}, {"node": params or {}})
+    node = OmegaConf.to_container(node, resolve=True)["node"]
     return node, build_component(node, group)
 
 
@@ -69,8 +71,8 @@ class Learner:
         self.noise = NoiseModel(noise_var_m2, state_noise_var)
         self.seed = seed
         self.init = init
-        _, self.estimator_ = _component("estimator", estimator, estimator_params)
-        _, self.selector_ = _component("selector", selector, selector_params)
+        _, self.estimator_ = _component("estimator", estimator, estimator_params, seed)
+        _, self.selector_ = _component("selector", selector, selector_params, seed)
         if self.selector_.needs_covariance and not self.estimator_.has_covariance:
             raise ConfigError(f"selector '{selector}' needs a covariance, which estimator '{estimator}' does not keep")
         if prior_var is None:

@@ -110,3 +110,10 @@ def converged_at(steps: np.ndarray, errors: np.ndarray, threshold: float) -> int
         return int(steps[0]) if steps.size else None
     last = int(above[-1])
     return None if last == steps.size - 1 else int(steps[last + 1])
+
+
+def reached_at(steps: np.ndarray, errors: np.ndarray, threshold: float) -> int | None:
+    """First evaluated step at which ``errors`` is below ``threshold`` (it may rise again later;
+    :func:`converged_at` asks that it stays below to the end), or None if it never is."""
+    below = np.flatnonzero(np.asarray(errors, dtype=float) < threshold)
+    return int(np.asarray(steps)[below[0]]) if below.size else None

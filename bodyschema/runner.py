@@ -42,6 +42,7 @@ TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
 SUMMARY_COLUMNS = (
     "robot", "estimator", "selector", "noise", "init", "seed", "steps",
     "converged_at_orient", "converged_at_loc", "converged_at_pred",
+    "reached_at_orient", "reached_at_loc", "reached_at_pred",
     "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m", "n_observed",
 )  # fmt: skip
 
@@ -235,9 +236,9 @@ def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -
     conv = cfg.converged
     last = history[-1]
 
-    def converged(key: str, threshold: float):
+    def converged(key: str, threshold: float, rule=metrics.converged_at):
         values = [r[key] for r in history]
-        return None if any(v is None for v in values) else metrics.converged_at(steps, values, threshold)
+        return None if any(v is None for v in values) else rule(steps, values, threshold)
 
     return {
         **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
@@ -246,6 +247,9 @@ def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -
         "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
         "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
         "converged_at_pred": converged("pred_err_m", conv.pred_err_m),
+        "reached_at_orient": converged("orient_err_deg", conv.orient_err_deg, metrics.reached_at),
+        "reached_at_loc": converged("loc_err_m", conv.loc_err_m, metrics.reached_at),
+        "reached_at_pred": converged("pred_err_m", conv.pred_err_m, metrics.reached_at),
         "final_orient_err_deg": last["orient_err_deg"],
         "final_axis_err_deg": last["axis_err_deg"],
         "final_loc_err_m": last["loc_err_m"],

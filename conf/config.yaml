@@ -3,7 +3,7 @@
 defaults:
   - _self_                       # first, so that method/ and experiment/ presets override these values
   - robot: baltazar
-  - estimator: rls
+  - estimator: robust             # the best measured learner (docs/estimators.md); estimator=rls is the paper's
   - selector: random
   - noise: sim
   - init: sim

@@ -72,6 +72,7 @@ class RobustFilter(ParameterFilter):
     polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
     adapt_noise : bool — estimate R from the data (covariance matching)
     noise_window_obs : float — forgetting window of the R estimate, in observations
+    min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
     iterations : int — measurement-update iterations (1 = EKF, more = iterated EKF)
     seed : int — the random starts' stream
 
@@ -85,7 +86,8 @@ class RobustFilter(ParameterFilter):
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
                  polish_max_nfev: int = 60, polish_until_obs: int = 2000, adapt_noise: bool = True,
-                 noise_window_obs: float = 50.0, iterations: int = 1, seed: int = 0, canonical: bool = True):  # fmt: skip
+                 noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1, seed: int = 0,
+                 canonical: bool = True):  # fmt: skip
         self.decay_obs = decay_obs
         self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
         self.nis_alpha = nis_alpha
@@ -96,11 +98,13 @@ class RobustFilter(ParameterFilter):
         self.polish_until_obs = polish_until_obs
         self.adapt_noise = adapt_noise
         self.noise_window_obs = noise_window_obs
+        self.min_noise_sd_m = min_noise_sd_m
         self.iterations = check_positive_int(iterations, "estimator.iterations")
         self.seed = seed
         self.canonical = canonical
-        if not decay_obs > 0 or not noise_window_obs >= 1 or not 0 < nis_alpha < 1:
-            raise ValueError("estimator: decay_obs > 0, noise_window_obs >= 1 and 0 < nis_alpha < 1 are required")
+        if not decay_obs > 0 or not noise_window_obs >= 1 or not 0 < nis_alpha < 1 or not min_noise_sd_m > 0:
+            raise ValueError("estimator: decay_obs > 0, noise_window_obs >= 1, 0 < nis_alpha < 1 and "
+                             "min_noise_sd_m > 0 are required")  # fmt: skip
 
     estimates_noise = True
 
@@ -148,7 +152,7 @@ class RobustFilter(ParameterFilter):
             e = y - y_after
             sample = float(e @ e + np.trace(H_after @ P_post @ H_after.T)) / 3.0
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
-            self.R = ((1.0 - weight) * self.R[0, 0] + weight * sample) * np.eye(3)
+            self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
 
     def _state_noise(self) -> np.ndarray:
@@ -212,7 +216,7 @@ class RobustFilter(ParameterFilter):
         m = len(ys)
         r = 4 * self.chain_.n_joints + 3
         if self.adapt_noise and 3 * m > 2 * r:  # residual variance of the fit, per coordinate
-            self.R = max(fit.residual_ss_m2 / (3 * m - r), 1e-300) * np.eye(3)
+            self.R = self._floored(fit.residual_ss_m2 / (3 * m - r))
             fit = map_fit(fit.x, thetas, ys, math.sqrt(self.R[0, 0]), self.x_prior_, self.prior_sd_,
                           self.polish_max_nfev)  # fmt: skip
         chain = chain_from_params(fit.x)
@@ -225,6 +229,11 @@ class RobustFilter(ParameterFilter):
         self.n_resolves_ += 1
         self.last_resolve_obs_ = m
         return self
+
+    def _floored(self, var_m2: float) -> np.ndarray:
+        """σ² I (3, 3), σ never below ``min_noise_sd_m`` (no sensor is better; noise-free data would
+        otherwise drive R to zero and the filter to infinite confidence)."""
+        return max(var_m2, self.min_noise_sd_m**2) * np.eye(3)
 
     @property
     def measurement_cov(self) -> np.ndarray:

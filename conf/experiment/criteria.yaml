@@ -18,5 +18,5 @@ hydra:
   sweeper:
     params:
       robot: baltazar,arm12
-      method: rls_direct,rls_direct_weighted,rls_direct_v_opt,rls_direct_d_opt,rls_pool
+      method: rls_direct,rls_direct_weighted,rls_direct_v_opt,rls_direct_d_opt,rls_pool,robust_direct,robust_direct_v_opt
       seed: range(0,20)

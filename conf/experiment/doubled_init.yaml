@@ -15,5 +15,5 @@ hydra:
     dir: multirun/doubled_init
   sweeper:
     params:
-      method: rls_random,rls_direct
+      method: rls_random,rls_direct,robust_random,robust_direct
       seed: range(0,20)

@@ -15,5 +15,5 @@ hydra:
     dir: multirun/fig4_arm12
   sweeper:
     params:
-      method: rls_random,rls_direct,hersch_random
+      method: rls_random,rls_direct,hersch_random,robust_random,robust_direct
       seed: range(0,20)

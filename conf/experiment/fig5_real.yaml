@@ -17,5 +17,5 @@ hydra:
     dir: multirun/fig5_real
   sweeper:
     params:
-      method: rls_random,rls_direct,hersch_random
+      method: rls_random,rls_direct,hersch_random,robust_random,robust_direct
       seed: range(0,20)

@@ -16,5 +16,5 @@ hydra:
     dir: multirun/smoke
   sweeper:
     params:
-      method: rls_random,rls_direct,hersch_random,rls_pool
+      method: rls_random,rls_direct,hersch_random,rls_pool,robust_direct
       seed: range(0,2)

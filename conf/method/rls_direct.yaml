@@ -3,3 +3,5 @@
 defaults:
   - override /estimator: rls
   - override /selector: direct
+selector:
+  criterion: a_opt         # the paper's A-optimality

@@ -1,7 +1,7 @@
 # @package _global_
-# The robust learner with V-optimal DIRECT-L selection (the best measured criterion).
+# The robust learner with A-optimal DIRECT-L selection (fastest early with this learner; docs/estimators.md).
 defaults:
   - override /estimator: robust
   - override /selector: direct
 selector:
-  criterion: v_opt
+  criterion: a_opt

@@ -1,7 +1,7 @@
 # Bayesian optimisation of the criterion: GP (Matern 5/2 ARD) surrogate, EI maximised with DIRECT-L.
 name: bayesopt
 _target_: bodyschema.selectors.bayesopt.BayesOptSelector
-criterion: a_opt
+criterion: a_opt          # a_opt (the paper's; fastest early with estimator=robust) | a_opt_weighted | v_opt | d_opt
 criterion_params:         # the chosen criterion's own parameters; null = the criterion's default
   length_scale_m: null    # a_opt_weighted: metres per radian of axis error (default 0.3)
   n_reference: null       # v_opt: reference configurations averaged over (default 100)

@@ -1,7 +1,7 @@
 # Exhaustive search of a candidate pool with the criterion, one vectorised call per step.
 name: pool
 _target_: bodyschema.selectors.pool.PoolSelector
-criterion: a_opt
+criterion: a_opt          # a_opt (the paper's; fastest early with estimator=robust) | a_opt_weighted | v_opt | d_opt
 criterion_params:         # the chosen criterion's own parameters; null = the criterion's default
   length_scale_m: null    # a_opt_weighted: metres per radian of axis error (default 0.3)
   n_reference: null       # v_opt: reference configurations averaged over (default 100)
