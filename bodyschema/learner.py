@@ -3,7 +3,7 @@
 ::
 
     from bodyschema import Learner, robots
-    learner = Learner(robots.from_yaml("prior.yaml"), estimator="rls", selector="direct",
+    learner = Learner(robots.from_yaml("prior.yaml"), estimator="robust", selector="direct",
                       noise_var_m2=1e-4, seed=0)
     theta = learner.suggest()          # next configuration (n,), within limits (and camera)
     learner.observe(theta, y)          # one measured marker position (3,)
@@ -63,7 +63,7 @@ class Learner:
     estimator_params, selector_params : dict — override config values
     """
 
-    def __init__(self, robot: Robot, estimator: str = "rls", selector: str = "direct", noise_var_m2: float = 1e-4,
+    def __init__(self, robot: Robot, estimator: str = "robust", selector: str = "direct", noise_var_m2: float = 1e-4,
                  state_noise_var: float = 1e-8, prior_var: np.ndarray | None = None, seed: int = 0,
                  estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal"):  # fmt: skip
         self.estimator_name, self.selector_name = estimator, selector

@@ -37,6 +37,13 @@ def converged_steps(summary: pd.DataFrame) -> pd.Series:
     return pd.concat([orient, loc], axis=1).max(axis=1, skipna=False)
 
 
+def reached_steps(summary: pd.DataFrame) -> pd.Series:
+    """Observations until both errors were first below their thresholds (they may rise again); NaN if never."""
+    orient = pd.to_numeric(summary["reached_at_orient"], errors="coerce")
+    loc = pd.to_numeric(summary["reached_at_loc"], errors="coerce")
+    return pd.concat([orient, loc], axis=1).max(axis=1, skipna=False)
+
+
 def _median_iqr(values: pd.Series) -> str:
     """'median [q1, q3] (k of n never)' of a converged-at series, never-converged counted as ∞."""
     n = len(values)
@@ -88,17 +95,17 @@ def _selection_time_claim(results: Path) -> Claim:
     return Claim(claim, paper, ours, "yes" if med <= 0.3 else "no", "median ≤ 0.3 s (at least as fast)")
 
 
-def _active_beats_random(results: Path) -> Claim:
+def _active_beats_random(results: Path, active: str = "rls_direct", passive: str = "rls_random") -> Claim:
     parts, ok = [], True
     for preset in ("fig3_baltazar", "fig4_arm12", "fig5_real", "doubled_init"):
         summary = _load(results, preset, "summary")
-        if summary is None or not {"rls_direct", "rls_random"} <= set(summary["method"]):
+        if summary is None or not {active, passive} <= set(summary["method"]):
             continue
         final = summary.pivot_table(index="seed", columns="method", values="final_orient_err_deg")
-        wins = int((final["rls_direct"] < final["rls_random"]).sum())
+        wins = int((final[active] < final[passive]).sum())
         ok &= wins > len(final) / 2
-        parts.append(f"{preset}: active {final['rls_direct'].median():.2f}° vs random "
-                     f"{final['rls_random'].median():.2f}°, active lower in {wins}/{len(final)} seeds")  # fmt: skip
+        parts.append(f"{preset}: active {final[active].median():.2f}° vs random "
+                     f"{final[passive].median():.2f}°, active lower in {wins}/{len(final)} seeds")  # fmt: skip
     if not parts:
         return Claim("Active beats random on axis orientation", "yes", "no results", "n/a", "")
     return Claim("Active beats random on axis orientation (final relative orientation error)",
@@ -106,7 +113,7 @@ def _active_beats_random(results: Path) -> Claim:
                  "active lower in more than half of the seeds in every experiment")  # fmt: skip
 
 
-def _wrist_hardest(results: Path) -> Claim:
+def _wrist_hardest(results: Path, family: str = "rls") -> Claim:
     wrist = {"fig3_baltazar": ("forearm_rotation", "wrist_flexion"), "fig4_arm12": ("wrist_flexion", "wrist_deviation")}
     parts, ok, seen = [], True, False
     for preset, names in wrist.items():
@@ -114,12 +121,12 @@ def _wrist_hardest(results: Path) -> Claim:
         if joints is None:
             continue
         seen = True
-        last = joints[(joints["step"] == joints["step"].max()) & joints["method"].str.startswith("rls")]
+        last = joints[(joints["step"] == joints["step"].max()) & joints["method"].str.startswith(family + "_")]
         per_joint = last.groupby("joint", sort=False)["axis_err_deg"].median()
         hardest = list(per_joint.sort_values(ascending=False).index[:2])
         ok &= set(hardest) == set(names)
         parts.append(f"{preset}: largest final axis errors {hardest[0]} {per_joint[hardest[0]]:.2f}°, "
-                     f"{hardest[1]} {per_joint[hardest[1]]:.2f}° (median over RLS runs; "
+                     f"{hardest[1]} {per_joint[hardest[1]]:.2f}° (median over {family} runs; "
                      f"others ≤ {per_joint.drop(hardest).max():.2f}°)")  # fmt: skip
     if not seen:
         return Claim("The wrist joints are the hardest", "yes", "no results", "n/a", "")
@@ -128,24 +135,70 @@ def _wrist_hardest(results: Path) -> Claim:
                  "the two joints with the largest median final axis error are the two wrist joints")  # fmt: skip
 
 
-def evaluate_claims(results: str | Path) -> list[Claim]:
-    """Every claim of docs/experiments.md evaluated on the tables under ``results``."""
+def evaluate_claims(results: str | Path, active: str = "rls_direct", passive: str = "rls_random") -> list[Claim]:
+    """Every claim of the paper (docs/experiments.md) evaluated on the tables under ``results``, for the
+    paper's methods or, with ``active``/``passive``, for other methods by the same rules."""
     results = Path(results)
-    return [
-        _convergence_claim(results, "fig5_real", "rls_random", "Real setting: RLS with random exploration converges",
+    claims = [
+        _convergence_claim(results, "fig5_real", passive, "Real setting: RLS with random exploration converges",
                            "≈ 600 observations", "about", 600),  # fmt: skip
-        _convergence_claim(results, "fig5_real", "rls_direct", "Real setting: active learning converges",
+        _convergence_claim(results, "fig5_real", active, "Real setting: active learning converges",
                            "< 80 observations", "below", 80),  # fmt: skip
-        _convergence_claim(results, "fig5_real", "hersch_random", "Real setting: the gradient learner has not converged",
-                           "not by 2000 observations", "never", 2000),  # fmt: skip
-        _convergence_claim(results, "doubled_init", "rls_direct", "Doubled initial error: active learning converges",
+        _convergence_claim(results, "doubled_init", active, "Doubled initial error: active learning converges",
                            "≈ 250 observations", "about", 250),  # fmt: skip
-        _convergence_claim(results, "doubled_init", "rls_random", "Doubled initial error: RLS with random converges",
+        _convergence_claim(results, "doubled_init", passive, "Doubled initial error: RLS with random converges",
                            "≈ 1400 observations", "about", 1400),  # fmt: skip
-        _selection_time_claim(results),
-        _active_beats_random(results),
-        _wrist_hardest(results),
     ]
+    if active == "rls_direct":
+        claims.insert(2, _convergence_claim(results, "fig5_real", "hersch_random",
+                                            "Real setting: the gradient learner has not converged",
+                                            "not by 2000 observations", "never", 2000))  # fmt: skip
+        claims += [_selection_time_claim(results)]
+    return claims + [_active_beats_random(results, active, passive), _wrist_hardest(results, active.split("_")[0])]
+
+
+def robust_targets(results: str | Path) -> list[Claim]:
+    """The robust learner's own bars (beyond the paper), computed from the same tables."""
+    results = Path(results)
+    claims = []
+    fig5, doubled = _load(results, "fig5_real", "summary"), _load(results, "doubled_init", "summary")
+    if fig5 is not None and {"robust_direct", "robust_random"} <= set(fig5["method"]):
+        active = converged_steps(fig5[fig5["method"] == "robust_direct"])
+        passive = converged_steps(fig5[fig5["method"] == "robust_random"])
+        med_a, med_p = _median_converged(active), _median_converged(passive)
+        claims.append(Claim("Real setting: robust_direct converges in every run, median ≤ 80", "—",
+                            _median_iqr(active), "yes" if active.notna().all() and med_a <= 80 else "no",
+                            "no run never converges; median ≤ 80"))  # fmt: skip
+        ratio = med_p / med_a if med_a > 0 else np.inf
+        claims.append(Claim("Real setting: robust_random's median at least 3× later", "—",
+                            f"{_median_iqr(passive)}; ratio {ratio:.2f}", "yes" if ratio >= 3 else "no",
+                            "median(robust_random) / median(robust_direct) ≥ 3"))  # fmt: skip
+        final = fig5[fig5["method"] == "robust_direct"]
+        o, loc = final["final_orient_err_deg"].median(), final["final_loc_err_m"].median()
+        claims.append(Claim("Real setting: robust_direct after 2000 observations", "—",
+                            f"{o:.2f}° / {loc * 1e3:.1f} mm (median)", "yes" if o <= 1.0 and loc <= 0.01 else "no",
+                            "median ≤ 1.0° and ≤ 10 mm"))  # fmt: skip
+    if doubled is not None and {"robust_direct", "robust_random"} <= set(doubled["method"]):
+        active = converged_steps(doubled[doubled["method"] == "robust_direct"])
+        passive = converged_steps(doubled[doubled["method"] == "robust_random"])
+        n_a, n_p = int(active.notna().sum()), int(passive.notna().sum())
+        claims.append(Claim("Doubled error: robust_direct converges in ≥ 19 of 20 runs, median ≤ 250", "—",
+                            _median_iqr(active), "yes" if n_a >= 0.95 * len(active) and _median_converged(active)
+                            <= 250 else "no", "≥ 95 % of the runs converge; median ≤ 250"))  # fmt: skip
+        claims.append(Claim("Doubled error: robust_random converges in ≥ 19 of 20 runs by 2000", "—",
+                            _median_iqr(passive), "yes" if n_p >= 0.95 * len(passive) else "no",
+                            "≥ 95 % of the runs converge"))  # fmt: skip
+    for preset in ("fig3_baltazar", "fig4_arm12"):
+        summary = _load(results, preset, "summary")
+        if summary is None or not {"robust_direct", "rls_direct", "robust_random", "rls_random"} <= set(summary["method"]):
+            continue
+        med = summary.groupby("method")["final_orient_err_deg"].median()
+        ok = med["robust_direct"] <= 1.1 * med["rls_direct"] and med["robust_random"] <= 1.1 * med["rls_random"]
+        claims.append(Claim(f"{preset}: the robust learner no worse than RLS at the end", "—",
+                            f"direct {med['robust_direct']:.2f}° vs {med['rls_direct']:.2f}°; random "
+                            f"{med['robust_random']:.2f}° vs {med['rls_random']:.2f}°", "yes" if ok else "no",
+                            "median final orientation within 10 % of RLS's, per selector"))  # fmt: skip
+    return claims
 
 
 def convergence_table(results: str | Path) -> list[str]:
@@ -160,6 +213,7 @@ def convergence_table(results: str | Path) -> list[str]:
             label = " / ".join(map(str, keys)) if isinstance(keys, tuple) else str(keys)
             cells = [_median_iqr(pd.to_numeric(runs[c], errors="coerce"))
                      for c in ("converged_at_orient", "converged_at_loc", "converged_at_pred")]  # fmt: skip
+            cells.append(_median_iqr(reached_steps(runs)) if "reached_at_orient" in runs else "—")
             final = f"{runs['final_orient_err_deg'].median():.2f}° / {runs['final_loc_err_m'].median() * 1e3:.1f} mm"
             rows.append(f"| {preset} | {label} | {' | '.join(cells)} | {final} |")
     return rows
@@ -183,7 +237,13 @@ def criteria_table(results: str | Path) -> list[str]:
     return rows
 
 
-def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path) -> str:
+def _claims_table(claims: list[Claim]) -> list[str]:
+    return ["| claim | paper | ours | holds | rule |", "|---|---|---|---|---|",
+            *(f"| {c.claim} | {c.paper} | {c.ours} | {c.holds} | {c.rule} |" for c in claims)]
+
+
+def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
+           robust: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -195,19 +255,19 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
         "Ranges are the median and inter-quartile range over seeds; a run that never converged "
         "counts as infinitely late.",
         "",
-        "| claim | paper | ours | holds | rule |",
-        "|---|---|---|---|---|",
+        *_claims_table(claims),
     ]
-    for c in claims:
-        lines.append(f"| {c.claim} | {c.paper} | {c.ours} | {c.holds} | {c.rule} |")
     table = convergence_table(results)
     if table:
         lines += ["", "## Converged-at per metric", "",
                   "Observations until each error stays below its threshold to the end, per preset and method "
                   "(median [inter-quartile range]; runs that never converged are counted), and the final "
                   "median orientation / location errors.", "",
-                  "| preset | method | orientation | location | prediction | final orientation / location |",
-                  "|---|---|---|---|---|---|", *table]  # fmt: skip
+                  "The *reached* column is the first evaluated step at which both orientation and location were "
+                  "below their thresholds (they may rise again); the paper's convergence counts, read off "
+                  "median curves, resemble this column more than the strict converged-at.", "",
+                  "| preset | method | orientation | location | prediction | reached (both) | final orientation / location |",
+                  "|---|---|---|---|---|---|---|", *table]  # fmt: skip
     crit = criteria_table(results)
     if crit:
         lines += ["", "## Beyond the paper: design criteria", "",
@@ -215,6 +275,11 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "optimisation, after 300 observations in simulation (median [inter-quartile range]).", "",
                   "| robot | method | seeds | orientation | location | prediction |", "|---|---|---|---|---|---|",
                   *crit]  # fmt: skip
+    if robust:
+        lines += ["", "## The robust learner: the paper's claims again, and its own bars", "",
+                  "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
+                  "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
+                  "the reproduction.", "", *_claims_table(robust)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
@@ -272,7 +337,9 @@ def main(argv: list[str] | None = None) -> None:
     build_all(results, commands, verbose=True)
     print("make report: evaluating the paper's claims on the tables", file=sys.stderr, flush=True)
     claims = evaluate_claims(results)
-    text = render(claims, NOTES, commands, results)
+    robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
+    robust = [c for c in robust if c.holds != "n/a"]
+    text = render(claims, NOTES, commands, results, robust)
     (results / "REPORT.md").write_text(text)
     print(f"make report: wrote {results / 'REPORT.md'} ({sum(c.holds == 'yes' for c in claims)} of "
           f"{len(claims)} claims hold)", file=sys.stderr)  # fmt: skip

@@ -153,7 +153,8 @@ def test_learner_loop_reproduces_the_runner(tmp_path):
     truth = robots.load("baltazar4")
     streams = RunStreams.from_seed(4)
     prior = truth.with_chain(robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m))
-    learner = Learner(prior, estimator="rls", selector="direct", noise_var_m2=cfg.noise.measurement_var_m2,
+    assert cfg.estimator["name"] == "robust"  # the default learner, with its seeded multi-start stream
+    learner = Learner(prior, estimator="robust", selector="direct", noise_var_m2=cfg.noise.measurement_var_m2,
                       state_noise_var=cfg.noise.state_noise_var, prior_var=cfg.init.prior_variance(4), seed=4)  # fmt: skip
     world = SimulatedWorld(truth, cfg.noise.model(), streams.noise)
     for _ in range(25):

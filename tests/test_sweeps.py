@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 from hydra import compose, initialize_config_module
 
 from bodyschema.collect import collect
@@ -96,21 +97,25 @@ def _same_tables(a: dict, b: dict) -> bool:
 
 
 def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
+    params = yaml.safe_load((ROOT / "conf" / "experiment" / "smoke.yaml").read_text())["hydra"]["sweeper"]["params"]
+    methods = set(params["method"].split(","))
+    jobs = 2 * len(methods)  # seed: range(0,2)
+    assert {"rls_random", "rls_direct", "hersch_random", "rls_pool", "robust_direct"} <= methods
     fresh = tmp_path / "fresh"
     out = _sweep(fresh)
-    assert out.count("metrics.csv") == 8 and "skipped" not in out
+    assert out.count("metrics.csv") == jobs and "skipped" not in out
     tables = collect([fresh], tmp_path / "collected-fresh")
     m = pd.read_csv(tables["metrics"])
     s = pd.read_csv(tables["summary"])
     assert {"experiment", "method", "seed", "step", "orient_err_deg"} <= set(m.columns)
-    assert len(s) == 8 and set(s["method"]) == {"rls_random", "rls_direct", "hersch_random", "rls_pool"}
-    assert len(m) == 8 * 5  # steps 0, 5, 10, 15, 20
-    assert len(pd.read_csv(tables["joints"])) == 8 * 5 * 4
+    assert len(s) == jobs and set(s["method"]) == methods
+    assert len(m) == jobs * 5  # steps 0, 5, 10, 15, 20
+    assert len(pd.read_csv(tables["joints"])) == jobs * 5 * 4
     assert (m["experiment"] == "smoke").all()
 
     # the same sweep again does no work and leaves identical files
     again = _sweep(fresh)
-    assert again.count("(complete, skipped)") == 8
+    assert again.count("(complete, skipped)") == jobs
     assert _same_tables(tables, collect([fresh], tmp_path / "collected-again"))
 
     # interrupted: a subset (seed 0) finished, one of its runs killed midway; then the full sweep
@@ -122,7 +127,7 @@ def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
     (killed / "metrics.csv").write_text("".join(lines[:3]))
     (killed / "summary.csv").unlink()
     out = _sweep(resumed)
-    assert out.count("(complete, skipped)") == 3 and out.count("metrics.csv") == 8
+    assert out.count("(complete, skipped)") == len(methods) - 1 and out.count("metrics.csv") == jobs
     assert _same_tables(tables, collect([resumed], tmp_path / "collected-resumed"))
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
@@ -223,7 +224,9 @@ def test_sweep_job_count_joins_preset_and_command_line():
         cfg = hcompose(config_name="config", overrides=["experiment=fig3_baltazar"], return_hydra_config=True)
     OmegaConf.set_readonly(cfg, False)
     cfg.hydra.overrides.task = ["experiment=fig3_baltazar", "seed=range(0,3)"]
-    assert count_sweep_jobs(cfg.hydra) == 3 * 3  # 3 methods of the preset x the command line's 3 seeds
+    methods = yaml.safe_load((ROOT / "conf" / "experiment" / "fig3_baltazar.yaml").read_text())
+    n_methods = len(methods["hydra"]["sweeper"]["params"]["method"].split(","))
+    assert n_methods >= 3 and count_sweep_jobs(cfg.hydra) == n_methods * 3  # the preset's methods x 3 seeds
 
 
 def test_a_single_run_reports_progress_and_final_errors_off_a_terminal(tmp_path):

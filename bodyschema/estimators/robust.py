@@ -35,7 +35,7 @@ from bodyschema.estimators.rls import rls_update
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
-__all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts"]
+__all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts", "multistart_map"]
 
 
 def nis(innovation: np.ndarray, S: np.ndarray) -> float:
@@ -58,6 +58,21 @@ def box_starts(x_prior: np.ndarray, prior_sd: np.ndarray, n: int, rng: np.random
         axes = starts[:, 6 * j : 6 * j + 3]
         starts[:, 6 * j : 6 * j + 3] = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
     return starts
+
+
+def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, x_prior: np.ndarray,
+                   prior_sd: np.ndarray, start_max_nfev: int = 12, polish_max_nfev: int = 60):  # fmt: skip
+    """The MAP fit (:func:`~bodyschema.estimators.batch.map_fit`) from the best of several starts.
+
+    Each start (k, p) is screened with ``start_max_nfev`` Levenberg–Marquardt evaluations; the one
+    with the lowest cost is polished with ``polish_max_nfev``. A single start is polished directly.
+    """
+    best = starts[0]
+    if len(starts) > 1:
+        screened = [map_fit(s, thetas, ys, sigma_m, x_prior, prior_sd, start_max_nfev, covariance=False)
+                    for s in starts]  # fmt: skip
+        best = screened[int(np.argmin([f.cost for f in screened]))].x
+    return map_fit(best, thetas, ys, sigma_m, x_prior, prior_sd, polish_max_nfev)
 
 
 class RobustFilter(ParameterFilter):
@@ -126,6 +141,8 @@ class RobustFilter(ParameterFilter):
         n = prior.n_joints
         r = 4 * n + 3
         self.checkpoints_ = sorted({max(1, math.ceil(c * r / 3)) for c in self.resolve_at})
+        # a re-solve needs more residuals than observable parameters: 2 (4n+3) / 3 observations
+        self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else math.ceil(2 * r / 3)
         self.nis_bound_ = nis_upper_bound(self.nis_window_obs, 3, self.nis_alpha)
         return self
 
@@ -188,12 +205,13 @@ class RobustFilter(ParameterFilter):
                         and m - self.last_resolve_obs_ >= self.nis_window_obs)  # fmt: skip
         if inconsistent:
             self.n_inconsistent_ += 1
-        if m in self.checkpoints_ or (inconsistent and m >= self.checkpoints_[0]):
+        if m in self.checkpoints_ or (inconsistent and m >= self.min_resolve_obs_):
             self.resolve(multistart=True)
         elif inconsistent:
             self.clock_ = 0.0  # too few observations to re-solve: inject noise again instead
             self.nis_.clear()
-        elif m > self.checkpoints_[-1] and m <= self.polish_until_obs and (m & (m - 1)) == 0:
+        elif m > self.min_resolve_obs_ and m >= max(self.checkpoints_, default=0) and m <= self.polish_until_obs \
+                and (m & (m - 1)) == 0:
             self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
         return self
 
@@ -206,12 +224,8 @@ class RobustFilter(ParameterFilter):
         starts = [self.x]
         if multistart:
             starts += [self.x_prior_, *box_starts(self.x_prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
-            screened = [map_fit(s, thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.start_max_nfev,
-                                covariance=False) for s in starts]  # fmt: skip
-            best_start = screened[int(np.argmin([f.cost for f in screened]))].x
-        else:
-            best_start = self.x
-        fit = map_fit(best_start, thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.polish_max_nfev)
+        fit = multistart_map(np.array(starts), thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.start_max_nfev,
+                             self.polish_max_nfev)  # fmt: skip
         self._check_estimate(fit.x)
         m = len(ys)
         r = 4 * self.chain_.n_joints + 3

@@ -1,0 +1,199 @@
+"""The robust learner: its consistency test against the χ² law on a linear Gaussian model, detection of and
+recovery from a constructed local solution, multi-start where one start fails, recovery of a known robot,
+the noise estimate against the true noise, determinism, and exact save/restore through the Learner."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import mahalanobis
+
+from bodyschema import Learner, metrics, robots
+from bodyschema.estimators.batch import map_fit
+from bodyschema.estimators.rls import rls_update
+from bodyschema.estimators.robust import RobustFilter, box_starts, multistart_map, nis, nis_upper_bound
+from bodyschema.observations import NoiseModel
+
+
+def test_nis_is_the_squared_mahalanobis_distance():
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((3, 3))
+    S = A @ A.T + np.eye(3)
+    nu = rng.standard_normal(3)
+    assert nis(nu, S) == pytest.approx(mahalanobis(nu, np.zeros(3), np.linalg.inv(S)) ** 2, rel=1e-12)
+
+
+def test_nis_bounds_are_the_chi2_quantiles():
+    # docs/estimators.md quotes the two-sided 95 % bounds of the mean NIS for d = 3: N = 10 -> 4.70, N = 50 -> 3.72
+    assert nis_upper_bound(10, 3, 0.025) == pytest.approx(4.70, abs=0.01)
+    assert nis_upper_bound(50, 3, 0.025) == pytest.approx(3.72, abs=0.01)
+    assert nis_upper_bound(1, 2, 0.025) == pytest.approx(7.38, abs=0.01)
+
+
+def test_mean_nis_and_false_alarm_rate_on_a_linear_gaussian_model():
+    """A consistent (linear, Gaussian, correctly specified) filter: mean NIS = d, and the windowed test
+    at level α raises an alarm in a fraction α of the windows."""
+    rng = np.random.default_rng(1)
+    p, d, window, alpha = 6, 3, 20, 0.05
+    bound = nis_upper_bound(window, d, alpha)
+    values, alarms, windows = [], 0, 0
+    for _ in range(60):  # independent filters
+        P0 = np.diag(rng.uniform(0.5, 2.0, p))
+        truth = rng.multivariate_normal(np.zeros(p), P0)
+        x, P, R = np.zeros(p), P0.copy(), 0.3 * np.eye(d)
+        run = []
+        for _ in range(200):
+            H = rng.standard_normal((d, p))
+            y = H @ truth + rng.multivariate_normal(np.zeros(d), R)
+            x, P, innovation, S, _ = rls_update(x, P, y, H @ x, H, R)
+            run.append(nis(innovation, S))
+        values += run
+        for k in range(0, len(run), window):  # non-overlapping windows: independent tests
+            alarms += np.mean(run[k : k + window]) > bound
+            windows += 1
+    # 12,000 values of χ²(3): the mean has sd √(6/12000) = 0.022; 600 windows: the rate has sd 0.009
+    assert np.mean(values) == pytest.approx(d, abs=0.09)
+    assert 0.025 <= alarms / windows <= 0.08
+
+
+def _local_solution_case():
+    """baltazar4 with 100 noisy observations, a start that LM takes to a local solution, and the truth."""
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(5)
+    thetas = truth.sample(rng, 100)
+    sigma = 0.01
+    ys = truth.chain.forward(thetas) + sigma * rng.standard_normal((100, 3))
+    x_true = truth.chain.params()
+    prior_sd = np.r_[np.tile([1.0, 1.0, 1.0, 0.8, 0.8, 0.8], 4), [0.8, 0.8, 0.8]]  # the doubled error's box
+    starts = box_starts(x_true, prior_sd, 40, np.random.default_rng(9))
+    fits = [map_fit(s, thetas, ys, sigma, x_true, prior_sd, 100) for s in starts]
+    costs = np.array([f.cost for f in fits])
+    local_ids = np.flatnonzero(costs > 5 * costs.min())  # stationary points far above the optimum
+    assert local_ids.size, "the seeded case has no local solution"
+    local = fits[int(local_ids[np.argmin(costs[local_ids])])]
+    return truth, thetas, ys, sigma, x_true, prior_sd, local, costs.min()
+
+
+def test_multistart_finds_the_optimum_where_a_single_start_fails():
+    truth, thetas, ys, sigma, x_true, prior_sd, local, best_cost = _local_solution_case()
+    assert local.cost > 5 * best_cost  # a genuine local solution: LM converged there from its start
+    single = multistart_map(local.x[None], thetas, ys, sigma, x_true, prior_sd)
+    assert single.cost == pytest.approx(local.cost, rel=1e-3)  # one start stays in its basin
+    starts = np.vstack([local.x, box_starts(x_true, prior_sd, 23, np.random.default_rng(2))])
+    multi = multistart_map(starts, thetas, ys, sigma, x_true, prior_sd)
+    assert multi.cost == pytest.approx(best_cost, rel=1e-3)
+    from bodyschema.kinematics import chain_from_params
+
+    learned = chain_from_params(multi.x)
+    # the global MAP of 100 observations at σ = 1 cm is itself 1.34° from the truth (noise, not the search)
+    assert metrics.relative_orientation_error_deg(truth.chain, learned) < 2.0
+    assert metrics.relative_orientation_error_deg(truth.chain, chain_from_params(local.x)) > 4.0  # measured 5.14°
+
+
+def test_filter_started_in_a_local_solution_detects_it_and_recovers():
+    """No scheduled re-solves: the NIS test alone must notice the wrong solution and trigger the re-solve."""
+    truth, thetas, ys, sigma, x_true, prior_sd, local, _ = _local_solution_case()
+    from bodyschema.kinematics import chain_from_params
+
+    start = chain_from_params(local.x)
+    est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, seed=0)
+    est.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
+    rng = np.random.default_rng(11)
+    for _ in range(120):
+        theta = truth.sample(rng)
+        est.update(theta, truth.chain.forward(theta) + sigma * rng.standard_normal(3))
+    assert est.n_inconsistent_ >= 1 and est.n_resolves_ >= 1
+    # measured: one alarm, one re-solve, 0.92° (the noise-limited MAP of 120 observations at σ = 1 cm)
+    assert metrics.relative_orientation_error_deg(truth.chain, est.chain) < 1.5
+    # the same filter with the test switched off (α → 0: no alarm) stays lost
+    lost = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, nis_alpha=1e-300, seed=0)
+    lost.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
+    rng = np.random.default_rng(11)
+    for _ in range(120):
+        theta = truth.sample(rng)
+        lost.update(theta, truth.chain.forward(theta) + sigma * rng.standard_normal(3))
+    assert lost.n_resolves_ == 0 and metrics.relative_orientation_error_deg(truth.chain, lost.chain) > 4.0  # 5.15°
+
+
+def _drive(est, truth, n, rng, sigma):
+    for _ in range(n):
+        theta = truth.sample(rng)
+        est.update(theta, truth.chain.forward(theta) + sigma * rng.standard_normal(3))
+    return est
+
+
+def test_noise_free_data_recover_the_true_robot():
+    truth = robots.load("baltazar")
+    rng = np.random.default_rng(3)
+    prior = robots.perturb(truth.chain, rng, math.radians(30), 0.15)
+    est = RobustFilter(seed=0).start(prior, robots.prior_variance(6, math.radians(30), 0.15, "uniform"), NoiseModel(1e-4, 1e-8))
+    _drive(est, truth, 300, rng, 0.0)
+    # measured: 2.7e-9° and 9e-12 m (the re-solves are exact on exact data); R falls to its 1 µm floor
+    assert metrics.relative_orientation_error_deg(truth.chain, est.chain) < 1e-6
+    assert metrics.location_error_m(truth.chain, est.chain) < 1e-9
+    assert est.measurement_var_m2 == pytest.approx(1e-12)
+
+
+@pytest.mark.parametrize("sigma_m", [0.003, 0.03])
+def test_auto_noise_estimate_finds_the_true_sensor_noise(sigma_m):
+    """From the conservative 'auto' start (σ = 0.1 m), R comes to the sensor's variance."""
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(7)
+    prior = robots.perturb(truth.chain, rng, math.radians(20), 0.1)
+    noise = NoiseModel(RobustFilter.AUTO_START_VAR_M2, 0.0, estimate_measurement_var=True)
+    est = RobustFilter(seed=1).start(prior, robots.prior_variance(4, math.radians(20), 0.1, "uniform"), noise)
+    assert est.measurement_var_m2 == RobustFilter.AUTO_START_VAR_M2
+    _drive(est, truth, 600, rng, sigma_m)
+    # measured 0.97 σ² at both noise levels; the estimate's own sd is about 12 % (a window of 50
+    # observations, 150 squared residuals), so ±30 % is a 2.5 sd margin
+    assert est.measurement_var_m2 == pytest.approx(sigma_m**2, rel=0.3)
+
+
+def test_same_seed_same_result_other_seed_other_starts():
+    truth = robots.load("baltazar4")
+
+    def learn(seed):
+        rng = np.random.default_rng(0)
+        prior = robots.perturb(truth.chain, rng, math.radians(45), 0.4, "exact")
+        est = RobustFilter(seed=seed).start(prior, robots.prior_variance(4, math.radians(45), 0.4, "exact"),
+                                            NoiseModel(1e-2, 5e-3, 9e-4))  # fmt: skip
+        return _drive(est, truth, 60, rng, 0.03)
+
+    a, b, c = learn(0), learn(0), learn(1)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.P, b.P)
+    assert a.n_resolves_ == 3  # the checkpoints at 13, 26 and 51 observations of baltazar4
+    assert not np.array_equal(a.x, c.x)  # the multi-start draws come from the seed
+
+
+def test_learner_save_and_load_continue_exactly_with_the_robust_learner(tmp_path):
+    truth = robots.load("baltazar4")
+    prior = truth.with_chain(robots.perturb(truth.chain, np.random.default_rng(2), 0.3, 0.1))
+    rng = np.random.default_rng(3)
+    learner = Learner(prior, estimator="robust", selector="direct", noise_var_m2=1e-4, seed=4)
+    for _ in range(30):  # past two multi-start checkpoints
+        theta = learner.suggest()
+        learner.observe(theta, truth.chain.forward(theta) + 0.01 * rng.standard_normal(3))
+    learner.save(tmp_path / "model.yaml")
+    again = Learner.load(tmp_path / "model.yaml")
+    for _ in range(30):  # past the third checkpoint: its random starts come from the restored stream
+        y_noise = 0.01 * rng.standard_normal(3)
+        a, b = learner.suggest(), again.suggest()
+        assert np.array_equal(a, b)
+        learner.observe(a, truth.chain.forward(a) + y_noise)
+        again.observe(b, truth.chain.forward(b) + y_noise)
+    assert learner.estimator_.n_resolves_ == again.estimator_.n_resolves_ == 3
+    assert np.array_equal(learner.robot.chain.params(), again.robot.chain.params())
+    assert np.array_equal(learner.covariance, again.covariance)
+    assert learner.estimator_.measurement_var_m2 == again.estimator_.measurement_var_m2
+
+
+def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    res = subprocess.run([str(Path(sys.executable).with_name("bodyschema-run")), "estimator=rls",
+                          "noise.measurement_var_m2=auto", "noise.sensor_var_m2=1e-4", f"hydra.run.dir={tmp_path}"],
+                         capture_output=True, text=True, check=False)  # fmt: skip
+    assert res.returncode == 2
+    assert res.stderr.strip().startswith("bodyschema-run: error: noise.measurement_var_m2=auto needs an estimator")
