@@ -9,7 +9,7 @@ PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bay
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.gz).
 RESULTS ?= results
 
-.PHONY: run test lint wheel-check bench reproduce figures report mutation clean
+.PHONY: run test lint wheel-check bench reproduce figures report clean
 
 $(PY):
 	@echo "make: creating the virtual environment $(VENV) (first run only)"

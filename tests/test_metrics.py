@@ -47,3 +47,14 @@ def test_converged_at():
     assert metrics.converged_at(steps, [0.1, 0.1, 0.1, 0.1, 0.1], 1.0) == 0
     assert metrics.converged_at(steps, [5, 0.5, 0.4, 0.3, 2.0], 1.0) is None
     assert metrics.converged_at(steps, [5, 0.5, np.nan, 0.3, 0.2], 1.0) == 30
+
+
+def test_reached_at_is_the_first_step_below_even_if_it_rises_again():
+    steps = np.array([0, 10, 20, 30, 40])
+    errors = np.array([5.0, 0.9, 1.5, 0.8, 0.7])
+    assert metrics.reached_at(steps, errors, 1.0) == 10  # first below, though it rises at 20
+    assert metrics.converged_at(steps, errors, 1.0) == 30  # stays below only from 30 on
+    assert metrics.reached_at(steps, errors, 1.0 - 1e-12) == 10
+    assert metrics.reached_at(steps, np.array([5.0, 1.0, 1.0, 1.0, 1.0]), 1.0) is None  # strictly below
+    assert metrics.reached_at(steps, errors, 0.5) is None
+    assert metrics.reached_at(steps, errors, 10.0) == 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bodyschema.criteria import observable_basis
 from bodyschema.estimators import ParameterFilter
 from bodyschema.kinematics import forward_many
 
@@ -27,13 +28,17 @@ def sigma_weights(p: int, alpha: float, beta: float, kappa: float) -> tuple[floa
     return lam, wm, wc
 
 
-def ukf_update(x, P, y, h, R, lam, wm, wc):
-    """One unscented measurement update; ``h(X) -> Y`` maps sigma points (2p+1, p) to (2p+1, d).
+def ukf_update(x, P, y, h, R, lam, wm, wc, U=None):
+    """One unscented measurement update; ``h(X) -> Y`` maps sigma points (2k+1, p) to (2k+1, d).
 
+    ``U`` (p, k), orthonormal columns, places the sigma points in that subspace only (k directions,
+    the weights are those of k); None means all p coordinates.
     Returns x_post (p,), P_post (p, p), innovation (d,), S (d, d), K (p, d).
     """
-    p = x.size
-    L = np.linalg.cholesky((p + lam) * P)
+    if U is None:
+        L = np.linalg.cholesky((x.size + lam) * P)
+    else:  # the covariance's square root within span(U): spread sqrt(k + λ) instead of sqrt(p + λ)
+        L = U @ np.linalg.cholesky((U.shape[1] + lam) * (U.T @ P @ U))
     X = np.vstack([x, x + L.T, x - L.T])
     Y = h(X)
     y_mean = wm @ Y
@@ -49,25 +54,35 @@ def ukf_update(x, P, y, h, R, lam, wm, wc):
 
 
 class UKF(ParameterFilter):
-    """Parameters: ``alpha``, ``beta``, ``kappa`` of the scaled unscented transform.
+    """Parameters: ``alpha``, ``beta``, ``kappa`` of the scaled unscented transform, and
+    ``sigma_space``: ``full`` (2p sigma points in all 6n+3 coordinates) or ``observable`` (in the
+    4n+3 observable ones only: the kinematics does not change along the others, and the spread
+    √(k+λ) is smaller).
 
-    The defaults (α = 1, β = 0, κ = 0) give λ = 0: equal positive weights 1/(2p)
-    and no central point, which keeps P⁺ positive semi-definite.
+    The default α = 1e-3, β = 2 keeps the sigma points within α√k standard deviations of the mean;
+    α = 1, β = 0, κ = 0 (λ = 0: equal positive weights 1/(2k)) puts them √k ≈ 5 sd out, where the
+    axes mean nothing: measured 32° final error in fig5_real, against 3.5° with the default.
     """
 
-    def __init__(self, alpha: float = 1.0, beta: float = 0.0, kappa: float = 0.0):
+    def __init__(self, alpha: float = 1e-3, beta: float = 2.0, kappa: float = 0.0, sigma_space: str = "full"):
+        if sigma_space not in ("full", "observable"):
+            raise ValueError(f"estimator.sigma_space must be 'full' or 'observable', got {sigma_space!r}")
         self.alpha = alpha
         self.beta = beta
         self.kappa = kappa
+        self.sigma_space = sigma_space
 
     def start(self, prior, prior_var, noise) -> UKF:
         super().start(prior, prior_var, noise)
-        self.lam_, self.wm_, self.wc_ = sigma_weights(self.x.size, self.alpha, self.beta, self.kappa)
-        if not self.x.size + self.lam_ > 0:
-            raise ValueError(f"estimator: p + lambda must be > 0, got {self.x.size + self.lam_}")
+        k = self.x.size if self.sigma_space == "full" else 4 * prior.n_joints + 3
+        self.lam_, self.wm_, self.wc_ = sigma_weights(k, self.alpha, self.beta, self.kappa)
+        if not k + self.lam_ > 0:
+            raise ValueError(f"estimator: k + lambda must be > 0, got {k + self.lam_}")
         return self
 
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         if not self._finite_observation(y):
             return None
-        return ukf_update(self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_)
+        U = observable_basis(self.chain_) if self.sigma_space == "observable" else None
+        return ukf_update(self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_,
+                          U)  # fmt: skip
