@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 # The paper's experiments (docs/experiments.md) and the criteria comparison: about 16 minutes on 2 cores.
 PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
 
-# Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.gz).
+# Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.xz).
 RESULTS ?= results
 
 .PHONY: run test lint wheel-check bench reproduce figures report clean

@@ -2,7 +2,7 @@
 
 The tables go to ``--out``, by default to ``SWEEP_DIR-collected`` beside the first sweep
 directory, never into the committed ``results/`` unless ``--out`` names it (``make reproduce``
-does, with ``--compact``: floats rounded to 6 significant digits, gzip-compressed).
+does, with ``--compact``: floats rounded to 6 significant digits, xz-compressed).
 
 Every job directory below the sweep directories that holds a completion marker
 contributes its ``metrics.csv``, ``joints.csv`` and ``summary.csv``; the sweep keys
@@ -69,7 +69,7 @@ def default_out_dir(sweep_dir: Path) -> Path:
 
 
 def collect(sweep_dirs: list[Path], out_dir: Path, compact: bool = False) -> dict[str, Path]:
-    """Write ``out_dir/{metrics,joints,summary,timing}.csv`` (``.csv.gz`` if ``compact``); returns their paths."""
+    """Write ``out_dir/{metrics,joints,summary,timing}.csv`` (``.csv.xz`` if ``compact``); returns their paths."""
     jobs: list[Path] = []
     incomplete: list[Path] = []
     for sweep in sweep_dirs:
@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder (default: SWEEP_DIR-collected beside the first sweep directory)")  # fmt: skip
     parser.add_argument("--compact", action="store_true",
-                        help="round floats to 6 significant digits and gzip (NAME.csv.gz), as in results/")  # fmt: skip
+                        help="round floats to 6 significant digits and xz-compress (NAME.csv.xz), as in results/")  # fmt: skip
     args = parser.parse_args(argv)
     out = args.out or default_out_dir(args.sweep_dirs[0])
     existing = [name for name in (*TABLES, "timing") if table_path(out, name) is not None]

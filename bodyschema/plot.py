@@ -51,7 +51,7 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
         metrics = read_table(results_dir / preset, "metrics")
         if metrics is not None:
             emit(figures.convergence_figure(metrics, title), preset,
-                 f"bodyschema-plot {results_dir / preset / 'metrics.csv.gz'} --out {out / preset}")  # fmt: skip
+                 f"bodyschema-plot {results_dir / preset / 'metrics.csv.xz'} --out {out / preset}")  # fmt: skip
             summary = read_table(results_dir / preset, "summary")
             emit(figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"),
                                              f"{title}: observations to converge"),

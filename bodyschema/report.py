@@ -326,6 +326,15 @@ NOTES = {
 }
 
 
+def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Claim]]:
+    """(REPORT.md's text, the paper's claims) from the tables under ``results``; ``commands``: figure
+    stem -> the command that regenerates it (from :func:`bodyschema.plot.build_all`)."""
+    claims = evaluate_claims(results)
+    robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
+    robust = [c for c in robust if c.holds != "n/a"]
+    return render(claims, NOTES, commands, results, robust), claims
+
+
 def main(argv: list[str] | None = None) -> None:
     """``make report``: figures first, then results/REPORT.md."""
     from bodyschema.plot import build_all
@@ -336,10 +345,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"make report: figures from the tables in {results}/", file=sys.stderr, flush=True)
     build_all(results, commands, verbose=True)
     print("make report: evaluating the paper's claims on the tables", file=sys.stderr, flush=True)
-    claims = evaluate_claims(results)
-    robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
-    robust = [c for c in robust if c.holds != "n/a"]
-    text = render(claims, NOTES, commands, results, robust)
+    text, claims = report_text(results, commands)
     (results / "REPORT.md").write_text(text)
     print(f"make report: wrote {results / 'REPORT.md'} ({sum(c.holds == 'yes' for c in claims)} of "
           f"{len(claims)} claims hold)", file=sys.stderr)  # fmt: skip

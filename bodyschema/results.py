@@ -6,8 +6,9 @@ are written with ``repr`` (shortest exact form), so equal runs give equal bytes.
 
 Collected tables (``bodyschema-collect``) are plain CSV, or, for the committed
 ``results/``, *compact*: floats rounded to ``COMPACT_DIGITS`` significant digits
-and gzip-compressed with a fixed timestamp (``NAME.csv.gz``, byte-reproducible and
-read by pandas directly). :func:`read_table` reads either form.
+and xz-compressed (``NAME.csv.xz``: no timestamp, so byte-reproducible, and read by
+pandas directly; 20 % smaller than gzip here). :func:`read_table` reads either form
+(and ``.csv.gz``, the earlier compact form).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ __all__ = ["CsvLog", "write_atomic", "format_value", "read_table", "table_path",
 
 #: Significant digits kept in compact tables: errors of 1e-6 relative, far below run-to-run noise.
 COMPACT_DIGITS = 6
+#: Suffixes of compact tables, the one written first.
+COMPACT_SUFFIXES = (".csv.xz", ".csv.gz")
 
 
 def format_value(value) -> str:
@@ -73,8 +76,8 @@ def write_atomic(path: str | Path, text: str) -> None:
 
 
 def table_path(folder: str | Path, name: str) -> Path | None:
-    """``folder/name.csv.gz`` or ``folder/name.csv``, whichever exists (compact first), else None."""
-    for suffix in (".csv.gz", ".csv"):
+    """``folder/name.csv.xz``, ``.csv.gz`` or ``.csv``, whichever exists (compact first), else None."""
+    for suffix in COMPACT_SUFFIXES + (".csv",):
         path = Path(folder) / f"{name}{suffix}"
         if path.exists():
             return path
@@ -101,20 +104,21 @@ def _round_text(column: pd.Series, digits: int) -> pd.Series:
 
 
 def write_table(frame: pd.DataFrame, folder: str | Path, name: str, compact: bool = False) -> Path:
-    """Write a table of text cells as ``name.csv``, or rounded and gzipped as ``name.csv.gz``.
+    """Write a table of text cells as ``name.csv``, or rounded and xz-compressed as ``name.csv.xz``.
 
-    The other form of the same table is removed, so that a folder never holds two versions.
+    The other forms of the same table are removed, so that a folder never holds two versions.
     The file is written beside its destination and renamed, so an interruption leaves the old one.
     """
     folder = Path(folder)
-    path = folder / f"{name}.csv.gz" if compact else folder / f"{name}.csv"
-    other = folder / f"{name}.csv" if compact else folder / f"{name}.csv.gz"
+    path = folder / (f"{name}{COMPACT_SUFFIXES[0]}" if compact else f"{name}.csv")
     tmp = path.with_name(f".{path.name}.tmp")
     if compact:
         frame = frame.apply(_round_text, digits=COMPACT_DIGITS)
-        frame.to_csv(tmp, index=False, compression={"method": "gzip", "mtime": 0, "compresslevel": 9})
+        frame.to_csv(tmp, index=False, compression={"method": "xz", "preset": 9})
     else:
         frame.to_csv(tmp, index=False)
     os.replace(tmp, path)
-    other.unlink(missing_ok=True)
+    for suffix in COMPACT_SUFFIXES + (".csv",):
+        if folder / f"{name}{suffix}" != path:
+            (folder / f"{name}{suffix}").unlink(missing_ok=True)
     return path

@@ -113,3 +113,26 @@ def test_report_computes_converged_at_as_by_hand(tmp_path):
     assert claims["Doubled initial error: active learning converges"].holds == "n/a"
     text = report.render(list(claims.values()), report.NOTES, {}, tmp_path)
     assert text.count("\n| ") >= 9 and "| 600 [500, 700]" in text
+
+
+def test_robust_targets_on_hand_computed_tables(tmp_path):
+    """The robust learner's bars, each computed by hand from a constructed summary."""
+    fig5 = _summary({"robust_direct": [(40, 20), (60, 30), (50, None), (30, 30)],  # one never: 50 x None
+                     "robust_random": [(130, 20), (200, 30), (150, 60), (90, 30)]})
+    fig5["final_loc_err_m"] = [0.005, 0.006, 0.02, 0.008] * 2
+    doubled = _summary({"robust_direct": [(40, 40)] * 19 + [(None, 40)],
+                        "robust_random": [(300, 100)] * 18 + [(None, None)] * 2})
+    for name, table in (("fig5_real", fig5), ("doubled_init", doubled)):
+        (tmp_path / name).mkdir()
+        table.to_csv(tmp_path / name / "summary.csv", index=False)
+    claims = {c.claim: c for c in report.robust_targets(tmp_path)}
+    every = claims["Real setting: robust_direct converges in every run, median ≤ 80"]
+    # sorted 30, 40, 60, inf: lower quartiles at indices 0, 1, 2 of 0..3
+    assert every.holds == "no" and every.ours == "40 [30, 60], 1 of 4 runs never"
+    ratio = claims["Real setting: robust_random's median at least 3× later"]
+    assert ratio.ours.endswith("ratio 3.25") and ratio.holds == "yes"  # lower medians: 130 (of 90..200) / 40
+    final = claims["Real setting: robust_direct after 2000 observations"]
+    # final orientation 1.0 + 0.1 seed: median of 1.0, 1.1, 1.2, 1.3 = 1.15 > 1.0
+    assert final.ours == "1.15° / 7.0 mm (median)" and final.holds == "no"
+    assert claims["Doubled error: robust_direct converges in ≥ 19 of 20 runs, median ≤ 250"].holds == "yes"
+    assert claims["Doubled error: robust_random converges in ≥ 19 of 20 runs by 2000"].holds == "no"  # 18 of 20

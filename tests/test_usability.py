@@ -2,7 +2,7 @@
 documented keys without '+', shell completion, --help, progress off a terminal, and the one-line errors
 and conveniences of the command-line tools (issue 'a project that stands on its own')."""
 
-import gzip
+import lzma
 import os
 import subprocess
 import sys
@@ -71,17 +71,18 @@ def test_collect_defaults_beside_the_sweep_and_announces_replacement(tmp_path, m
 def test_compact_tables_round_to_significant_digits_and_are_byte_reproducible(tmp_path):
     frame = pd.DataFrame({"method": ["a", "b"], "step": ["10", "20"], "err": ["1.2345678901", "0.000123456789"],
                           "empty": ["", "3.5"]})  # fmt: skip
+    (tmp_path / "t.csv.gz").write_bytes(b"an older compact form")
     path = write_table(frame, tmp_path, "t", compact=True)
     first = path.read_bytes()
-    assert path.name == "t.csv.gz" and not (tmp_path / "t.csv").exists()
+    assert path.name == "t.csv.xz" and not (tmp_path / "t.csv").exists() and not (tmp_path / "t.csv.gz").exists()
     back = read_table(tmp_path, "t")
     assert back["step"].tolist() == [10, 20]  # integers exact
     assert back["err"].tolist() == [float(f"{1.2345678901:.{COMPACT_DIGITS}g}"), 0.000123457]
     assert back["err"][0] != 1.2345678901 and abs(back["err"][0] - 1.2345678901) < 1e-5
     assert np.isnan(back["empty"][0]) and back["empty"][1] == 3.5
     write_table(frame, tmp_path, "t", compact=True)
-    assert path.read_bytes() == first  # fixed gzip timestamp
-    assert gzip.decompress(first).decode().splitlines()[0] == "method,step,err,empty"
+    assert path.read_bytes() == first  # xz writes no timestamp: the same table, the same bytes
+    assert lzma.decompress(first).decode().splitlines()[0] == "method,step,err,empty"
     write_table(frame, tmp_path, "t")  # plain replaces compact
     assert (tmp_path / "t.csv").exists() and not path.exists()
 
@@ -95,7 +96,7 @@ def test_figures_read_only_known_presets(tmp_path):
 
 
 def test_committed_report_rebuilds_identically_from_the_committed_tables(tmp_path):
-    """REPORT.md is computed from results/*.csv.gz: rebuilt from a copy it gives the same text."""
+    """REPORT.md is computed from results/*.csv.xz: rebuilt from a copy it gives the same text."""
     import shutil
 
     from bodyschema import report
@@ -103,10 +104,9 @@ def test_committed_report_rebuilds_identically_from_the_committed_tables(tmp_pat
     for folder in (ROOT / "results").iterdir():
         if folder.is_dir() and folder.name != "figures":
             shutil.copytree(folder, tmp_path / folder.name)
-    claims = report.evaluate_claims(tmp_path)
     commands: dict[str, str] = {}
     build_all(tmp_path, commands)
-    text = report.render(claims, report.NOTES, commands, tmp_path).replace(str(tmp_path), "results")
+    text = report.report_text(tmp_path, commands)[0].replace(str(tmp_path), "results")
     assert text == (ROOT / "results" / "REPORT.md").read_text()
 
 
