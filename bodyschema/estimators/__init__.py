@@ -150,20 +150,31 @@ class ParameterFilter(Estimator):
         """(x_post, P_post, innovation, S, K) for one observation, or None to reject it."""
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> ParameterFilter:
-        result = self.measurement_update(np.asarray(theta, dtype=float), y)
+        theta, y = np.asarray(theta, dtype=float), np.asarray(y, dtype=float)
+        result = self.measurement_update(theta, y)
         if result is None:
             return self
         x, P, self.y, self.S, self.K = result
         self._check_estimate(x)
-        if self.Q:
-            P[np.diag_indices_from(P)] += self.Q
+        P = self.add_state_noise(P)
         self.P, repaired = repair_covariance(P)
         self.n_repairs_ += repaired
         chain = chain_from_params(x)
         self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
         self.x = self.chain_.params()
         self.n_updates_ += 1
+        self.after_update(theta, y)
         return self
+
+    def add_state_noise(self, P: np.ndarray) -> np.ndarray:
+        """P after the stabilising noise of this step (here σ_Q² on every variance; called before the
+        estimate moves, so ``self.chain_`` is still the one the update linearised at)."""
+        if self.Q:
+            P[np.diag_indices_from(P)] += self.Q
+        return P
+
+    def after_update(self, theta: np.ndarray, y: np.ndarray) -> None:
+        """Called after every accepted update (a learner that keeps its data or tests itself hooks in here)."""
 
     @property
     def chain(self) -> Chain:

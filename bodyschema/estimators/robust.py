@@ -97,6 +97,7 @@ class RobustFilter(ParameterFilter):
 
     #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
     AUTO_START_VAR_M2 = 1e-2
+    estimates_noise = True
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
@@ -120,8 +121,6 @@ class RobustFilter(ParameterFilter):
         if not decay_obs > 0 or not noise_window_obs >= 1 or not 0 < nis_alpha < 1 or not min_noise_sd_m > 0:
             raise ValueError("estimator: decay_obs > 0, noise_window_obs >= 1, 0 < nis_alpha < 1 and "
                              "min_noise_sd_m > 0 are required")  # fmt: skip
-
-    estimates_noise = True
 
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> RobustFilter:
         super().start(prior, prior_var, noise)
@@ -172,33 +171,18 @@ class RobustFilter(ParameterFilter):
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
 
-    def _state_noise(self) -> np.ndarray:
-        """Q (p, p) for this step: the decayed σ_Q² on the observable directions of the estimate."""
+    def add_state_noise(self, P: np.ndarray) -> np.ndarray:
+        """P + the decayed σ_Q² on the observable directions of the estimate the update linearised at."""
         q = self.q0_ * (self.decay_obs / (self.decay_obs + self.clock_)) ** 2
         if q == 0.0:
-            return None
+            return P
         U = observable_basis(self.chain_)
-        return q * (U @ U.T)
+        return P + q * (U @ U.T)
 
-    def update(self, theta: np.ndarray, y: np.ndarray) -> RobustFilter:
-        theta = np.asarray(theta, dtype=float)
-        y = np.asarray(y, dtype=float)
-        result = self.measurement_update(theta, y)
-        if result is None:
-            return self
+    def after_update(self, theta: np.ndarray, y: np.ndarray) -> None:
+        """Keep the observation, run the consistency test, and re-solve at checkpoints or on an alarm."""
         self.thetas_.append(theta)
         self.ys_.append(y)
-        x, P, self.y, self.S, self.K = result
-        self._check_estimate(x)
-        Q = self._state_noise()
-        if Q is not None:
-            P = P + Q
-        self.P, repaired = repair_covariance(P)
-        self.n_repairs_ += repaired
-        chain = chain_from_params(x)
-        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
-        self.x = self.chain_.params()
-        self.n_updates_ += 1
         self.clock_ += 1.0
         m = len(self.ys_)
         inconsistent = (len(self.nis_) == self.nis_window_obs and float(np.mean(self.nis_)) > self.nis_bound_
@@ -213,7 +197,6 @@ class RobustFilter(ParameterFilter):
         elif m > self.min_resolve_obs_ and m >= max(self.checkpoints_, default=0) and m <= self.polish_until_obs \
                 and (m & (m - 1)) == 0:
             self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
-        return self
 
     # --- global recovery ---------------------------------------------------------------------------
 
