@@ -179,17 +179,21 @@ def test_every_relative_link_resolves():
     assert broken == []
 
 
+#: References to the workspace outside the repository (spelled in pieces so that this file is not one).
+OUTSIDE_REFERENCES = ("../" + "shared", "SPEC" + " §")
+
+
 def test_nothing_refers_outside_the_repository():
     tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
     offenders, scanned = [], 0
     for name in tracked.splitlines():
         path = ROOT / name
-        if name != "tests/test_docs.py" and path.suffix in (".py", ".md", ".yaml", ".toml", ".txt", ".sh", ""):
+        if path.suffix in (".py", ".md", ".yaml", ".toml", ".txt", ".sh", ""):
             text = path.read_text(errors="ignore") if path.is_file() else ""
             scanned += 1
-            if "../shared" in text or "SPEC §" in text:
+            if any(needle in text for needle in OUTSIDE_REFERENCES):
                 offenders.append(name)
-    assert scanned > 80 and offenders == []  # (this file is skipped: it names the strings it looks for)
+    assert scanned > 80 and offenders == []
 
 
 def test_reference_lists_every_option_and_key():

@@ -11,7 +11,14 @@ from scipy.spatial.distance import mahalanobis
 from bodyschema import Learner, metrics, robots
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
-from bodyschema.estimators.robust import RobustFilter, box_starts, multistart_map, nis, nis_upper_bound
+from bodyschema.estimators.robust import (
+    RobustFilter,
+    box_starts,
+    matched_noise_sample,
+    multistart_map,
+    nis,
+    nis_upper_bound,
+)
 from bodyschema.observations import NoiseModel
 
 
@@ -54,6 +61,25 @@ def test_mean_nis_and_false_alarm_rate_on_a_linear_gaussian_model():
     # 12,000 values of χ²(3): the mean has sd √(6/12000) = 0.022; 600 windows: the rate has sd 0.009
     assert np.mean(values) == pytest.approx(d, abs=0.09)
     assert 0.025 <= alarms / windows <= 0.08
+
+
+def test_covariance_matching_sample_is_unbiased_on_a_linear_gaussian_model():
+    """E[(‖e‖² + tr(H P⁺ Hᵀ)) / d] = σ² for a consistent filter, early (P large) as late."""
+    rng = np.random.default_rng(4)
+    p, d, sigma2 = 6, 3, 0.3
+    early, late = [], []
+    for _ in range(400):
+        P0 = np.diag(rng.uniform(0.5, 2.0, p))
+        truth = rng.multivariate_normal(np.zeros(p), P0)
+        x, P, R = np.zeros(p), P0.copy(), sigma2 * np.eye(d)
+        for step in range(30):
+            H = rng.standard_normal((d, p))
+            y = H @ truth + rng.multivariate_normal(np.zeros(d), R)
+            x, P, *_ = rls_update(x, P, y, H @ x, H, R)
+            (early if step < 3 else late).append(matched_noise_sample(y - H @ x, H, P))
+    # 1200 early and 10,800 late samples, each with a relative sd of about 0.8: margins of ~3 sd
+    assert np.mean(early) == pytest.approx(sigma2, rel=0.07)  # measured 1.00 σ²; without tr(H P⁺ Hᵀ): 0.23 σ²
+    assert np.mean(late) == pytest.approx(sigma2, rel=0.03)  # measured 1.004 σ²
 
 
 def _local_solution_case():

@@ -35,7 +35,7 @@ from bodyschema.estimators.rls import rls_update
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
-__all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts", "multistart_map"]
+__all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts", "multistart_map", "matched_noise_sample"]
 
 
 def nis(innovation: np.ndarray, S: np.ndarray) -> float:
@@ -46,6 +46,13 @@ def nis(innovation: np.ndarray, S: np.ndarray) -> float:
 def nis_upper_bound(window: int, d: int, alpha: float) -> float:
     """Upper ``1 − alpha`` bound of the mean NIS over ``window`` steps: χ²⁻¹(1 − α; N d) / N."""
     return float(chi2.ppf(1.0 - alpha, window * d) / window)
+
+
+def matched_noise_sample(residual: np.ndarray, H: np.ndarray, P_post: np.ndarray) -> float:
+    """One covariance-matching sample of σ² (m² per coordinate) from the residual after an update:
+    (‖e‖² + tr(H P⁺ Hᵀ)) / d. Its expectation is σ² for a consistent filter; without the trace term
+    it is biased low (the update pulls the residual towards zero), most when P is large."""
+    return float(residual @ residual + np.trace(H @ P_post @ H.T)) / residual.size
 
 
 def box_starts(x_prior: np.ndarray, prior_sd: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -165,8 +172,7 @@ class RobustFilter(ParameterFilter):
         del self.nis_[: -self.nis_window_obs]
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
             y_after, H_after = forward_and_jacobian(chain_from_params(x_post), theta)
-            e = y - y_after
-            sample = float(e @ e + np.trace(H_after @ P_post @ H_after.T)) / 3.0
+            sample = matched_noise_sample(y - y_after, H_after, P_post)
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
