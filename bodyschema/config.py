@@ -33,7 +33,7 @@ __all__ = [
 RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:")
 
 
-#: Launchers that come with an optional extra of the package: the extra to install for each.
+#: Launchers that come with an optional extra of the package:
 #: launcher option -> (the plugin's launcher option it needs, the extra that installs that plugin).
 LAUNCHER_EXTRAS = {"ray": ("ray", "parallel"), "slurm": ("submitit_slurm", "slurm"),
                    "submitit_local": ("submitit_local", "slurm"), "submitit_slurm": ("submitit_slurm", "slurm")}
