@@ -203,6 +203,8 @@ class RunConfig:
             value = getattr(self, key)
             if value != "all" and value <= 0:
                 raise ConfigError(f"{key} must be a positive integer, got {value}")
+        if not self.progress_every_s >= 0:
+            raise ConfigError(f"progress_every_s must be >= 0 seconds, got {self.progress_every_s}")
         if self.seed < 0:
             raise ConfigError(f"seed must be a non-negative integer, got {self.seed}")
         if self.init.mode not in robots.PERTURB_MODES:

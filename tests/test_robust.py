@@ -223,3 +223,10 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
                          capture_output=True, text=True, check=False)  # fmt: skip
     assert res.returncode == 2
     assert res.stderr.strip().startswith("bodyschema-run: error: noise.measurement_var_m2=auto needs an estimator")
+
+
+@pytest.mark.parametrize("key, value, rule", [("decay_obs", 0.0, "> 0"), ("nis_alpha", 1.5, "in \\(0, 1\\)"),
+                                              ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0")])
+def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
+    with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
+        RobustFilter(**{key: value})

@@ -315,3 +315,8 @@ def test_learner_refuses_a_configuration_outside_the_limits():
     theta[2] = robot.upper[2] + 0.0005  # encoder overshoot within the tolerance is accepted
     learner.observe(theta, robot.chain.forward(theta))
     assert learner.n_observations_ == 1
+
+
+def test_negative_progress_interval_is_refused():
+    with pytest.raises(ValueError, match=r"^progress_every_s must be >= 0 seconds, got -1.0$"):
+        RunConfig.from_dictconfig(_compose("progress_every_s=-1"))

@@ -125,9 +125,11 @@ class RobustFilter(ParameterFilter):
         self.iterations = check_positive_int(iterations, "estimator.iterations")
         self.seed = seed
         self.canonical = canonical
-        if not decay_obs > 0 or not noise_window_obs >= 1 or not 0 < nis_alpha < 1 or not min_noise_sd_m > 0:
-            raise ValueError("estimator: decay_obs > 0, noise_window_obs >= 1, 0 < nis_alpha < 1 and "
-                             "min_noise_sd_m > 0 are required")  # fmt: skip
+        for key, ok, rule in (("decay_obs", decay_obs > 0, "> 0"), ("noise_window_obs", noise_window_obs >= 1, ">= 1"),
+                              ("nis_alpha", 0 < nis_alpha < 1, "in (0, 1)"),
+                              ("min_noise_sd_m", min_noise_sd_m > 0, "> 0")):  # fmt: skip
+            if not ok:
+                raise ValueError(f"estimator.{key} must be {rule}, got {getattr(self, key)}")
 
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> RobustFilter:
         super().start(prior, prior_var, noise)
