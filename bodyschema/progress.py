@@ -20,9 +20,10 @@ from pathlib import Path
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from bodyschema.results import COMPLETE_MARKER
+
 __all__ = ["RunProgress", "SweepProgress", "format_duration", "count_sweep_jobs"]
 
-COMPLETE_MARKER = "complete.json"
 _STATE_FILE = ".sweep-progress.json"
 
 

@@ -19,8 +19,10 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
+__all__ = ["COMPLETE_MARKER", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
 
+#: Written last into a run's folder: the digest of its config. Its presence means the run is complete.
+COMPLETE_MARKER = "complete.json"
 #: Significant digits kept in compact tables: errors of 1e-6 relative, far below run-to-run noise.
 COMPACT_DIGITS = 6
 #: Suffixes of compact tables, the one written first.

@@ -24,7 +24,7 @@ from bodyschema.config import ConfigError, RunConfig, build_component, check_gro
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
 from bodyschema.progress import RunProgress
-from bodyschema.results import CsvLog, write_atomic
+from bodyschema.results import COMPLETE_MARKER, CsvLog, write_atomic
 from bodyschema.selectors import NoVisibleConfiguration, Selector
 
 __all__ = ["run", "main", "summarise", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "SUMMARY_COLUMNS", "RunStreams"]
@@ -62,7 +62,6 @@ class RunStreams:
         return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
 
 
-COMPLETE_MARKER = "complete.json"
 
 
 def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:

@@ -124,20 +124,14 @@ def test_filter_started_in_a_local_solution_detects_it_and_recovers():
     start = chain_from_params(local.x)
     est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, seed=0)
     est.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
-    rng = np.random.default_rng(11)
-    for _ in range(120):
-        theta = truth.sample(rng)
-        est.update(theta, truth.chain.forward(theta) + sigma * rng.standard_normal(3))
+    _drive(est, truth, 120, np.random.default_rng(11), sigma)
     assert est.n_inconsistent_ >= 1 and est.n_resolves_ >= 1
     # measured: one alarm, one re-solve, 0.92° (the noise-limited MAP of 120 observations at σ = 1 cm)
     assert metrics.relative_orientation_error_deg(truth.chain, est.chain) < 1.5
     # the same filter with the test switched off (α → 0: no alarm) stays lost
     lost = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, nis_alpha=1e-300, seed=0)
     lost.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
-    rng = np.random.default_rng(11)
-    for _ in range(120):
-        theta = truth.sample(rng)
-        lost.update(theta, truth.chain.forward(theta) + sigma * rng.standard_normal(3))
+    _drive(lost, truth, 120, np.random.default_rng(11), sigma)
     assert lost.n_resolves_ == 0 and metrics.relative_orientation_error_deg(truth.chain, lost.chain) > 4.0  # 5.15°
 
 

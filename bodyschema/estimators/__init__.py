@@ -156,15 +156,20 @@ class ParameterFilter(Estimator):
             return self
         x, P, self.y, self.S, self.K = result
         self._check_estimate(x)
-        P = self.add_state_noise(P)
+        self.set_estimate(x, self.add_state_noise(P))
+        self.n_updates_ += 1
+        self.after_update(theta, y)
+        return self
+
+    def set_estimate(self, x: np.ndarray, P: np.ndarray) -> None:
+        """Take ``x`` (p,) and ``P`` (p, p) as the estimate: checked finite, P repaired if it is not
+        positive definite (counted), the chain canonicalised so the unobservable directions never drift."""
+        self._check_estimate(x)
         self.P, repaired = repair_covariance(P)
         self.n_repairs_ += repaired
         chain = chain_from_params(x)
         self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
         self.x = self.chain_.params()
-        self.n_updates_ += 1
-        self.after_update(theta, y)
-        return self
 
     def add_state_noise(self, P: np.ndarray) -> np.ndarray:
         """P after the stabilising noise of this step (here σ_Q² on every variance; called before the

@@ -29,10 +29,10 @@ from scipy.stats import chi2
 
 from bodyschema.config import check_positive_int
 from bodyschema.criteria import observable_basis
-from bodyschema.estimators import ParameterFilter, repair_covariance
+from bodyschema.estimators import ParameterFilter
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
+from bodyschema.kinematics import Chain, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
 __all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts", "multistart_map", "matched_noise_sample"]
@@ -161,15 +161,9 @@ class RobustFilter(ParameterFilter):
         if not self._finite_observation(y, y_pred, H):
             return None
         x_post, P_post, innovation, S, K = rls_update(self.x, self.P, y, y_pred, H, self.R)
-        for _ in range(self.iterations - 1):  # iterated EKF: relinearise at the updated estimate
-            xi = x_post
-            y_i, H_i = forward_and_jacobian(chain_from_params(xi), theta)
-            PHt = self.P @ H_i.T
-            S_i = H_i @ PHt + self.R
-            K_i = np.linalg.solve(S_i, PHt.T).T
-            x_post = self.x + K_i @ (y - y_i - H_i @ (self.x - xi))
-            IKH = np.eye(self.x.size) - K_i @ H_i
-            P_post = IKH @ self.P @ IKH.T + K_i @ self.R @ K_i.T
+        for _ in range(self.iterations - 1):  # iterated EKF: the same update, linearised at the new estimate
+            y_i, H_i = forward_and_jacobian(chain_from_params(x_post), theta)
+            x_post, P_post, *_ = rls_update(self.x, self.P, y, y_i + H_i @ (self.x - x_post), H_i, self.R)
         self.nis_.append(nis(innovation, S))
         del self.nis_[: -self.nis_window_obs]
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
@@ -217,18 +211,13 @@ class RobustFilter(ParameterFilter):
             starts += [self.x_prior_, *box_starts(self.x_prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
         fit = multistart_map(np.array(starts), thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.start_max_nfev,
                              self.polish_max_nfev)  # fmt: skip
-        self._check_estimate(fit.x)
         m = len(ys)
         r = 4 * self.chain_.n_joints + 3
         if self.adapt_noise and 3 * m > 2 * r:  # residual variance of the fit, per coordinate
             self.R = self._floored(fit.residual_ss_m2 / (3 * m - r))
             fit = map_fit(fit.x, thetas, ys, math.sqrt(self.R[0, 0]), self.x_prior_, self.prior_sd_,
                           self.polish_max_nfev)  # fmt: skip
-        chain = chain_from_params(fit.x)
-        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
-        self.x = self.chain_.params()
-        self.P, repaired = repair_covariance(fit.P)
-        self.n_repairs_ += repaired
+        self.set_estimate(fit.x, fit.P)
         self.clock_ = float(m)  # the fit holds all m observations: the noise schedule continues from there
         self.nis_.clear()
         self.n_resolves_ += 1
