@@ -85,8 +85,15 @@ def test_sigkill_at_random_moments_leaves_only_complete_rows_and_resume_finishes
     rng = np.random.default_rng(0)
     out = tmp_path / "run"
     args = [str(BIN / "bodyschema-run"), "selector=direct", "steps=4000", "eval_every=5", f"hydra.run.dir={out}"]
-    for delay in sorted(rng.uniform(2.5, 6.0, size=4)):
+    for delay in sorted(rng.uniform(0.2, 3.5, size=4)):
+        started = time.time()
         proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # kill a random moment after this run began writing (start-up time varies between machines)
+        deadline = started + 120
+        while time.time() < deadline and proc.poll() is None and not (
+            (out / "metrics.csv").exists() and (out / "metrics.csv").stat().st_mtime >= started
+        ):
+            time.sleep(0.05)
         time.sleep(delay)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
