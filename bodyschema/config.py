@@ -19,13 +19,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from bodyschema import robots
+from bodyschema import robots, sensors
 from bodyschema.camera import Camera
 from bodyschema.observations import NoiseModel
 
 __all__ = [
-    "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "WorldConfig", "ConvergedConfig",
-    "RunConfig", "build_component",
+    "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "SensorConfig", "WorldConfig",
+    "ConvergedConfig", "RunConfig", "build_component", "load_sensor_preset",
 ]
 
 
@@ -109,6 +109,7 @@ class InitConfig:
     length_m: float = 0.15
     axis_sd: float | None = None
     point_sd_m: float | None = None
+    orientation_sd_deg: float = 10.0  # the marker orientation's initial error and prior sd (sensor=pose)
 
     @property
     def angle_rad(self) -> float:
@@ -124,6 +125,11 @@ class InitConfig:
             per_joint[:, 3:] = self.point_sd_m**2
             var[-3:] = self.point_sd_m**2
         return np.r_[per_joint.ravel(), var[-3:]]
+
+    def prior_variance_for(self, chain) -> np.ndarray:
+        """:meth:`prior_variance` for ``chain``, with the marker orientation's (3,) when it is oriented."""
+        var = self.prior_variance(chain.n_joints)
+        return np.r_[var, np.full(3, math.radians(self.orientation_sd_deg) ** 2)] if chain.oriented else var
 
 
 @dataclass
@@ -145,6 +151,138 @@ class CameraConfig:
             return Camera(self.position, self.direction, self.half_angle_deg, self.near_m, self.far_m)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
+
+
+SENSOR_KINDS = ("point", "pixel", "stereo", "pose")
+
+
+@dataclass
+class SensorConfig:
+    """What is measured of the marker (docs/sensors.md): ``kind`` point|pixel|stereo|pose.
+
+    Camera sensors (pixel, stereo): pinhole intrinsics in pixels, OpenCV distortion (k1, k2, p1, p2, k3),
+    pixel noise, camera 1's pose in the robot base frame (``position_m`` looking at ``look_at_m``, image
+    up towards +z), the second camera ``baseline_m`` to the right of the first (parallel axes).
+    ``known_distance_m`` (with ``known_theta_a`` and ``known_theta_b``) is a length the user knows:
+    a number, or ``true`` in simulation (measured on the true robot).
+    Pose: ``position_sd_m`` and ``orientation_sd_deg``.
+    """
+
+    name: str = "point"
+    kind: str = "point"
+    fx_px: float = 500.0
+    fy_px: float = 500.0
+    cx_px: float = 320.0
+    cy_px: float = 240.0
+    width_px: int = 640
+    height_px: int = 480
+    distortion: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0, 0.0])
+    pixel_sd_px: float = 1.0
+    margin_px: float = 10.0
+    min_depth_m: float = 0.05
+    position_m: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    look_at_m: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0])
+    baseline_m: float = 0.07
+    triangulate: bool = False
+    known_distance_m: Any = None
+    known_theta_a: list[float] | None = None
+    known_theta_b: list[float] | None = None
+    known_distance_sd_m: float = 1e-3
+    position_sd_m: float = 0.01
+    orientation_sd_deg: float = 1.0
+
+    @property
+    def frame(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(R, t) from the robot base frame to the measurement frame (camera 1), or None (the same frame)."""
+        if self.kind not in ("pixel", "stereo"):
+            return None
+        try:
+            return sensors.look_at(self.position_m, self.look_at_m)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def place(self, robot: robots.Robot) -> robots.Robot:
+        """``robot`` (base frame) expressed in the sensor's measurement frame (camera 1 for camera sensors),
+        with the marker orientation (identity unless the robot file gives one) if and only if the sensor
+        measures it."""
+        from bodyschema.kinematics import transform_chain
+
+        chain = robot.chain
+        if self.kind == "pose":
+            chain = chain if chain.oriented else chain.with_marker_rotation(np.zeros(3))
+        elif chain.oriented:
+            chain = chain.with_marker_rotation(None)
+        if self.frame is not None:
+            chain = transform_chain(chain, *self.frame)
+        return robot.with_chain(chain)
+
+    def build(self, truth=None, robot=None) -> sensors.Sensor:
+        """The sensor; ``truth`` (a Chain in the measurement frame) measures ``known_distance_m=true``,
+        ``robot`` gives the joint count the known configurations must have."""
+        if self.kind not in SENSOR_KINDS:
+            raise ConfigError(f"sensor.kind '{self.kind}' is not one of {', '.join(SENSOR_KINDS)}")
+        try:
+            if self.kind == "point":
+                return sensors.POINT
+            if self.kind == "pose":
+                return sensors.PoseSensor(self.position_sd_m, self.orientation_sd_deg)
+            first = sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
+                                    tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m)  # fmt: skip
+            cameras = [first]
+            if self.kind == "stereo":
+                if not self.baseline_m > 0:
+                    raise ValueError(f"sensor.baseline_m must be > 0, got {self.baseline_m}")
+                cameras.append(sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px,
+                                               self.height_px, tuple(self.distortion), np.eye(3),
+                                               np.array([-self.baseline_m, 0.0, 0.0]), self.margin_px,
+                                               self.min_depth_m))  # fmt: skip
+            return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, self._known(truth, robot),
+                                        self.name)  # fmt: skip
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def _known(self, truth, robot):
+        if self.known_distance_m is None:
+            return None
+        if self.known_theta_a is None or self.known_theta_b is None:
+            raise ConfigError("sensor.known_distance_m needs sensor.known_theta_a and sensor.known_theta_b "
+                              "(the two configurations, radians)")  # fmt: skip
+        a, b = np.array(self.known_theta_a, dtype=float), np.array(self.known_theta_b, dtype=float)
+        if robot is not None and (a.shape != (robot.n_joints,) or b.shape != (robot.n_joints,)):
+            raise ConfigError(f"sensor.known_theta_a and known_theta_b need {robot.n_joints} angles each, "
+                              f"got {a.size} and {b.size}")  # fmt: skip
+        if self.known_distance_m is True:
+            if truth is None:
+                raise ConfigError("sensor.known_distance_m=true measures the true robot: simulation only; "
+                                  "give the length in metres")  # fmt: skip
+            distance = float(np.linalg.norm(truth.forward(a) - truth.forward(b)))
+        elif isinstance(self.known_distance_m, (int, float)) and not isinstance(self.known_distance_m, bool) \
+                and self.known_distance_m > 0:
+            distance = float(self.known_distance_m)
+        else:
+            raise ConfigError(f"sensor.known_distance_m must be a length > 0 in metres or true, "
+                              f"got {self.known_distance_m!r}")  # fmt: skip
+        return sensors.KnownDistance(a, b, distance, self.known_distance_sd_m)
+
+
+def load_sensor_preset(name: str, **overrides) -> SensorConfig:
+    """The ``conf/sensor/NAME.yaml`` preset as a SensorConfig (what ``sensor=NAME`` composes)."""
+    import importlib.resources
+
+    files = importlib.resources.files("bodyschema.conf") / "sensor"
+    path = files / f"{name}.yaml"
+    if not path.is_file():
+        options = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".yaml"))
+        raise ConfigError(f"sensor '{name}' is unknown; choose one of {', '.join(options)}")
+    def layers(preset_path) -> list:
+        """The preset after the presets its Hydra ``defaults`` list names (as ``sensor=NAME`` composes it)."""
+        node = OmegaConf.load(str(preset_path))
+        parents = node.pop("defaults", [])
+        return [layer for parent in parents if parent != "_self_" for layer in layers(files / f"{parent}.yaml")] + [
+            node]  # fmt: skip
+
+    merged = OmegaConf.merge(OmegaConf.structured(SensorConfig), *layers(path), overrides)
+    return OmegaConf.to_object(merged)
 
 
 @dataclass
@@ -179,6 +317,7 @@ class RunConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     estimator: Any = None
@@ -233,6 +372,10 @@ class RunConfig:
                 raise ConfigError(f"world.test_fraction must be in (0, 1), got {self.world.test_fraction}")
         self.noise.model()  # validates the variances
         self.camera.build()
+        if self.sensor.known_distance_m is not True:
+            self.sensor.build()
+        if not 0 < self.init.orientation_sd_deg <= 180:
+            raise ConfigError(f"init.orientation_sd_deg must be in (0, 180], got {self.init.orientation_sd_deg}")
 
     @classmethod
     def from_dictconfig(cls, cfg: DictConfig) -> RunConfig:

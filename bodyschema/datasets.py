@@ -1,11 +1,13 @@
 """Recorded data sets: joint angles and measured marker positions, one row per measurement.
 
 Format: CSV with a header; joint columns ``q1 … qn`` (radians, in chain order) or named
-after the robot's joints, and ``x, y, z`` (metres, measurement frame); other columns are ignored. Every cell is
-checked: a missing column, a joint count that does not match the prior robot, a
-non-numeric or non-finite value, or units clearly off (|q| > 4π rad, |x|,|y|,|z| >
-100 m) raise a ``ValueError`` naming the file, the line and the column — or, with
-``skip_bad_rows``, drop those rows with a warning that says how many.
+after the robot's joints, and the sensor's columns (docs/sensors.md): ``x, y, z`` (metres,
+measurement frame) for points, ``u, v`` or ``u1, v1, u2, v2`` (pixels) for cameras, ``x, y, z, qw,
+qx, qy, qz`` for poses; other columns are ignored. Every cell is checked: a missing column, a joint
+count that does not match the prior robot, a non-numeric or non-finite value, units clearly off
+(|q| > 4π rad, |x|,|y|,|z| > 100 m, |u|,|v| > 10⁵ px) or a quaternion that is not of unit length
+raise a ``ValueError`` naming the file, the line and the column — or, with ``skip_bad_rows``, drop
+those rows with a warning that says how many.
 """
 
 from __future__ import annotations
@@ -21,16 +23,28 @@ import pandas as pd
 from bodyschema.kinematics import joint_frames
 from bodyschema.observations import NoiseModel
 from bodyschema.robots import Robot
+from bodyschema.sensors import POINT, QUATERNION_TOLERANCE, Sensor
 
 __all__ = ["Dataset", "read_dataset", "write_dataset", "MAX_ABS_ANGLE_RAD", "MAX_ABS_POSITION_M"]
 
 MAX_ABS_ANGLE_RAD = 4 * math.pi
 MAX_ABS_POSITION_M = 100.0
+MAX_ABS_PIXEL = 1e5
+
+
+def _column_rule(column: str) -> tuple[float, str]:
+    """(largest |value|, what the unit is) of a measurement column."""
+    if column.startswith(("u", "v")):
+        return MAX_ABS_PIXEL, "px (|u|,|v| must be <= 1e5)"
+    if column.startswith("q"):
+        return 1.0 + QUATERNION_TOLERANCE, "(a unit quaternion's components are within ±1)"
+    return MAX_ABS_POSITION_M, "m (|x|,|y|,|z| must be <= 100 m)"
 
 
 @dataclass(frozen=True, eq=False)
 class Dataset:
-    """Recorded measurements: ``theta`` (m, n) radians, ``y`` (m, 3) metres, and their file lines."""
+    """Recorded measurements: ``theta`` (m, n) radians, ``y`` (m, d) the sensor's measurements (metres for
+    points), and their file lines."""
 
     theta: np.ndarray
     y: np.ndarray
@@ -61,12 +75,13 @@ def _joint_columns(columns: list[str]) -> list[str]:
 
 
 def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
-                 joint_names: list[str] | tuple[str, ...] | None = None) -> Dataset:  # fmt: skip
-    """Read and validate a recorded data set for a robot of ``n_joints`` joints.
+                 joint_names: list[str] | tuple[str, ...] | None = None, sensor: Sensor = POINT) -> Dataset:  # fmt: skip
+    """Read and validate a recorded data set for a robot of ``n_joints`` joints measured by ``sensor``.
 
     The joint columns are ``q1 … qn`` or, if those are absent, the robot's ``joint_names``
     (in any column order; the chain order is the names' order).
     """
+    measured = list(sensor.columns)
     path = Path(path)
     try:
         table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
@@ -78,10 +93,10 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
         raise ValueError(f"{path}: not a CSV table ({str(exc).strip().splitlines()[0]})") from None
     columns = [str(c).strip() for c in table.columns]
     table.columns = columns
-    for column in ("x", "y", "z"):
+    for column in measured:
         if column not in columns:
             raise ValueError(f"{path}: missing column '{column}' (header: {', '.join(columns)})")
-    joints = _joint_columns(columns)
+    joints = [c for c in _joint_columns(columns) if c not in measured]
     expected = [f"q{i}" for i in range(1, n_joints + 1)]
     names = list(joint_names or [])
     if joints != expected and not joints and names and all(n in columns for n in names):
@@ -96,19 +111,26 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     values = {}
     bad = np.zeros(len(table), dtype=bool)
     first_problem = None
-    for column in expected + ["x", "y", "z"]:
+    for column in expected + measured:
         numbers = pd.to_numeric(table[column].str.strip(), errors="coerce").to_numpy(dtype=float)
-        is_joint = column not in ("x", "y", "z")
-        limit = MAX_ABS_ANGLE_RAD if is_joint else MAX_ABS_POSITION_M
+        is_joint = column not in measured
+        limit, unit = (MAX_ABS_ANGLE_RAD, "rad (|q| must be <= 4π)") if is_joint else _column_rule(column)
         problem = ~np.isfinite(numbers) | (np.abs(numbers) > limit)
         if problem.any() and first_problem is None:
             row = int(np.flatnonzero(problem)[0])
             raw = table[column].iloc[row]
-            unit = "rad (|q| must be <= 4π)" if is_joint else "m (|x|,|y|,|z| must be <= 100 m)"
             reason = "is not a finite number" if not np.isfinite(numbers[row]) else f"is out of range in {unit}"
             first_problem = f"{path}: line {row + 2}, column '{column}': value {raw!r} {reason}"
         bad |= problem
         values[column] = numbers
+    if "qw" in measured:  # a pose row's quaternion must be of unit length
+        norm = np.linalg.norm(np.column_stack([values[c] for c in ("qw", "qx", "qy", "qz")]), axis=1)
+        problem = np.isfinite(norm) & (np.abs(norm - 1.0) > QUATERNION_TOLERANCE) & ~bad
+        if problem.any() and first_problem is None:
+            row = int(np.flatnonzero(problem)[0])
+            first_problem = (f"{path}: line {row + 2}, columns 'qw', 'qx', 'qy', 'qz': the quaternion has norm "
+                             f"{norm[row]:.6g}, not 1 (within {QUATERNION_TOLERANCE:g}); write it as w, x, y, z")  # fmt: skip
+        bad |= problem
     if bad.any():
         if not skip_bad_rows:
             more = f" ({int(bad.sum())} bad rows in all; world.skip_bad_rows=true skips them)" if bad.sum() > 1 else ""
@@ -119,7 +141,7 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
             raise ValueError(f"{path}: every row has a bad value")
     keep = ~bad
     theta = np.column_stack([values[c] for c in expected])[keep]
-    y = np.column_stack([values[c] for c in ("x", "y", "z")])[keep]
+    y = sensor.parse(np.column_stack([values[c] for c in measured])[keep])
     return Dataset(theta, y, np.flatnonzero(keep) + 2, str(path))
 
 
@@ -145,8 +167,8 @@ def deflected(chain, theta: np.ndarray, deflection_rad: float, scale: np.ndarray
 
 def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int, rng: np.random.Generator,
                   deflection_rad: float = 0.0) -> Dataset:  # fmt: skip
-    """Simulate ``n_rows`` measurements of ``robot`` (uniform in its box, visible to its camera if any)
-    with the sensor noise of ``noise`` and write them in the recorded format.
+    """Simulate ``n_rows`` measurements of ``robot`` by its sensor (uniform in its box, seen by its camera
+    and sensor) with the sensor noise (``noise`` for points) and write them in the recorded format.
 
     ``deflection_rad`` > 0 adds joint compliance: each joint deflects by up to about that angle in
     proportion to its gravity torque (:func:`deflected`), while the file records the commanded angles —
@@ -160,13 +182,19 @@ def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int
     while sum(len(t) for t in thetas) < n_rows:
         theta = robot.sample(rng, n_rows)
         reached = deflected(robot.chain, theta, deflection_rad, scale) if deflection_rad else theta
-        y_true = robot.chain.forward(reached)
-        seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
+        if robot.sensor.name == "point":
+            y_true = robot.chain.forward(reached)
+            seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
+            thetas.append(theta[seen])
+            ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
+            continue
+        measured = [robot.sensor.simulate(robot.chain, t, rng, noise) for t in reached]
+        seen = np.array([y is not None for y in measured]) & robot.sees(robot.chain, reached)
         thetas.append(theta[seen])
-        ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
+        ys.append(np.array([y for y, ok in zip(measured, seen) if ok]).reshape(-1, robot.sensor.dim))
     theta, y = np.vstack(thetas)[:n_rows], np.vstack(ys)[:n_rows]
     table = pd.DataFrame(theta, columns=[f"q{i + 1}" for i in range(robot.n_joints)])
-    table[["x", "y", "z"]] = y
+    table[list(robot.sensor.columns)] = robot.sensor.to_columns(y) if len(y) else np.zeros((0, len(robot.sensor.columns)))
     table.to_csv(path, index=False, float_format="%.17g")
     return Dataset(theta, y, np.arange(n_rows) + 2, str(path))
 
@@ -185,7 +213,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--marker", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
                         help="URDF only: the marker in the tip link's frame, metres")  # fmt: skip
     parser.add_argument("--rows", type=int, default=500)
-    parser.add_argument("--sensor-var-m2", type=float, default=1e-4, help="sensor noise variance per coordinate")
+    parser.add_argument("--sensor-var-m2", type=float, default=1e-4,
+                        help="the point sensor's noise variance per coordinate (m²)")
+    parser.add_argument("--sensor", default="point",
+                        help="what is recorded: a sensor preset (point, pixel, stereo, baltazar_stereo, pose; "
+                             "conf/sensor/), with its noise and camera pose")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="the data CSV to write")
     parser.add_argument("--build-error-deg", type=float, default=0.0,
@@ -212,7 +244,15 @@ def main(argv: list[str] | None = None) -> None:
             robot = robot.with_chain(built)
         if args.gravity_deflection_deg < 0:
             raise ValueError("--gravity-deflection-deg must be >= 0")
-        write_dataset(args.out, robot, NoiseModel(args.sensor_var_m2), args.rows, rng,
+        from bodyschema.config import load_sensor_preset
+
+        sensor_cfg = load_sensor_preset(args.sensor)
+        if sensor_cfg.triangulate:
+            raise ValueError(f"--sensor {args.sensor}: a data set records the pixels; triangulate when learning "
+                             "(sensor.triangulate=true)")  # fmt: skip
+        measured = sensor_cfg.place(robot)
+        measured = measured.with_sensor(sensor_cfg.build(measured.chain, measured))
+        write_dataset(args.out, measured, NoiseModel(args.sensor_var_m2), args.rows, rng,
                       math.radians(args.gravity_deflection_deg))  # fmt: skip
         if args.truth_out:
             robots.to_yaml(robot, args.truth_out)

@@ -21,6 +21,7 @@ import numpy as np
 
 from bodyschema.criteria import normal_plane_basis, observable_basis
 from bodyschema.kinematics import Chain
+from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["diagnose", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M"]
 
@@ -33,21 +34,42 @@ def _normal_plane_sd(block: np.ndarray, basis: np.ndarray) -> float:
     return float(math.sqrt(max(np.linalg.eigvalsh(projected).max(), 0.0)))
 
 
+def _stacked_jacobian(chain: Chain, thetas: np.ndarray, sensor: Sensor) -> np.ndarray:
+    """The sensor's Jacobian (rows, p) at every configuration, each row divided by its coordinate's
+    standard deviation relative to the first's (the point sensor's rows are unscaled); a known distance
+    adds its row."""
+    _, H = sensor.measure(chain, thetas)
+    sd = sensor.sd_shape()
+    J = (H / sd[:, None]).reshape(-1, chain.n_params) if np.any(sd != 1.0) else H.reshape(-1, chain.n_params)
+    known = sensor.known_distance
+    if known is not None:
+        _, row = known.residual_and_jacobian(chain)
+        J = np.vstack([J, row[None, :] / (known.sd_m / sensor.first_sd())])
+    return J
+
+
 def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, covariance: np.ndarray | None,
-             measurement_var_m2: float) -> dict:  # fmt: skip
-    """Diagnostics of ``chain`` learned from configurations ``thetas`` (m, n), as a JSON-ready dict."""
+             measurement_var_m2: float, sensor: Sensor = POINT) -> dict:  # fmt: skip
+    """Diagnostics of ``chain`` learned from configurations ``thetas`` (m, n) measured by ``sensor``, as a
+    JSON-ready dict. ``measurement_var_m2`` is the variance of the sensor's first coordinate."""
     n = chain.n_joints
     warnings: list[str] = []
     basis = normal_plane_basis(chain.axes)
     U = observable_basis(chain, basis)
     thetas = np.asarray(thetas, dtype=float).reshape(-1, n)
-    out: dict = {"n_measurements": int(thetas.shape[0]), "n_observable_parameters": 4 * n + 3}
+    identifiable = sensor.observable_rank(n)
+    out: dict = {"n_measurements": int(thetas.shape[0]), "n_observable_parameters": U.shape[1],
+                 "sensor": sensor.describe(), "identifiable_rank": identifiable}  # fmt: skip
+    if identifiable < U.shape[1]:
+        out["unobservable"] = ["global scale"]
+        warnings.append(f"sensor '{sensor.name}' cannot identify the global scale (rank {identifiable} of "
+                        f"{U.shape[1]}): one camera sees directions only; set sensor.known_distance_m")  # fmt: skip
     if thetas.shape[0] == 0:
         out.update(rank=0, condition_number=None, observability={"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0})
         warnings.append("no measurements: nothing is identified beyond the prior")
         J = np.zeros((0, U.shape[1]))
     else:
-        J = chain.param_jacobian(thetas).reshape(-1, chain.n_params) @ U
+        J = _stacked_jacobian(chain, thetas, sensor) @ U
         sv = np.linalg.svd(J, compute_uv=False)
         rank = int(np.linalg.matrix_rank(J))
         s_max = float(sv[0])
@@ -57,7 +79,7 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
         full = sv[: U.shape[1]] if sv.size >= U.shape[1] else np.r_[sv, np.zeros(U.shape[1] - sv.size)]
         o1 = float(np.exp(np.mean(np.log(full))) / math.sqrt(thetas.shape[0])) if s_min > 0 else 0.0
         out["observability"] = {"O1": o1, "O2": s_min / s_max, "O3": s_min, "O4": s_min**2 / s_max}
-        if rank < U.shape[1]:
+        if rank < identifiable:
             warnings.append(f"the data determine only {rank} of the {U.shape[1]} observable parameters "
                             "(rank-deficient Jacobian): more varied configurations are needed")  # fmt: skip
     if covariance is not None:

@@ -11,6 +11,12 @@ The flat parameter vector is ``x = [w_1, v_1, …, w_n, v_n, marker]``
 (``6 n + 3`` numbers). Axes are normalised inside the rotation, so the
 Jacobian with respect to ``w_i`` carries the projection ``(I - ŵŵᵀ)/‖w‖``.
 
+A chain may also carry the marker frame's orientation at ``theta = 0`` as a
+rotation vector ``ρ`` (``x`` gains 3 numbers: ``6 n + 6``), for sensors that
+measure the marker's full pose::
+
+    R(theta) = R(w_1, theta_1) … R(w_n, theta_n) exp([ρ]×)
+
 This module holds pure functions and the immutable :class:`Chain`; no I/O and
 no configuration. The single-configuration kernel is compiled with numba and
 the batch path loops over it, so there is one implementation for both the
@@ -19,6 +25,7 @@ optimiser's single calls and vectorised batches.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -36,6 +43,12 @@ __all__ = [
     "joint_frames",
     "rotation_matrix",
     "n_params",
+    "marker_orientation",
+    "orientation_jacobian",
+    "rotvec_to_matrix",
+    "matrix_to_rotvec",
+    "left_jacobian",
+    "transform_chain",
 ]
 
 
@@ -56,11 +69,15 @@ class Chain:
         One point on each joint axis.
     marker : array, shape (3,), metres
         Marker (end-effector) position at ``theta = 0``.
+    marker_rotation : array, shape (3,), radians, optional
+        Rotation vector of the marker frame's orientation at ``theta = 0`` (None: the chain
+        models the marker's position only).
     """
 
     axes: np.ndarray
     points: np.ndarray
     marker: np.ndarray
+    marker_rotation: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         axes = np.array(self.axes, dtype=float, copy=True).reshape(-1, 3)
@@ -75,19 +92,35 @@ class Chain:
         if np.any(np.linalg.norm(axes, axis=1) == 0.0):
             bad = int(np.flatnonzero(np.linalg.norm(axes, axis=1) == 0.0)[0])
             raise ValueError(f"axis of joint {bad + 1} has zero length")
+        rotation = None
+        if self.marker_rotation is not None:
+            rotation = np.array(self.marker_rotation, dtype=float, copy=True)
+            if rotation.shape != (3,):
+                raise ValueError(f"marker_rotation has shape {rotation.shape}, expected (3,)")
+            rotation.setflags(write=False)
         for arr in (axes, points, marker):
             arr.setflags(write=False)
         object.__setattr__(self, "axes", axes)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "marker", marker)
+        object.__setattr__(self, "marker_rotation", rotation)
 
     @property
     def n_joints(self) -> int:
         return self.axes.shape[0]
 
     @property
+    def oriented(self) -> bool:
+        """Whether the chain carries the marker frame's orientation (3 more parameters)."""
+        return self.marker_rotation is not None
+
+    @property
     def n_params(self) -> int:
-        return n_params(self.n_joints)
+        return n_params(self.n_joints) + (3 if self.oriented else 0)
+
+    def with_marker_rotation(self, rotation: np.ndarray | None) -> Chain:
+        """The same chain with the marker orientation ``rotation`` (3,) rotation vector (None: none)."""
+        return Chain(self.axes, self.points, self.marker, rotation)
 
     def forward(self, theta: np.ndarray) -> np.ndarray:
         """Marker position, see :func:`forward`."""
@@ -98,7 +131,7 @@ class Chain:
         return param_jacobian(self, theta)
 
     def params(self) -> np.ndarray:
-        """Flat parameter vector, shape (6 n + 3,)."""
+        """Flat parameter vector, shape (6 n + 3,) or (6 n + 6,) when oriented."""
         return params_from_chain(self)
 
     def allclose(self, other: Chain, atol: float = 1e-12) -> bool:
@@ -106,16 +139,24 @@ class Chain:
 
 
 def params_from_chain(chain: Chain) -> np.ndarray:
-    """Flat parameter vector ``[w_1, v_1, …, w_n, v_n, marker]``, shape (6 n + 3,)."""
+    """Flat parameter vector ``[w_1, v_1, …, w_n, v_n, marker(, ρ)]``, shape (6 n + 3,) or (6 n + 6,)."""
     per_joint = np.concatenate([chain.axes, chain.points], axis=1).ravel()
+    if chain.oriented:
+        return np.concatenate([per_joint, chain.marker, chain.marker_rotation])
     return np.concatenate([per_joint, chain.marker])
 
 
 def chain_from_params(x: np.ndarray) -> Chain:
-    """Chain from a flat parameter vector of shape (6 n + 3,)."""
+    """Chain from a flat parameter vector of shape (6 n + 3,), or (6 n + 6,) with the marker orientation.
+
+    The two lengths never collide: 6 n + 3 is an odd multiple of 3, 6 n + 6 a multiple of 6.
+    """
     x = np.asarray(x, dtype=float)
-    if x.ndim != 1 or (x.size - 3) % 6 != 0 or x.size < 9:
-        raise ValueError(f"parameter vector of length {x.size} is not 6 n + 3 for any n >= 1")
+    if x.ndim != 1 or x.size % 3 != 0 or x.size < 9:
+        raise ValueError(f"parameter vector of length {x.size} is not 6 n + 3 (or 6 n + 6) for any n >= 1")
+    if x.size % 6 == 0:
+        per_joint = x[:-6].reshape(-1, 6)
+        return Chain(per_joint[:, :3], per_joint[:, 3:], x[-6:-3], x[-3:])
     per_joint = x[:-3].reshape(-1, 6)
     return Chain(per_joint[:, :3], per_joint[:, 3:], x[-3:])
 
@@ -137,7 +178,12 @@ def canonicalize(chain: Chain, reference: np.ndarray | None = None) -> Chain:
     ref = np.zeros(3) if reference is None else np.asarray(reference, dtype=float)
     offset = chain.points - ref
     points = ref + offset - axes * np.sum(offset * axes, axis=1, keepdims=True)
-    return Chain(axes, points, chain.marker)
+    rotation = chain.marker_rotation
+    if rotation is not None:  # the same rotation with |ρ| <= π, so the chart never wraps
+        angle = float(np.linalg.norm(rotation))
+        if angle > math.pi:
+            rotation = rotation * (1.0 - 2.0 * math.pi / angle)
+    return Chain(axes, points, chain.marker, rotation)
 
 
 @numba.njit(cache=True)
@@ -292,8 +338,11 @@ def _evaluate(chain: Chain, theta: np.ndarray, want_jac: bool):
     theta2, single = _as_theta(chain, theta)
     m = theta2.shape[0]
     y = np.empty((m, 3))
-    jac = np.empty((m, 3, chain.n_params) if want_jac else (m, 1, 1))
+    p = n_params(chain.n_joints)
+    jac = np.empty((m, 3, p) if want_jac else (m, 1, 1))
     _fk_jac_batch(chain.axes, chain.points, chain.marker, theta2, y, jac, want_jac)
+    if want_jac and chain.oriented:  # the position does not depend on the marker orientation
+        jac = np.concatenate([jac, np.zeros((m, 3, 3))], axis=2)
     if single:
         return y[0], jac[0]
     return y, jac
@@ -370,3 +419,119 @@ def joint_frames(chain: Chain, theta: np.ndarray) -> tuple[np.ndarray, np.ndarra
         shift = cum @ (chain.points[i] - rot @ chain.points[i]) + shift
         cum = cum @ rot
     return axes, points
+
+
+# --- the marker frame's orientation (chains with ``marker_rotation``) -----------------------------
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrices (..., 3, 3) of vectors (..., 3)."""
+    out = np.zeros(v.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2], out[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    out[..., 1, 0], out[..., 2, 0], out[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return out
+
+
+def rotvec_to_matrix(rotvec: np.ndarray) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) of rotation vectors (..., 3), radians (Rodrigues)."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = np.linalg.norm(rotvec, axis=-1)[..., None, None]
+    K = _skew(rotvec)
+    small = angle < 1e-8
+    safe = np.where(small, 1.0, angle)
+    a = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    return np.eye(3) + a * K + b * (K @ K)
+
+
+def matrix_to_rotvec(R: np.ndarray) -> np.ndarray:
+    """Rotation vectors (..., 3) of rotation matrices (..., 3, 3), angle in [0, π] (scipy's log map)."""
+    from scipy.spatial.transform import Rotation
+
+    R = np.array(R, dtype=float)  # a writable copy: scipy refuses read-only buffers
+    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(R.shape[:-2] + (3,))
+
+
+def left_jacobian(rotvec: np.ndarray) -> np.ndarray:
+    """Left Jacobian (3, 3) of SO(3) at ``rotvec``: d exp(ω) = [J_l(ω) dω]× exp(ω)."""
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = float(np.linalg.norm(rotvec))
+    K = _skew(rotvec)
+    if angle < 1e-6:
+        return np.eye(3) + 0.5 * K + (K @ K) / 6.0
+    return (np.eye(3) + (1.0 - math.cos(angle)) / angle**2 * K
+            + (angle - math.sin(angle)) / angle**3 * (K @ K))  # fmt: skip
+
+
+def _joint_rotations(chain: Chain, theta2: np.ndarray) -> np.ndarray:
+    """Joint rotations (m, n, 3, 3) at configurations (m, n)."""
+    unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
+    return rotvec_to_matrix(unit[None, :, :] * theta2[:, :, None])
+
+
+def marker_orientation(chain: Chain, theta: np.ndarray) -> np.ndarray:
+    """Orientation of the marker frame in the measurement frame.
+
+    Parameters
+    ----------
+    chain : Chain with ``marker_rotation``
+    theta : array, shape (n,) or (m, n), radians
+
+    Returns
+    -------
+    R : array, shape (3, 3) or (m, 3, 3)
+    """
+    if not chain.oriented:
+        raise ValueError("the chain has no marker orientation (marker_rotation is None)")
+    theta2, single = _as_theta(chain, theta)
+    rots = _joint_rotations(chain, theta2)
+    total = np.broadcast_to(rotvec_to_matrix(chain.marker_rotation), (theta2.shape[0], 3, 3)).copy()
+    for i in range(chain.n_joints - 1, -1, -1):
+        total = rots[:, i] @ total
+    return total[0] if single else total
+
+
+def orientation_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
+    """Jacobian of the marker orientation in the parameters, as a spatial rotation vector.
+
+    A change dx of the parameters turns the orientation by ``[φ]× R`` with ``φ = J dx``:
+    joint ``i`` contributes ``R_<i θ_i J_l(ŵ_i θ_i) (I − ŵŵᵀ)/‖w_i‖`` in its axis columns,
+    the marker orientation ``R_joints J_l(ρ)`` in the last three; points and marker position
+    contribute nothing.
+
+    Returns
+    -------
+    jac : array, shape (3, 6 n + 6) or (m, 3, 6 n + 6)
+    """
+    if not chain.oriented:
+        raise ValueError("the chain has no marker orientation (marker_rotation is None)")
+    theta2, single = _as_theta(chain, theta)
+    m, n = theta2.shape
+    unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
+    norms = np.linalg.norm(chain.axes, axis=1)
+    rots = _joint_rotations(chain, theta2)
+    jac = np.zeros((m, 3, 6 * n + 6))
+    cum = np.broadcast_to(np.eye(3), (m, 3, 3)).copy()
+    for i in range(n):
+        K = _skew(unit[i])
+        t = theta2[:, i][:, None, None]
+        # θ J_l(ŵθ) = θ I + (1 − cos θ)[ŵ]× + (θ − sin θ)[ŵ]×², regular at θ = 0
+        theta_jl = t * np.eye(3) + (1.0 - np.cos(t)) * K + (t - np.sin(t)) * (K @ K)
+        proj = (np.eye(3) - np.outer(unit[i], unit[i])) / norms[i]
+        jac[:, :, 6 * i : 6 * i + 3] = cum @ theta_jl @ proj
+        cum = cum @ rots[:, i]
+    jac[:, :, 6 * n + 3 :] = cum @ left_jacobian(chain.marker_rotation)
+    return jac[0] if single else jac
+
+
+def transform_chain(chain: Chain, rotation: np.ndarray, translation: np.ndarray) -> Chain:
+    """The same chain expressed in another frame, where a point p becomes ``rotation @ p + translation``.
+
+    Axes rotate, axis points and the marker move, the marker orientation (if any) is pre-rotated;
+    every prediction transforms the same way.
+    """
+    R, t = np.asarray(rotation, dtype=float), np.asarray(translation, dtype=float)
+    rotation_vec = None
+    if chain.oriented:
+        rotation_vec = matrix_to_rotvec(R @ rotvec_to_matrix(chain.marker_rotation))
+    return Chain(chain.axes @ R.T, chain.points @ R.T + t, R @ chain.marker + t, rotation_vec)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bodyschema.kinematics import Chain
+from bodyschema.kinematics import Chain, marker_orientation, rotvec_to_matrix
 
 __all__ = [
     "JointErrors",
@@ -86,6 +86,27 @@ class JointErrors:
 
 def joint_errors(true: Chain, est: Chain) -> JointErrors:
     return JointErrors(_axis_errors_deg(true, est), _location_errors_m(true, est))
+
+
+def orientation_error_deg(R_true: np.ndarray, R_est: np.ndarray) -> np.ndarray:
+    """Angles (…,) in degrees of the rotations R_est R_trueᵀ between orientations (…, 3, 3)."""
+    turn = R_est @ np.swapaxes(R_true, -1, -2)
+    cos = (np.trace(turn, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.degrees(_angle(cos))
+
+
+#: metric columns of a sensor that measures the marker's orientation (docs/model.md)
+POSE_METRICS = ("pred_orient_err_deg", "marker_orient_err_deg")
+
+
+def pose_errors(true: Chain | None, est: Chain, theta: np.ndarray, R_heldout: np.ndarray) -> dict[str, float | None]:
+    """Held-out orientation error of an oriented ``est`` against orientations ``R_heldout`` (m, 3, 3), and
+    the marker orientation's error at θ = 0 against ``true`` (None without a truth)."""
+    pred = orientation_error_deg(R_heldout, marker_orientation(est, theta))
+    marker = None
+    if true is not None:
+        marker = float(orientation_error_deg(rotvec_to_matrix(true.marker_rotation), rotvec_to_matrix(est.marker_rotation)))
+    return {"pred_orient_err_deg": float(np.mean(pred)), "marker_orient_err_deg": marker}
 
 
 def evaluate(true: Chain, est: Chain, theta_heldout: np.ndarray, y_heldout: np.ndarray) -> dict[str, float]:

@@ -19,13 +19,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from bodyschema import metrics
-from bodyschema.kinematics import Chain
+from bodyschema.kinematics import Chain, forward, marker_orientation
 from bodyschema.robots import Robot
 
-__all__ = ["NoiseModel", "SimulatedWorld", "DatasetWorld", "DATASET_METRICS"]
+__all__ = ["NoiseModel", "SimulatedWorld", "DatasetWorld", "DATASET_METRICS", "PIXEL_METRICS"]
 
 #: extra metric columns of a recorded data set (prediction errors against measured positions)
 DATASET_METRICS = ("pred_median_m", "pred_max_m", "train_residual_m")
+#: ... of a camera sensor's recorded pixels (reprojection errors, pixels)
+PIXEL_METRICS = ("pred_err_px", "pred_max_px", "train_residual_px")
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,8 @@ class SimulatedWorld:
     Parameters
     ----------
     robot : Robot
-        The ground truth, with the camera that observes it (or None).
+        The ground truth, with the camera that observes it (or None) and its sensor (what is measured,
+        and what it sees).
     noise : NoiseModel
     rng : numpy.random.Generator
         Stream for the measurement noise only.
@@ -79,27 +82,33 @@ class SimulatedWorld:
 
     def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator,
                  theta_heldout: np.ndarray | None = None):  # fmt: skip
-        self.robot = robot  # its camera, if any, decides what is seen
+        self.robot = robot  # its camera and sensor decide what is seen
         self.noise = noise
         self.rng = rng
-        self._sigma = float(np.sqrt(noise.simulated_var_m2))
         self.theta_heldout = np.zeros((0, robot.n_joints)) if theta_heldout is None else theta_heldout
         self.y_heldout = robot.chain.forward(self.theta_heldout) if len(self.theta_heldout) else np.zeros((0, 3))
+        self.oriented = robot.sensor.oriented
+        if self.oriented:
+            self.metric_columns = metrics.POSE_METRICS
+            self.R_heldout = marker_orientation(robot.chain, self.theta_heldout)
 
     def evaluate(self, est: Chain) -> dict:
         """docs/model.md errors of ``est`` against the truth and on the noise-free held-out set."""
-        return metrics.evaluate(self.robot.chain, est, self.theta_heldout, self.y_heldout)
+        out = metrics.evaluate(self.robot.chain, est, self.theta_heldout, self.y_heldout)
+        if self.oriented:
+            out.update(metrics.pose_errors(self.robot.chain, est, self.theta_heldout, self.R_heldout))
+        return out
 
     def joint_errors(self, est: Chain) -> metrics.JointErrors | None:
         return metrics.joint_errors(self.robot.chain, est)
 
     def observe(self, theta: np.ndarray) -> np.ndarray | None:
-        """Noisy marker position (3,) at configuration ``theta`` (n,); None if the camera cannot see it."""
-        y_true = self.robot.chain.forward(theta)
-        noise = self._sigma * self.rng.standard_normal(3)  # drawn either way: the noise stream stays aligned
-        if self.robot.camera is not None and not self.robot.camera.visible(y_true):
+        """The sensor's noisy measurement (d,) at configuration ``theta`` (n,); None if the camera or the
+        sensor cannot see the marker (the noise is drawn either way: the noise stream stays aligned)."""
+        y = self.robot.sensor.simulate(self.robot.chain, theta, self.rng, self.noise)
+        if self.robot.camera is not None and not self.robot.camera.visible(forward(self.robot.chain, theta)):
             return None
-        return y_true + noise
+        return y
 
 
 class DatasetWorld:
@@ -108,35 +117,63 @@ class DatasetWorld:
     Parameters
     ----------
     train, heldout : Dataset (see :mod:`bodyschema.datasets`)
+    sensor : Sensor — what the rows measure; pixels are judged in pixels (``pred_err_px``), a pose's
+        orientation in degrees (``pred_orient_err_deg``)
     """
 
     finite = True
-    metric_columns = DATASET_METRICS
 
-    def __init__(self, train, heldout):
+    def __init__(self, train, heldout, sensor=None):
+        from bodyschema.sensors import POINT
+
         self.train, self.heldout = train, heldout
+        self.sensor = POINT if sensor is None else sensor
         self.remaining = list(range(len(train)))
         self.used: list[int] = []
+        self.pixels = self.sensor.unit == "px"
+        if self.pixels:
+            self.metric_columns = PIXEL_METRICS
+        elif self.sensor.oriented:
+            self.metric_columns = DATASET_METRICS + ("pred_orient_err_deg",)
+        else:
+            self.metric_columns = DATASET_METRICS
 
     def candidates(self) -> np.ndarray:
         """Configurations (m, n) of the training rows not used yet."""
         return self.train.theta[self.remaining]
 
     def take(self, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """Use the ``k``-th remaining training row: its configuration (n,) and measured position (3,)."""
+        """Use the ``k``-th remaining training row: its configuration (n,) and measurement (d,)."""
         row = self.remaining.pop(k)
         self.used.append(row)
         return self.train.theta[row], self.train.y[row]
 
+    def _errors(self, est: Chain, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Per-row prediction errors: pixel distances, or the position part's distances in metres."""
+        if self.pixels:
+            return np.linalg.norm(self.sensor.predict(est, theta) - y, axis=1)
+        return metrics.prediction_error_m(est, theta, y[:, :3])
+
     def evaluate(self, est: Chain) -> dict:
-        """Held-out prediction errors against the measured positions, and the training residual."""
-        errors = metrics.prediction_error_m(est, self.heldout.theta, self.heldout.y)
+        """Held-out prediction errors against the measured values, and the training residual."""
+        errors = self._errors(est, self.heldout.theta, self.heldout.y)
         used = np.array(self.used, dtype=int)
-        residual = metrics.prediction_error_m(est, self.train.theta[used], self.train.y[used]) if used.size else None
+        residual = self._errors(est, self.train.theta[used], self.train.y[used]) if used.size else None
         none = {k: None for k in ("orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m")}
-        return {**none, "pred_err_m": float(errors.mean()), "pred_median_m": float(np.median(errors)),
-                "pred_max_m": float(errors.max()),
-                "train_residual_m": None if residual is None else float(residual.mean())}  # fmt: skip
+        if self.pixels:
+            return {**none, "pred_err_m": None, "pred_err_px": float(errors.mean()),
+                    "pred_max_px": float(errors.max()),
+                    "train_residual_px": None if residual is None else float(residual.mean())}  # fmt: skip
+        out = {**none, "pred_err_m": float(errors.mean()), "pred_median_m": float(np.median(errors)),
+               "pred_max_m": float(errors.max()),
+               "train_residual_m": None if residual is None else float(residual.mean())}  # fmt: skip
+        if self.sensor.oriented:
+            from bodyschema.kinematics import rotvec_to_matrix
+
+            measured = rotvec_to_matrix(self.heldout.y[:, 3:])
+            out.update(pred_orient_err_deg=metrics.pose_errors(None, est, self.heldout.theta, measured)[
+                "pred_orient_err_deg"])  # fmt: skip
+        return out
 
     def joint_errors(self, est: Chain) -> None:
         return None  # no ground truth on recorded data

@@ -21,7 +21,8 @@ import numpy as np
 import yaml
 
 from bodyschema.camera import Camera
-from bodyschema.kinematics import Chain, canonicalize
+from bodyschema.kinematics import Chain, canonicalize, forward
+from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "from_urdf", "to_urdf", "load_any", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
 
@@ -41,6 +42,9 @@ class Robot:
     home : array, shape (n,), radians
     camera : Camera or None
         The sensor's field of view; configurations whose marker it cannot see are never proposed.
+    sensor : Sensor
+        What is measured of the marker (default the 3-D point); a camera sensor's image bounds are a
+        visibility rule too.
     """
 
     name: str
@@ -50,6 +54,7 @@ class Robot:
     upper: np.ndarray
     home: np.ndarray
     camera: Camera | None = None
+    sensor: Sensor = POINT
 
     def __post_init__(self) -> None:
         n = self.chain.n_joints
@@ -75,11 +80,28 @@ class Robot:
 
     def with_chain(self, chain: Chain) -> Robot:
         """The same robot (names, limits) with another chain."""
-        return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home, self.camera)
+        return Robot(self.name, chain, self.joint_names, self.lower, self.upper, self.home, self.camera, self.sensor)
 
     def with_camera(self, camera: Camera | None) -> Robot:
         """The same robot seen through ``camera`` (None: everything is visible)."""
-        return Robot(self.name, self.chain, self.joint_names, self.lower, self.upper, self.home, camera)
+        return Robot(self.name, self.chain, self.joint_names, self.lower, self.upper, self.home, camera, self.sensor)
+
+    def with_sensor(self, sensor: Sensor) -> Robot:
+        """The same robot measured by ``sensor``."""
+        return Robot(self.name, self.chain, self.joint_names, self.lower, self.upper, self.home, self.camera, sensor)
+
+    @property
+    def view_limited(self) -> bool:
+        """Whether some configurations are not seen (a camera cone, or a camera sensor's image)."""
+        return self.camera is not None or self.sensor.view_limited
+
+    def sees(self, chain: Chain, theta: np.ndarray) -> np.ndarray:
+        """Whether the marker is seen at configurations ``theta`` (n,) or (m, n) as ``chain`` predicts it:
+        inside the camera cone (if any) and seen by the sensor. Bool, shape () or (m,)."""
+        seen = self.sensor.sees(chain, theta)
+        if self.camera is not None:
+            seen = seen & self.camera.visible(forward(chain, theta))
+        return seen
 
     def sample(self, rng: np.random.Generator, m: int | None = None) -> np.ndarray:
         """Configurations uniform in the joint box: shape (n,) or (m, n), radians."""
@@ -165,6 +187,10 @@ def robot_to_dict(robot: Robot) -> dict:
         ],
         "marker": [float(m) for m in robot.chain.marker],
     }
+    if robot.chain.oriented:
+        from bodyschema.sensors import rotvec_to_quaternion
+
+        doc["marker_orientation"] = [float(q) for q in rotvec_to_quaternion(robot.chain.marker_rotation)[0]]
     if np.any(robot.home != 0.0):
         doc["home"] = [float(h) for h in robot.home]
     return doc
@@ -281,7 +307,19 @@ def robot_from_dict(doc, source: str, default_name: str = "robot") -> Robot:
     name = doc.get("name", default_name)
     if not isinstance(name, str):
         raise ValueError(f"{source}: key 'name' must be a string")
-    return Robot(name, Chain(axes, points, marker), tuple(names), lower, upper, home)
+    rotation = None
+    if "marker_orientation" in doc:  # unit quaternion [w, x, y, z] of the marker frame at θ = 0
+        from bodyschema.sensors import QUATERNION_TOLERANCE, quaternion_to_rotvec
+
+        q = doc["marker_orientation"]
+        where = f"{source}: key 'marker_orientation'"
+        if not isinstance(q, list) or len(q) != 4:
+            raise ValueError(f"{where}: expected a unit quaternion [w, x, y, z], got {q!r}")
+        q = np.array([_number(v, where) for v in q])
+        if abs(np.linalg.norm(q) - 1.0) > QUATERNION_TOLERANCE:
+            raise ValueError(f"{where}: the quaternion has norm {np.linalg.norm(q):.6g}, not 1")
+        rotation = quaternion_to_rotvec(q[None])[0]
+    return Robot(name, Chain(axes, points, marker, rotation), tuple(names), lower, upper, home)
 
 
 # --- initial error (docs/experiments.md) -------------------------------------------------------------------

@@ -7,6 +7,7 @@ Hydra entry point behind the ``bodyschema-run`` console script.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 import time
@@ -19,8 +20,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
-from bodyschema import datasets, diagnostics, metrics, robots, urdf
+from bodyschema import datasets, diagnostics, kinematics, metrics, robots, urdf
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
+from bodyschema.criteria import observable_basis
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
 from bodyschema.progress import RunProgress
@@ -93,31 +95,50 @@ def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig, world)
 
 def _check_camera_sees_something(robot: robots.Robot, name: str) -> None:
     """A camera that sees none of 2,000 configurations (seeded, not the run's streams) is a config error."""
-    if robot.camera is None:
+    if not robot.view_limited:
         return
     sample = robot.sample(np.random.default_rng(0), 2000)
-    if not robot.camera.visible(robot.chain.forward(sample)).any():
+    if not robot.sees(robot.chain, sample).any():
         raise ConfigError(f"camera '{name}' sees the marker in none of 2000 sampled configurations of robot "
-                          f"'{robot.name}'; check camera.position, camera.direction and camera.half_angle_deg")  # fmt: skip
+                          f"'{robot.name}'; check camera.position, camera.direction and camera.half_angle_deg, or "
+                          "the camera sensor's sensor.position_m, sensor.look_at_m and image size")  # fmt: skip
+
+
+def _perturb_orientation(chain, cfg: RunConfig, rng: np.random.Generator):
+    """The marker orientation's initial error: a turn with each rotation-vector component uniform in
+    ±√3 sd (``uniform``) or exactly ±sd (``exact``), sd = init.orientation_sd_deg."""
+    sd = math.radians(cfg.init.orientation_sd_deg)
+    turn = (rng.uniform(-1.0, 1.0, 3) * math.sqrt(3.0) if cfg.init.mode == "uniform" else rng.choice([-1.0, 1.0], 3)) * sd
+    rotation = kinematics.matrix_to_rotvec(kinematics.rotvec_to_matrix(turn)
+                                           @ kinematics.rotvec_to_matrix(chain.marker_rotation))  # fmt: skip
+    return chain.with_marker_rotation(rotation)
 
 
 def build_world(cfg: RunConfig, noise, streams: RunStreams):
     """(world, the robot the learner starts from) for the run's world config."""
     camera = cfg.camera.build()
     if cfg.world.name == "sim":
-        truth = cfg.robot.load().with_camera(camera)
-        _check_camera_sees_something(truth, cfg.camera.name)
+        truth = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
+        truth = truth.with_sensor(cfg.sensor.build(truth.chain, truth))
+        _check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
         prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
+        if truth.chain.oriented:  # drawn after the chain's error, so no other draw moves
+            prior_chain = _perturb_orientation(prior_chain.with_marker_rotation(truth.chain.marker_rotation), cfg,
+                                               streams.init)  # fmt: skip
         world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
-        return world, truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
-    prior = cfg.robot.load().with_camera(camera)
-    _check_camera_sees_something(prior, cfg.camera.name)
-    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names)
+        learner = truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
+        return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
+    prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
+    prior = prior.with_sensor(cfg.sensor.build(None, prior))
+    prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
+    _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
+    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names,
+                                 prior.sensor)  # fmt: skip
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
     if cfg.steps != "all" and cfg.steps > len(train):
         raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
                           f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
-    return DatasetWorld(train, heldout), prior
+    return DatasetWorld(train, heldout, prior.sensor), prior
 
 
 def run(cfg: RunConfig, out_dir: str | Path) -> Path:
@@ -140,7 +161,12 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     estimator: Estimator = build_component(cfg.estimator, "estimator")
     selector: Selector = build_component(cfg.selector, "selector")
     _check_pair(estimator, selector, cfg, world)
-    estimator.start(learner_robot.chain, cfg.init.prior_variance(learner_robot.n_joints), noise)
+    sensor = learner_robot.sensor
+    estimator.start(learner_robot.chain, cfg.init.prior_variance_for(learner_robot.chain), noise, sensor)
+    if sensor.observable_rank(learner_robot.n_joints) < observable_basis(learner_robot.chain).shape[1]:
+        print(f"bodyschema-run: warning: sensor '{sensor.name}' cannot identify the global scale (one camera sees "
+              "directions only); set sensor.known_distance_m with sensor.known_theta_a/known_theta_b "
+              "(docs/sensors.md)", file=sys.stderr)  # fmt: skip
     n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once
 
     labels = {
@@ -211,7 +237,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     write_atomic(out_dir / "model.urdf", urdf.to_urdf_text(final))
     var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
-                                  estimator.covariance, var_m2)  # fmt: skip
+                                  estimator.covariance, var_m2, sensor)  # fmt: skip
     report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
                        "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),
                        "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip

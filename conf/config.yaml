@@ -8,6 +8,7 @@ defaults:
   - noise: sim
   - init: sim
   - camera: none
+  - sensor: point                # what is measured: point, pixel, stereo, baltazar_stereo, pose
   - world: sim                   # or world=dataset world.path=data.csv (recorded data)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar

@@ -4,15 +4,18 @@ An observation simulated at its most likely value leaves the mean unchanged, so
 the expected posterior covariance depends only on ``H = ∂h/∂x (x̂, θ)``. For a
 weight matrix G the *gain* of a candidate is the expected reduction
 
-    tr(G P) − tr(G P⁺) = tr(S⁻¹ H (P G P) Hᵀ),   S = H P Hᵀ + R   (3×3)
+    tr(G P) − tr(G P⁺) = tr(S⁻¹ H (P G P) Hᵀ),   S = H P Hᵀ + R   (d×d)
 
 (``trace`` criteria: a_opt, a_opt_weighted, v_opt), or for D-optimality
 
     log det P − log det P⁺ = log det S − log det R                 (``logdet``: d_opt).
 
 :meth:`Criterion.prepare` precomputes ``[P | P G P]`` once per step; each
-candidate then costs one Jacobian and one (3 × p)(p × 2p) product in a compiled
-kernel, for single calls (what nlopt does) and for batches alike. A new
+candidate then costs one Jacobian and one (d × p)(p × 2p) product in a compiled
+kernel, for single calls (what nlopt does) and for batches alike: d = 3 for the
+point sensor (closed-form 3 × 3 inverse), 2 or 4 for camera sensors (the
+projection's Jacobian composed in the kernel, a small Cholesky solve). The pose
+sensor's gains are computed in numpy from its measurement Jacobian. A new
 criterion is one module in this package that sets ``CRITERION`` to its class.
 """
 
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import math
 import pkgutil
 from abc import ABC, abstractmethod
 
@@ -29,6 +33,7 @@ import numpy as np
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, _fk_jac_one
 from bodyschema.robots import Robot
+from bodyschema.sensors import POINT, PINHOLE_FIELDS, CameraSensor, Sensor, _project_one
 
 __all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET"]
 
@@ -47,24 +52,9 @@ def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, 
     cam packs [enabled, position(3), direction(3), cos half-angle, near, far].
     """
     _fk_jac_one(axes, points, marker, theta, y, jac, True)
-    if cam[0] != 0.0:
-        r0, r1, r2 = y[0] - cam[1], y[1] - cam[2], y[2] - cam[3]
-        dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-        along = r0 * cam[4] + r1 * cam[5] + r2 * cam[6]
-        if along < cam[7] * dist or dist < cam[8] or dist > cam[9]:
-            return 0.0
-    n = axes.shape[0]
-    for i in range(n):
-        for blk in range(2):
-            src = 6 * i + 3 * blk
-            dst = 4 * i + 2 * blk
-            for r in range(3):
-                for c in range(2):
-                    jr[r, dst + c] = (jac[r, src] * basis[i, 0, c] + jac[r, src + 1] * basis[i, 1, c]
-                                      + jac[r, src + 2] * basis[i, 2, c])  # fmt: skip
-    for r in range(3):
-        for c in range(3):
-            jr[r, 4 * n + c] = jac[r, 6 * n + c]
+    if not _cone_sees(cam, y):
+        return 0.0
+    _reduce(jac, basis, jr)
     p = Q.shape[0]
     k = Q.shape[1]
     for c in range(k):
@@ -118,6 +108,148 @@ def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, 
     return acc / det
 
 
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _cone_sees(cam, y):
+    """Whether the field-of-view cone ``cam`` (10,) sees the marker at ``y`` (3,) (cam[0] == 0: no cone)."""
+    if cam[0] == 0.0:
+        return True
+    r0, r1, r2 = y[0] - cam[1], y[1] - cam[2], y[2] - cam[3]
+    dist = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    along = r0 * cam[4] + r1 * cam[5] + r2 * cam[6]
+    return not (along < cam[7] * dist or dist < cam[8] or dist > cam[9])
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _reduce(jac, basis, jr):
+    """jr = jac U (d, 4 n + 3): each axis and point block onto its normal plane, the marker block kept."""
+    n = basis.shape[0]
+    d = jac.shape[0]
+    for i in range(n):
+        for blk in range(2):
+            src = 6 * i + 3 * blk
+            dst = 4 * i + 2 * blk
+            for r in range(d):
+                for c in range(2):
+                    jr[r, dst + c] = (jac[r, src] * basis[i, 0, c] + jac[r, src + 1] * basis[i, 1, c]
+                                      + jac[r, src + 2] * basis[i, 2, c])  # fmt: skip
+    for r in range(d):
+        for c in range(3):
+            jr[r, 4 * n + c] = jac[r, 6 * n + c]
+
+
+@numba.njit(cache=True)
+def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq, z, A, Hp, S):
+    """Gain of one configuration seen by pinhole cameras ``cams`` (k, 26): d = 2 k pixel rows.
+
+    H = A J (the projection's Jacobian A (d, 3) times the kinematic one); 0 if a camera cannot see
+    the marker (behind it, or outside the image margin) or the cone ``cam`` rules it out.
+    """
+    _fk_jac_one(axes, points, marker, theta, y, jac, True)
+    if not _cone_sees(cam, y):
+        return 0.0
+    d = 2 * cams.shape[0]
+    for k in range(cams.shape[0]):
+        if not _project_one(cams[k], y, z[2 * k : 2 * k + 2], A[2 * k : 2 * k + 2]):
+            return 0.0
+    for r in range(d):
+        for c in range(jac.shape[1]):
+            Hp[r, c] = A[r, 0] * jac[0, c] + A[r, 1] * jac[1, c] + A[r, 2] * jac[2, c]
+    _reduce(Hp, basis, jr)
+    gain = _gain_rows(jr, Q, R, logdet_R, kind, hq, S)
+    # Weighted by the chance that the marker lands in every image: per image axis the smallest over the
+    # cameras of Φ((hi − z)/σ) − Φ((lo − z)/σ), σ² = (H P Hᵀ)ᵢᵢ, so that a configuration the estimate sees
+    # only at the image border, where the truth may not be, is worth less (without it an active search
+    # keeps proposing a corner the true marker falls outside of, and learns nothing).
+    chance = 1.0
+    for axis in range(2):
+        worst = 1.0
+        for k in range(cams.shape[0]):
+            r = 2 * k + axis
+            sd = np.sqrt(max(S[r, r] - R[r, r], 1e-300)) * math.sqrt(2.0)
+            lo, hi = cams[k, 11], cams[k, 9 + axis] - cams[k, 11]
+            worst = min(worst, 0.5 * (math.erf((hi - z[r]) / sd) - math.erf((lo - z[r]) / sd)))
+        chance *= worst
+    return gain * chance
+
+
+@numba.njit(cache=True)
+def _gain_rows(jr, Q, R, logdet_R, kind, hq, S):
+    """Gain from a reduced Jacobian jr (d, r) with any d: S = jr Qᵣ jrᵀ + R (written into ``S`` (d, d))
+    by Cholesky, then tr(S⁻¹ T) or log det S − log det R."""
+    d = jr.shape[0]
+    p = Q.shape[0]
+    k = Q.shape[1]
+    for r in range(d):
+        for c in range(k):
+            hq[r, c] = 0.0
+    for j in range(p):
+        for c in range(k):
+            q = Q[j, c]
+            for r in range(d):
+                hq[r, c] += jr[r, j] * q
+    T = np.empty((d, d))
+    for r in range(d):
+        for s in range(d):
+            acc_s = R[r, s]
+            acc_t = 0.0
+            for j in range(p):
+                acc_s += hq[r, j] * jr[s, j]
+            if kind == 0:
+                for j in range(p):
+                    acc_t += hq[r, p + j] * jr[s, j]
+            S[r, s] = acc_s
+            T[r, s] = acc_t
+    # S = L Lᵀ
+    L = np.zeros((d, d))
+    logdet = 0.0
+    for r in range(d):
+        for s in range(r + 1):
+            acc = S[r, s]
+            for j in range(s):
+                acc -= L[r, j] * L[s, j]
+            if r == s:
+                if not acc > 0.0:
+                    return np.nan
+                L[r, r] = np.sqrt(acc)
+                logdet += 2.0 * np.log(L[r, r])
+            else:
+                L[r, s] = acc / L[s, s]
+    if kind == 1:
+        return logdet - logdet_R
+    # tr(S⁻¹ T) = tr(L⁻ᵀ L⁻¹ T): solve L W = T, then L⁻ᵀ W column by column, summing the diagonal
+    W = np.empty((d, d))
+    for c in range(d):
+        for r in range(d):
+            acc = T[r, c]
+            for j in range(r):
+                acc -= L[r, j] * W[j, c]
+            W[r, c] = acc / L[r, r]
+    total = 0.0
+    X = np.empty(d)
+    for c in range(d):
+        for r in range(d - 1, -1, -1):
+            acc = W[r, c]
+            for j in range(r + 1, d):
+                acc -= L[j, r] * X[j]
+            X[r] = acc / L[r, r]
+        total += X[c]
+    return total
+
+
+@numba.njit(cache=True)
+def _gain_pixels_batch(axes, points, marker, thetas, basis, Q, R, logdet_R, kind, cam, cams, out):
+    n = axes.shape[0]
+    d = 2 * cams.shape[0]
+    y = np.empty(3)
+    jac = np.empty((3, 6 * n + 3))
+    jr = np.empty((d, Q.shape[0]))
+    hq = np.empty((d, Q.shape[1]))
+    z, A, Hp, S = np.empty(d), np.empty((d, 3)), np.empty((d, 6 * n + 3)), np.empty((d, d))
+    for m in range(thetas.shape[0]):
+        out[m] = _gain_pixels(axes, points, marker, thetas[m], basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq,
+                              z, A, Hp, S)  # fmt: skip
+
+
 @numba.njit(cache=True)
 def _gain_batch(axes, points, marker, thetas, basis, Q, R, logdet_R, kind, cam, out):
     n = axes.shape[0]
@@ -140,17 +272,19 @@ def normal_plane_basis(axes: np.ndarray) -> np.ndarray:
 
 
 def observable_basis(chain: Chain, basis: np.ndarray | None = None) -> np.ndarray:
-    """Block-diagonal U (6 n + 3, 4 n + 3): normal-plane bases for each axis and point, I for the marker.
+    """Block-diagonal U (6 n + 3, 4 n + 3): normal-plane bases for each axis and point, I for the marker
+    (and for an oriented chain I for the marker orientation too: (6 n + 6, 4 n + 6)).
 
     ``basis`` (n, 3, 2) is :func:`normal_plane_basis` of the chain's axes, computed here if not given.
     """
     n = chain.n_joints
     basis = normal_plane_basis(chain.axes) if basis is None else basis
-    U = np.zeros((6 * n + 3, 4 * n + 3))
+    extra = 3 if chain.oriented else 0
+    U = np.zeros((6 * n + 3 + extra, 4 * n + 3 + extra))
     for i in range(n):
         U[6 * i : 6 * i + 3, 4 * i : 4 * i + 2] = basis[i]
         U[6 * i + 3 : 6 * i + 6, 4 * i + 2 : 4 * i + 4] = basis[i]
-    U[6 * n :, 4 * n :] = np.eye(3)
+    U[6 * n :, 4 * n :] = np.eye(3 + extra)
     return U
 
 
@@ -167,25 +301,46 @@ class Prepared:
     ----------
     chain : Chain — current estimate x̂
     P : array (p, p) — current covariance
-    R : array (3, 3) — measurement covariance
+    R : array (d, d) — measurement covariance of the sensor
     G : array (p, p) or None — weight matrix (None: log-det criterion)
     camera : Camera or None — invisible configurations have gain 0
+    sensor : Sensor — what is measured (default the 3-D point); a camera sensor's unseen
+        configurations (behind it, outside the image) have gain 0 too
     """
 
-    def __init__(self, chain: Chain, P: np.ndarray, R: np.ndarray, G: np.ndarray | None, camera: Camera | None):
-        self.chain, self.P, self.R, self.G, self.camera = chain, P, R, G, camera
+    def __init__(self, chain: Chain, P: np.ndarray, R: np.ndarray, G: np.ndarray | None, camera: Camera | None,
+                 sensor: Sensor = POINT):  # fmt: skip
+        self.chain, self.P, self.R, self.G, self.camera, self.sensor = chain, P, R, G, camera, sensor
         self.kind = LOGDET if G is None else TRACE
         self._basis = normal_plane_basis(chain.axes)
         U = observable_basis(chain, self._basis)
+        self._U = U
         self.Q = np.ascontiguousarray(U.T @ P @ U if G is None else np.hstack([U.T @ P @ U, U.T @ P @ G @ P @ U]))
         self.logdet_R = float(np.linalg.slogdet(R)[1])
         self._cam = _camera_array(camera)
         r = U.shape[1]
-        self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)), np.empty((3, self.Q.shape[1])))
+        d = R.shape[0]
         self._args = (chain.axes, chain.points, chain.marker)
+        # the compiled paths: the 3-D point (closed-form 3 × 3) and pixels of pinhole cameras
+        self._pixels = isinstance(sensor, CameraSensor) and not sensor.triangulate
+        self._compiled = self._pixels or (sensor.dim == 3 and sensor.linear and not chain.oriented)
+        if self._pixels:
+            self._cams = sensor.packed
+            assert self._cams.shape[1] == PINHOLE_FIELDS
+            self._buffers = (np.empty(3), np.empty((3, 6 * chain.n_joints + 3)), np.empty((d, r)),
+                             np.empty((d, self.Q.shape[1])), np.empty(d), np.empty((d, 3)),
+                             np.empty((d, 6 * chain.n_joints + 3)), np.empty((d, d)))  # fmt: skip
+        else:
+            self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)),
+                             np.empty((3, self.Q.shape[1])))  # fmt: skip
 
     def gain(self, theta: np.ndarray) -> float:
-        """Gain of one configuration (n,) radians; 0 where the camera cannot see the marker."""
+        """Gain of one configuration (n,) radians; 0 where the sensor or camera cannot see the marker."""
+        if self._pixels:
+            return _gain_pixels(*self._args, theta, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam,
+                                self._cams, *self._buffers)  # fmt: skip
+        if not self._compiled:
+            return float(self._gains_numpy(np.asarray(theta, dtype=float)[None, :])[0])
         return _gain_one(*self._args, theta, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam,
                          *self._buffers)  # fmt: skip
 
@@ -193,8 +348,31 @@ class Prepared:
         """Gains (m,) of configurations (m, n), one compiled call."""
         thetas = np.ascontiguousarray(thetas, dtype=float)
         out = np.empty(thetas.shape[0])
-        _gain_batch(*self._args, thetas, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam, out)
+        if self._pixels:
+            _gain_pixels_batch(*self._args, thetas, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam,
+                               self._cams, out)  # fmt: skip
+        elif self._compiled:
+            _gain_batch(*self._args, thetas, self._basis, self.Q, self.R, self.logdet_R, self.kind, self._cam, out)
+        else:
+            out = self._gains_numpy(thetas)
         return out
+
+    def _gains_numpy(self, thetas: np.ndarray) -> np.ndarray:
+        """Gains (m,) from the sensor's measurement Jacobian in numpy (any sensor, e.g. the pose)."""
+        _, H = self.sensor.measure(self.chain, thetas)
+        jr = H @ self._U  # (m, d, r)
+        r = jr.shape[2]
+        Qr = self.Q[:, :r]
+        S = jr @ Qr @ np.swapaxes(jr, 1, 2) + self.R
+        if self.kind == LOGDET:
+            out = np.linalg.slogdet(S)[1] - self.logdet_R
+        else:
+            T = jr @ self.Q[:, r:] @ np.swapaxes(jr, 1, 2)
+            out = np.trace(np.linalg.solve(S, T), axis1=1, axis2=2)
+        seen = self.sensor.sees(self.chain, thetas)
+        if self.camera is not None:
+            seen = seen & self.camera.visible(self.chain.forward(thetas))
+        return np.where(seen, out, 0.0)
 
     @property
     def max_gain(self) -> float:
@@ -212,7 +390,7 @@ class Criterion(ABC):
     def prepare(
         self, chain: Chain, P: np.ndarray, R: np.ndarray, robot: Robot, rng: np.random.Generator
     ) -> Prepared:
-        return Prepared(chain, P, R, self.weight(chain, robot, rng), robot.camera)
+        return Prepared(chain, P, R, self.weight(chain, robot, rng), robot.camera, robot.sensor)
 
 
 def available() -> list[str]:

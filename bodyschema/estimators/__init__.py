@@ -2,11 +2,11 @@
 
 An estimator is built from its hyperparameters (stored unchanged), then::
 
-    est.start(prior_chain, prior_var, noise)   # -> self
-    est.update(theta, y)                       # -> self, one observation
-    est.chain                                  # current estimate (Chain)
-    est.covariance                             # (p, p) or None if it keeps none
-    est.predict(theta)                         # marker position(s)
+    est.start(prior_chain, prior_var, noise, sensor)   # -> self (sensor: default the 3-D point)
+    est.update(theta, y)                               # -> self, one observation (d,) of the sensor
+    est.chain                                          # current estimate (Chain)
+    est.covariance                                     # (p, p) or None if it keeps none
+    est.predict(theta)                                 # marker position(s)
 
 A new estimator is one module here plus one file in ``conf/estimator/`` whose
 ``_target_`` names its class.
@@ -20,6 +20,7 @@ import numpy as np
 
 from bodyschema.kinematics import Chain, canonicalize, chain_from_params
 from bodyschema.observations import NoiseModel
+from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["Estimator", "ParameterFilter", "NumericalError", "repair_covariance", "EIGEN_FLOOR"]
 
@@ -62,6 +63,9 @@ class Estimator(ABC):
     has_covariance: bool = False
     #: whether it estimates the measurement noise itself (accepts noise.measurement_var_m2=auto)
     estimates_noise: bool = False
+    #: whether it learns from any sensor (False: 3-D points only, see :meth:`check_sensor`)
+    any_sensor: bool = True
+    sensor: Sensor = POINT
     n_repairs_: int = 0
     n_rejected_: int = 0
 
@@ -76,13 +80,25 @@ class Estimator(ABC):
         if not np.all(np.isfinite(x)):
             raise NumericalError(f"estimator {type(self).__name__}: the estimate became non-finite")
 
+    def check_sensor(self, sensor: Sensor | None, prior: Chain) -> Sensor:
+        """The sensor to learn from (None: the 3-D point); a one-line error if this estimator cannot."""
+        sensor = POINT if sensor is None else sensor
+        if not self.any_sensor and not (sensor.dim == 3 and sensor.linear and sensor.unit == "m"):
+            raise ValueError(f"estimator {type(self).__name__} learns from 3-D marker positions only, not from "
+                             f"sensor '{sensor.name}'; use estimator=rls, robust, ukf or batch")  # fmt: skip
+        if sensor.oriented != prior.oriented:
+            need = "needs" if sensor.oriented else "does not use"
+            raise ValueError(f"sensor '{sensor.name}' {need} the marker orientation in the prior chain")
+        return sensor
+
     @abstractmethod
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> Estimator:
-        """Reset to the prior estimate ``prior`` with diagonal variance ``prior_var`` (p,)."""
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None) -> Estimator:
+        """Reset to the prior estimate ``prior`` with diagonal variance ``prior_var`` (p,), learning from
+        ``sensor`` (None: the 3-D point sensor)."""
 
     @abstractmethod
     def update(self, theta: np.ndarray, y: np.ndarray) -> Estimator:
-        """Learn from one observation: configuration (n,) radians, marker position (3,) metres."""
+        """Learn from one observation: configuration (n,) radians, the sensor's measurement (d,)."""
 
     @property
     @abstractmethod
@@ -96,8 +112,8 @@ class Estimator(ABC):
 
     @property
     def measurement_cov(self) -> np.ndarray:
-        """Measurement covariance R (3, 3) the estimator assumes, from the noise given to :meth:`start`."""
-        return self.noise_.measurement_var_m2 * np.eye(3)
+        """Measurement covariance R (d, d) the estimator assumes, from the noise given to :meth:`start`."""
+        return np.diag(self.sensor.sd(self.noise_) ** 2)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Predicted marker position, shape (3,) or (m, 3)."""
@@ -130,7 +146,8 @@ class ParameterFilter(Estimator):
     has_covariance = True
     canonical: bool = True
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> ParameterFilter:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None):
+        self.sensor = self.check_sensor(sensor, prior)
         prior_var = np.asarray(prior_var, dtype=float)
         if prior_var.shape != (prior.n_params,):
             raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
@@ -139,11 +156,23 @@ class ParameterFilter(Estimator):
         self.chain_ = canonicalize(prior, self.reference_) if self.canonical else prior
         self.x = self.chain_.params()
         self.P = np.diag(prior_var)
-        self.R = noise.measurement_var_m2 * np.eye(3)
+        self.R = np.diag(self.sensor.sd(noise) ** 2)
         self.Q = noise.state_noise_var
         self.K = self.y = self.S = None
         self.n_updates_ = 0
+        if self.sensor.known_distance is not None:
+            self.apply_known_distance()
         return self
+
+    def apply_known_distance(self) -> None:
+        """One update with the known length as a scalar pseudo-observation (sd ``known_distance.sd_m``)."""
+        from bodyschema.estimators.rls import rls_update
+
+        known = self.sensor.known_distance
+        residual, jac = known.residual_and_jacobian(self.chain_)
+        x, P, *_ = rls_update(self.x, self.P, np.zeros(1), np.zeros(1), jac[None, :], np.array([[known.sd_m**2]]),
+                              innovation=np.array([residual]))  # fmt: skip
+        self.set_estimate(x, P)
 
     @abstractmethod
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):

@@ -15,8 +15,9 @@ from scipy.optimize import least_squares
 
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator, repair_covariance
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
+from bodyschema.kinematics import Chain, canonicalize, chain_from_params
 from bodyschema.observations import NoiseModel
+from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["BatchMAP", "map_fit", "MapFit"]
 
@@ -31,24 +32,40 @@ class MapFit:
         self.x, self.P, self.cost, self.residual_ss_m2, self.nfev = x, P, cost, residual_ss_m2, nfev
 
 
-def _whitened(x, thetas, ys, sigma, x_prior, prior_sd):
-    y_pred, H = forward_and_jacobian(chain_from_params(x), thetas)
-    r = np.concatenate([((ys - y_pred) / sigma).ravel(), (x - x_prior) / prior_sd])
-    J = np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / prior_sd)])
+def _whitened(x, thetas, ys, sigma, x_prior, prior_sd, sensor=POINT):
+    chain = chain_from_params(x)
+    y_pred, H = sensor.measure(chain, thetas)
+    residual = ys - y_pred if sensor.linear else sensor.residual(ys, y_pred)
+    if np.ndim(sigma) == 0:
+        r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
+        J = np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / prior_sd)])
+    else:  # one standard deviation per measured coordinate (d,)
+        r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
+        J = np.vstack([-(H / sigma[:, None]).reshape(-1, x.size), np.diag(1.0 / prior_sd)])
+    known = sensor.known_distance
+    if known is not None:  # the known length as one more whitened residual
+        value, jac = known.residual_and_jacobian(chain)
+        r = np.r_[r, value / known.sd_m]
+        J = np.vstack([J, -jac[None, :] / known.sd_m])
     return r, J
 
 
-def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, x_prior: np.ndarray,
-            prior_sd: np.ndarray, max_nfev: int = 50, tol: float = 1e-10, covariance: bool = True) -> MapFit:  # fmt: skip
+def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior: np.ndarray,
+            prior_sd: np.ndarray, max_nfev: int = 50, tol: float = 1e-10, covariance: bool = True,
+            sensor: Sensor = POINT) -> MapFit:  # fmt: skip
     """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖².
 
     Parameters
     ----------
-    x0 : (p,) start; thetas : (m, n) radians; ys : (m, 3) metres, measurement frame
-    sigma_m : measurement standard deviation per coordinate (m); x_prior, prior_sd : (p,)
+    x0 : (p,) start; thetas : (m, n) radians; ys : (m, d) the sensor's measurements
+    sigma_m : measurement standard deviation, one number or one per coordinate (d,), in the sensor's
+        units (metres for the point sensor); x_prior, prior_sd : (p,)
+    sensor : the measurement model (default the 3-D point); its known distance, if any, is one more row
 
     The prior rows keep the problem well posed along the unobservable directions and when
-    3 m < p. ``P`` is the Gauss–Newton covariance (P0⁻¹ + Σ Hᵀ R⁻¹ H)⁻¹ at the solution.
+    d m < p. ``P`` is the Gauss–Newton covariance (P0⁻¹ + Σ Hᵀ R⁻¹ H)⁻¹ at the solution.
+    ``residual_ss_m2`` sums the squared residuals divided by (σ / σ_1)², σ_1 the first coordinate's:
+    in the first coordinate's units, so that it estimates σ_1² for any sensor.
     """
     cache: dict = {}
 
@@ -56,20 +73,21 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, 
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd)
+            cache[key] = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd, sensor)
         return cache[key]
 
     res = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], method="lm", xtol=tol, ftol=tol,
                         gtol=tol, max_nfev=max_nfev)  # fmt: skip
-    m = len(ys)
-    residual_ss = float(np.sum((res.fun[: 3 * m] * sigma_m) ** 2))
+    m, d = len(ys), np.shape(ys)[1]
+    scale = sigma_m if np.ndim(sigma_m) == 0 else float(np.ravel(sigma_m)[0])
+    residual_ss = float(np.sum((res.fun[: d * m] * scale) ** 2))
     # Predictions depend only on each axis's direction, and LM is free to shrink an axis, where the
     # Jacobian's 1/‖w‖ swamps the prior rows in floating point: normalise the axes, then take the
     # Gauss–Newton covariance there.
     x = _unit_axes(res.x)
     P = None
     if covariance:
-        _, J = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd)
+        _, J = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd, sensor)
         P = np.linalg.inv(J.T @ J)
     return MapFit(x, P, float(res.cost), residual_ss, int(res.nfev))
 
@@ -77,7 +95,8 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, 
 def _unit_axes(x: np.ndarray) -> np.ndarray:
     """Flat parameters (p,) with every axis scaled to unit length."""
     x = x.copy()
-    axes = x[:-3].reshape(-1, 6)[:, :3]
+    n = chain_from_params(x).n_joints
+    axes = x[: 6 * n].reshape(-1, 6)[:, :3]
     axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
     return x
 
@@ -92,7 +111,8 @@ class BatchMAP(Estimator):
         self.max_nfev = check_positive_int(max_nfev, "estimator.max_nfev")
         self.tol = tol
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> BatchMAP:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None) -> BatchMAP:
+        self.sensor = self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.x_prior_ = prior.params()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
@@ -106,9 +126,10 @@ class BatchMAP(Estimator):
 
     def fit(self) -> BatchMAP:
         """Refit on every observation so far (warm-started from the last solution)."""
-        sigma = np.sqrt(self.noise_.measurement_var_m2)
+        sd = self.sensor.sd(self.noise_)
+        sigma = float(sd[0]) if np.all(sd == sd[0]) else sd
         fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), sigma, self.x_prior_, self.prior_sd_,
-                      self.max_nfev, self.tol)  # fmt: skip
+                      self.max_nfev, self.tol, sensor=self.sensor)  # fmt: skip
         self._check_estimate(fit.x)
         self.x_ = fit.x
         # Gauss-Newton covariance of the whitened problem (the prior rows keep JᵀJ invertible)
@@ -127,8 +148,9 @@ class BatchMAP(Estimator):
         return self
 
     def residual_m(self) -> np.ndarray:
-        """Distances ‖y_k − h(x̂, θ_k)‖ (m,) on the observations so far."""
-        return np.linalg.norm(np.array(self.ys_) - self.chain.forward(np.array(self.thetas_)), axis=1)
+        """Residual norms ‖y_k − h(x̂, θ_k)‖ (m,) on the observations so far, in the sensor's units."""
+        z = self.sensor.predict(self.chain, np.array(self.thetas_))
+        return np.linalg.norm(self.sensor.residual(np.array(self.ys_), z), axis=1)
 
     @property
     def chain(self) -> Chain:

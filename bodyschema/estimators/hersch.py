@@ -53,6 +53,7 @@ class Hersch(Estimator):
     """
 
     has_covariance = False
+    any_sensor = False  # its steps are defined on 3-D position errors (metres)
 
     def __init__(self, step_length_m: float = 9e-5, step_angle_rad: float = 0.005, outlier_m: float = 0.5,
                  repeats: int = 4):  # fmt: skip
@@ -65,7 +66,8 @@ class Hersch(Estimator):
         self.outlier_m = outlier_m
         self.repeats = check_positive_int(repeats, "estimator.repeats")
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> Hersch:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None) -> Hersch:
+        self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.axes_, self.links_ = links_from_chain(prior)
         self.n_skipped_ = 0

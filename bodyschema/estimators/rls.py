@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 
 from bodyschema.estimators import ParameterFilter
-from bodyschema.kinematics import forward_and_jacobian
 
 __all__ = ["RLS", "rls_update"]
 
 
 def rls_update(
-    x: np.ndarray, P: np.ndarray, y: np.ndarray, y_pred: np.ndarray, H: np.ndarray, R: np.ndarray
+    x: np.ndarray, P: np.ndarray, y: np.ndarray, y_pred: np.ndarray, H: np.ndarray, R: np.ndarray,
+    innovation: np.ndarray | None = None,
 ):
     """One measurement update with the nonlinear innovation.
 
@@ -24,12 +24,14 @@ def rls_update(
     x : (p,) prior mean; P : (p, p) prior covariance
     y : (d,) measurement; y_pred : (d,) h(x, θ); H : (d, p) Jacobian of h at x
     R : (d, d) measurement covariance
+    innovation : (d,), optional — the residual in H's coordinates when it is not y − y_pred
+        (a rotation's residual, see :meth:`bodyschema.sensors.Sensor.residual`)
 
     Returns
     -------
     x_post (p,), P_post (p, p), innovation (d,), S (d, d), K (p, d)
     """
-    innovation = y - y_pred
+    innovation = y - y_pred if innovation is None else innovation
     PHt = P @ H.T
     S = H @ PHt + R
     K = np.linalg.solve(S, PHt.T).T  # S is symmetric: K = P Hᵀ S⁻¹
@@ -52,15 +54,17 @@ class RLS(ParameterFilter):
 
     Attributes (after :meth:`start`, filterpy names)
     ------------------------------------------------
-    x : (p,) mean; P : (p, p) covariance; R : (3, 3); Q : scalar σ_Q²;
-    K : (p, 3) last gain; y : (3,) last innovation; S : (3, 3) last innovation covariance.
+    x : (p,) mean; P : (p, p) covariance; R : (d, d); Q : scalar σ_Q²;
+    K : (p, d) last gain; y : (d,) last innovation; S : (d, d) last innovation covariance
+    (d: the sensor's dimension, 3 for the point sensor).
     """
 
     def __init__(self, canonical: bool = True):
         self.canonical = canonical
 
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
-        y_pred, H = forward_and_jacobian(self.chain_, theta)
+        y_pred, H = self.sensor.measure(self.chain_, theta)
         if not self._finite_observation(y, y_pred, H):
             return None
-        return rls_update(self.x, self.P, y, y_pred, H, self.R)
+        innovation = None if self.sensor.linear else self.sensor.residual(y, y_pred)
+        return rls_update(self.x, self.P, y, y_pred, H, self.R, innovation)

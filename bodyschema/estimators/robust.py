@@ -32,8 +32,9 @@ from bodyschema.criteria import observable_basis
 from bodyschema.estimators import ParameterFilter
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
-from bodyschema.kinematics import Chain, chain_from_params, forward_and_jacobian
+from bodyschema.kinematics import Chain, chain_from_params
 from bodyschema.observations import NoiseModel
+from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["RobustFilter", "nis", "nis_upper_bound", "box_starts", "multistart_map", "matched_noise_sample"]
 
@@ -67,8 +68,9 @@ def box_starts(x_prior: np.ndarray, prior_sd: np.ndarray, n: int, rng: np.random
     return starts
 
 
-def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m: float, x_prior: np.ndarray,
-                   prior_sd: np.ndarray, start_max_nfev: int = 12, polish_max_nfev: int = 60):  # fmt: skip
+def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior: np.ndarray,
+                   prior_sd: np.ndarray, start_max_nfev: int = 12, polish_max_nfev: int = 60,
+                   sensor: Sensor = POINT):  # fmt: skip
     """The MAP fit (:func:`~bodyschema.estimators.batch.map_fit`) from the best of several starts.
 
     Each start (k, p) is screened with ``start_max_nfev`` Levenberg–Marquardt evaluations; the one
@@ -76,10 +78,10 @@ def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma
     """
     best = starts[0]
     if len(starts) > 1:
-        screened = [map_fit(s, thetas, ys, sigma_m, x_prior, prior_sd, start_max_nfev, covariance=False)
-                    for s in starts]  # fmt: skip
+        screened = [map_fit(s, thetas, ys, sigma_m, x_prior, prior_sd, start_max_nfev, covariance=False,
+                            sensor=sensor) for s in starts]  # fmt: skip
         best = screened[int(np.argmin([f.cost for f in screened]))].x
-    return map_fit(best, thetas, ys, sigma_m, x_prior, prior_sd, polish_max_nfev)
+    return map_fit(best, thetas, ys, sigma_m, x_prior, prior_sd, polish_max_nfev, sensor=sensor)
 
 
 class RobustFilter(ParameterFilter):
@@ -104,6 +106,8 @@ class RobustFilter(ParameterFilter):
 
     #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
     AUTO_START_VAR_M2 = 1e-2
+    #: the same for a camera sensor: σ = 10 px
+    AUTO_START_VAR_PX2 = 1e2
     estimates_noise = True
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
@@ -131,10 +135,16 @@ class RobustFilter(ParameterFilter):
             if not ok:
                 raise ValueError(f"estimator.{key} must be {rule}, got {getattr(self, key)}")
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> RobustFilter:
-        super().start(prior, prior_var, noise)
-        start_var = self.AUTO_START_VAR_M2 if noise.estimate_measurement_var else noise.measurement_var_m2
-        self.R = start_var * np.eye(3)
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None):
+        super().start(prior, prior_var, noise, sensor)
+        sd = self.sensor.sd(noise)
+        # R = σ² diag(shape): σ² (the first coordinate's variance) is estimated, the shape is the sensor's
+        self.shape_ = (sd / sd[0]) ** 2
+        if noise.estimate_measurement_var:
+            start_var = self.AUTO_START_VAR_M2 if self.sensor.unit == "m" else self.AUTO_START_VAR_PX2
+        else:
+            start_var = float(sd[0]) ** 2
+        self.R = self._floored(start_var)
         self.x_prior_ = self.x.copy()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
         self.q0_ = float(noise.state_noise_var)
@@ -146,32 +156,41 @@ class RobustFilter(ParameterFilter):
         self.n_inconsistent_ = 0
         self.last_resolve_obs_ = 0
         self.rng_ = np.random.default_rng(self.seed)
-        n = prior.n_joints
-        r = 4 * n + 3
-        self.checkpoints_ = sorted({max(1, math.ceil(c * r / 3)) for c in self.resolve_at})
-        # a re-solve needs more residuals than observable parameters: 2 (4n+3) / 3 observations
-        self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else math.ceil(2 * r / 3)
-        self.nis_bound_ = nis_upper_bound(self.nis_window_obs, 3, self.nis_alpha)
+        r, d = self.sensor.observable_rank(prior.n_joints), self.sensor.dim
+        self.checkpoints_ = sorted({max(1, math.ceil(c * r / d)) for c in self.resolve_at})
+        # a re-solve needs more residuals than observable parameters: 2 r / d observations
+        self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else math.ceil(2 * r / d)
+        self.nis_bound_ = nis_upper_bound(self.nis_window_obs, d, self.nis_alpha)
         return self
 
     # --- the measurement update ------------------------------------------------------------------
 
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
-        y_pred, H = forward_and_jacobian(self.chain_, theta)
+        sensor = self.sensor
+        y_pred, H = sensor.measure(self.chain_, theta)
         if not self._finite_observation(y, y_pred, H):
             return None
-        x_post, P_post, innovation, S, K = rls_update(self.x, self.P, y, y_pred, H, self.R)
+        x_post, P_post, innovation, S, K = rls_update(self.x, self.P, y, y_pred, H, self.R, self._residual(y, y_pred))
         for _ in range(self.iterations - 1):  # iterated EKF: the same update, linearised at the new estimate
-            y_i, H_i = forward_and_jacobian(chain_from_params(x_post), theta)
-            x_post, P_post, *_ = rls_update(self.x, self.P, y, y_i + H_i @ (self.x - x_post), H_i, self.R)
+            y_i, H_i = sensor.measure(chain_from_params(x_post), theta)
+            step = H_i @ (self.x - x_post)
+            linear = None if sensor.linear else sensor.residual(y, y_i) - step
+            x_post, P_post, *_ = rls_update(self.x, self.P, y, y_i + step, H_i, self.R, linear)
         self.nis_.append(nis(innovation, S))
         del self.nis_[: -self.nis_window_obs]
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
-            y_after, H_after = forward_and_jacobian(chain_from_params(x_post), theta)
-            sample = matched_noise_sample(y - y_after, H_after, P_post)
+            y_after, H_after = sensor.measure(chain_from_params(x_post), theta)
+            e = y - y_after if sensor.linear else sensor.residual(y, y_after)
+            if np.any(self.shape_ != 1.0):  # in the first coordinate's units
+                root = np.sqrt(self.shape_)
+                e, H_after = e / root, H_after / root[:, None]
+            sample = matched_noise_sample(e, H_after, P_post)
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
+
+    def _residual(self, y: np.ndarray, y_pred: np.ndarray) -> np.ndarray | None:
+        return None if self.sensor.linear else self.sensor.residual(y, y_pred)
 
     def add_state_noise(self, P: np.ndarray) -> np.ndarray:
         """P + the decayed σ_Q² on the observable directions of the estimate the update linearised at."""
@@ -205,18 +224,17 @@ class RobustFilter(ParameterFilter):
     def resolve(self, multistart: bool = True) -> RobustFilter:
         """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
-        sigma = math.sqrt(self.R[0, 0])
         starts = [self.x]
         if multistart:
             starts += [self.x_prior_, *box_starts(self.x_prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
-        fit = multistart_map(np.array(starts), thetas, ys, sigma, self.x_prior_, self.prior_sd_, self.start_max_nfev,
-                             self.polish_max_nfev)  # fmt: skip
-        m = len(ys)
-        r = 4 * self.chain_.n_joints + 3
-        if self.adapt_noise and 3 * m > 2 * r:  # residual variance of the fit, per coordinate
-            self.R = self._floored(fit.residual_ss_m2 / (3 * m - r))
-            fit = map_fit(fit.x, thetas, ys, math.sqrt(self.R[0, 0]), self.x_prior_, self.prior_sd_,
-                          self.polish_max_nfev)  # fmt: skip
+        fit = multistart_map(np.array(starts), thetas, ys, self._sigma(), self.x_prior_, self.prior_sd_,
+                             self.start_max_nfev, self.polish_max_nfev, self.sensor)  # fmt: skip
+        m, d = len(ys), self.sensor.dim
+        r = self.sensor.observable_rank(self.chain_.n_joints)
+        if self.adapt_noise and d * m > 2 * r:  # residual variance of the fit, per coordinate
+            self.R = self._floored(fit.residual_ss_m2 / (d * m - r))
+            fit = map_fit(fit.x, thetas, ys, self._sigma(), self.x_prior_, self.prior_sd_, self.polish_max_nfev,
+                          sensor=self.sensor)  # fmt: skip
         self.set_estimate(fit.x, fit.P)
         self.clock_ = float(m)  # the fit holds all m observations: the noise schedule continues from there
         self.nis_.clear()
@@ -225,9 +243,14 @@ class RobustFilter(ParameterFilter):
         return self
 
     def _floored(self, var_m2: float) -> np.ndarray:
-        """σ² I (3, 3), σ never below ``min_noise_sd_m`` (no sensor is better; noise-free data would
-        otherwise drive R to zero and the filter to infinite confidence)."""
-        return max(var_m2, self.min_noise_sd_m**2) * np.eye(3)
+        """σ² diag(shape) (d, d), σ never below ``min_noise_sd_m`` (no sensor is better; noise-free data
+        would otherwise drive R to zero and the filter to infinite confidence)."""
+        return max(var_m2, self.min_noise_sd_m**2) * np.diag(self.shape_)
+
+    def _sigma(self):
+        """The standard deviation map_fit whitens with: one number, or one per coordinate."""
+        sigma = math.sqrt(self.R[0, 0])
+        return sigma if np.all(self.shape_ == 1.0) else sigma * np.sqrt(self.shape_)
 
     @property
     def measurement_cov(self) -> np.ndarray:

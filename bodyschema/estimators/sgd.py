@@ -18,6 +18,7 @@ class SGD(Estimator):
     """Parameters: ``learning_rate`` η (1/m² scale: x changes by η Hᵀ e per sample); ``outlier_m``."""
 
     has_covariance = False
+    any_sensor = False  # its steps are defined on 3-D position errors (metres)
 
     def __init__(self, learning_rate: float = 0.5, outlier_m: float = 0.5):
         if not learning_rate > 0:
@@ -25,7 +26,8 @@ class SGD(Estimator):
         self.learning_rate = learning_rate
         self.outlier_m = outlier_m
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel) -> SGD:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None) -> SGD:
+        self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.reference_ = np.array(prior.points)
         self.chain_ = canonicalize(prior, self.reference_)

@@ -13,7 +13,6 @@ import numpy as np
 
 from bodyschema.criteria import observable_basis
 from bodyschema.estimators import ParameterFilter
-from bodyschema.kinematics import forward_many
 
 __all__ = ["UKF", "sigma_weights", "ukf_update"]
 
@@ -72,9 +71,9 @@ class UKF(ParameterFilter):
         self.kappa = kappa
         self.sigma_space = sigma_space
 
-    def start(self, prior, prior_var, noise) -> UKF:
-        super().start(prior, prior_var, noise)
-        k = self.x.size if self.sigma_space == "full" else 4 * prior.n_joints + 3
+    def start(self, prior, prior_var, noise, sensor=None) -> UKF:
+        super().start(prior, prior_var, noise, sensor)
+        k = self.x.size if self.sigma_space == "full" else observable_basis(self.chain_).shape[1]
         self.lam_, self.wm_, self.wc_ = sigma_weights(k, self.alpha, self.beta, self.kappa)
         if not k + self.lam_ > 0:
             raise ValueError(f"estimator: k + lambda must be > 0, got {k + self.lam_}")
@@ -84,5 +83,12 @@ class UKF(ParameterFilter):
         if not self._finite_observation(y):
             return None
         U = observable_basis(self.chain_) if self.sigma_space == "observable" else None
-        return ukf_update(self.x, self.P, y, lambda X: forward_many(X, theta), self.R, self.lam_, self.wm_, self.wc_,
-                          U)  # fmt: skip
+        sensor = self.sensor
+        if sensor.linear:
+            return ukf_update(self.x, self.P, y, lambda X: sensor.predict_params(X, theta), self.R, self.lam_, self.wm_,
+                              self.wc_, U)  # fmt: skip
+        # a rotation is averaged in the chart centred at the mean's prediction: residuals from it
+        z0 = sensor.predict(self.chain_, theta)
+        return ukf_update(self.x, self.P, sensor.residual(y, z0),
+                          lambda X: sensor.residual(sensor.predict_params(X, theta), z0), self.R, self.lam_, self.wm_,
+                          self.wc_, U)  # fmt: skip

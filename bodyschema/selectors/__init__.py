@@ -67,14 +67,21 @@ class ActiveSelector(Selector):
         return self.criterion_.prepare(estimator.chain, estimator.covariance, estimator.measurement_cov, robot, rng)
 
     def ensure_visible(self, theta: np.ndarray, estimator: Estimator, robot: Robot, rng: np.random.Generator):
-        """``theta`` if the camera sees its predicted marker, else a visible random configuration.
+        """``theta`` if the camera or sensor sees its predicted marker, else a visible random configuration.
 
         A search whose every evaluation was out of view (all gains zero) must not propose
-        an invisible configuration; the fallback is counted in ``n_fallbacks_``.
+        an invisible configuration; the fallback is counted in ``n_fallbacks_``. So is a repeat: under a
+        camera, the same proposal from an unchanged estimate means the last one was not seen (the
+        truth's marker was outside the image where the estimate's was inside) and would not be again.
         """
-        if robot.camera is None or robot.camera.visible(estimator.predict(theta)):
+        if not robot.view_limited:
             return theta
-        from bodyschema.selectors.random import RandomSelector
+        key = estimator.chain.params().tobytes()
+        repeat = key == getattr(self, "last_estimate_", None) and np.array_equal(theta, self.last_theta_)
+        if repeat or not robot.sees(estimator.chain, theta):
+            from bodyschema.selectors.random import RandomSelector
 
-        self.n_fallbacks_ = getattr(self, "n_fallbacks_", 0) + 1
-        return RandomSelector().propose(estimator, robot, rng)
+            self.n_fallbacks_ = getattr(self, "n_fallbacks_", 0) + 1
+            theta = RandomSelector().propose(estimator, robot, rng)
+        self.last_estimate_, self.last_theta_ = key, theta
+        return theta

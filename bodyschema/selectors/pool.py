@@ -27,8 +27,8 @@ class PoolSelector(ActiveSelector):
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """Index of the best of ``candidates`` (m, n); invisible candidates are never chosen."""
         gains = self.prepared(estimator, robot, rng).gains(candidates)
-        if robot.camera is not None:
-            visible = robot.camera.visible(estimator.predict(candidates))
+        if robot.view_limited:
+            visible = robot.sees(estimator.chain, candidates)
             if not visible.any():
                 raise NoVisibleConfiguration("pool selector: no candidate is visible to the camera")
             gains = np.where(visible, gains, -np.inf)

@@ -1,6 +1,6 @@
 """Random exploration: the next configuration uniform in the joint box (the paper's baseline).
 
-With a camera, configurations whose predicted marker it cannot see are rejected.
+With a camera (cone or camera sensor), configurations whose predicted marker it cannot see are rejected.
 """
 
 from __future__ import annotations
@@ -28,11 +28,11 @@ class RandomSelector(Selector):
         return int(rng.integers(len(candidates)))
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
-        if robot.camera is None:
+        if not robot.view_limited:
             return robot.sample(rng)
         for _ in range(self.max_tries):
             thetas = robot.sample(rng, 256)
-            seen = np.flatnonzero(robot.camera.visible(estimator.predict(thetas)))
+            seen = np.flatnonzero(robot.sees(estimator.chain, thetas))
             if seen.size:
                 return thetas[seen[0]]
         raise NoVisibleConfiguration(

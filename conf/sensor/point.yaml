@@ -1,0 +1,3 @@
+# The marker's 3-D position in the measurement frame, isotropic noise noise.measurement_var_m2 (the paper's).
+name: point
+kind: point

@@ -1,0 +1,22 @@
+# Two pinhole cameras with parallel axes, the second baseline_m to the right: (u1, v1, u2, v2).
+# The chain is learned in camera 1's frame (x right, y down, z forward); the baseline fixes the scale.
+name: stereo
+kind: stereo
+fx_px: 500.0              # focal lengths, pixels
+fy_px: 500.0
+cx_px: 320.0              # principal point, pixels
+cy_px: 240.0
+width_px: 640             # image size
+height_px: 480
+distortion: [0.0, 0.0, 0.0, 0.0, 0.0]   # OpenCV k1, k2, p1, p2, k3
+pixel_sd_px: 1.0          # noise of each pixel coordinate
+margin_px: 10.0           # a marker closer than this to the border is not seen
+min_depth_m: 0.05         # nor one nearer than this in front of the camera
+position_m: [0.05, 0.0, 0.35]     # camera 1's optical centre in the robot base frame (simulation; prior on data)
+look_at_m: [0.35, 0.0, -0.25]     # the point it looks at, image up towards +z
+known_distance_m: null    # a length in metres between the marker at known_theta_a and known_theta_b, or true (sim)
+known_theta_a: null
+known_theta_b: null
+known_distance_sd_m: 0.001
+baseline_m: 0.07          # camera 2 sits this far along camera 1's x axis
+triangulate: false        # true: learn from the triangulated 3-D point with isotropic noise (the paper's way)
