@@ -74,6 +74,17 @@ def _joint_columns(columns: list[str]) -> list[str]:
     return joints
 
 
+def _check_field_counts(path: Path, n_fields: int) -> None:
+    """A row with more or fewer fields than the header is an error naming its line (pandas would shift
+    a longer first row into an index, or pad a shorter one)."""
+    import csv
+
+    with open(path, newline="") as handle:
+        for line, fields in enumerate(csv.reader(handle), start=1):
+            if line > 1 and fields and len(fields) != n_fields:
+                raise ValueError(f"{path}: line {line} has {len(fields)} fields, the header has {n_fields}")
+
+
 def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
                  joint_names: list[str] | tuple[str, ...] | None = None, sensor: Sensor = POINT) -> Dataset:  # fmt: skip
     """Read and validate a recorded data set for a robot of ``n_joints`` joints measured by ``sensor``.
@@ -84,7 +95,8 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     measured = list(sensor.columns)
     path = Path(path)
     try:
-        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        # index_col=False: a row with more fields than the header is an error, not a shifted row
+        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, index_col=False)
     except FileNotFoundError:
         raise ValueError(f"{path}: no such data file") from None
     except (OSError, UnicodeDecodeError) as exc:
@@ -93,6 +105,7 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
         raise ValueError(f"{path}: not a CSV table ({str(exc).strip().splitlines()[0]})") from None
     columns = [str(c).strip() for c in table.columns]
     table.columns = columns
+    _check_field_counts(path, len(columns))
     for column in measured:
         if column not in columns:
             raise ValueError(f"{path}: missing column '{column}' (header: {', '.join(columns)})")

@@ -65,7 +65,19 @@ class Learner:
 
     def __init__(self, robot: Robot, estimator: str = "robust", selector: str = "direct", noise_var_m2: float = 1e-4,
                  state_noise_var: float = 1e-8, prior_var: np.ndarray | None = None, seed: int = 0,
-                 estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal"):  # fmt: skip
+                 estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal",
+                 sensor: str = "point", sensor_params: dict | None = None):  # fmt: skip
+        from bodyschema.config import load_sensor_preset
+
+        self.sensor_name, self.sensor_params = sensor, sensor_params
+        sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
+        chain = robot.chain
+        if sensor_cfg.kind == "pose" and not chain.oriented:  # the marker orientation starts at identity
+            chain = chain.with_marker_rotation(np.zeros(3))
+        elif sensor_cfg.kind != "pose" and chain.oriented:
+            chain = chain.with_marker_rotation(None)
+        robot = robot.with_chain(chain)  # in the sensor's measurement frame: camera 1 for cameras
+        robot = robot.with_sensor(sensor_cfg.build(None, robot).calibrated(chain, robot.home))
         self.estimator_name, self.selector_name = estimator, selector
         self.estimator_params, self.selector_params = estimator_params, selector_params
         self.noise = NoiseModel(noise_var_m2, state_noise_var)
@@ -79,11 +91,10 @@ class Learner:
             from bodyschema.config import InitConfig
 
             init_node = OmegaConf.load(str(importlib.resources.files("bodyschema.conf") / "init" / f"{init}.yaml"))
-            prior_var = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(InitConfig), init_node)).prior_variance(
-                robot.n_joints
-            )
+            prior_var = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(InitConfig), init_node)
+                                            ).prior_variance_for(robot.chain)  # fmt: skip
         self.prior_robot_ = robot
-        self.estimator_.start(robot.chain, np.asarray(prior_var, dtype=float), self.noise)
+        self.estimator_.start(robot.chain, np.asarray(prior_var, dtype=float), self.noise, robot.sensor)
         self.rng_ = RunStreams.from_seed(seed).selector
         self.n_observations_ = 0
 
@@ -113,11 +124,14 @@ class Learner:
         return self.selector_.choose(self.estimator_, self.robot, np.asarray(candidates, dtype=float), self.rng_)
 
     def observe(self, theta: np.ndarray, y: np.ndarray) -> Learner:
-        """Learn from one measurement: configuration (n,) radians, marker position (3,) metres."""
+        """Learn from one measurement: configuration (n,) radians and the sensor's measurement in its
+        recorded columns: (x, y, z) metres, (u, v) or (u1, v1, u2, v2) pixels, (x, y, z, qw, qx, qy, qz)."""
         theta, y = np.asarray(theta, dtype=float), np.asarray(y, dtype=float)
-        if theta.shape != (self.prior_robot_.n_joints,) or y.shape != (3,):
-            raise ValueError(f"observe takes theta ({self.prior_robot_.n_joints},) and y (3,), "
-                             f"got {theta.shape} and {y.shape}")  # fmt: skip
+        sensor = self.prior_robot_.sensor
+        width = len(sensor.columns)
+        if theta.shape != (self.prior_robot_.n_joints,) or y.shape != (width,):
+            raise ValueError(f"observe takes theta ({self.prior_robot_.n_joints},) and y ({width},) "
+                             f"({', '.join(sensor.columns)}), got {theta.shape} and {y.shape}")  # fmt: skip
         if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(y))):
             raise ValueError("observe: theta and y must be finite")
         robot = self.prior_robot_
@@ -127,7 +141,7 @@ class Learner:
             raise ValueError(f"observe: theta[{j}] = {theta[j]:.6g} rad is outside the limits of joint "
                              f"'{robot.joint_names[j]}' [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] "
                              "(radians; check the units and the joint order)")  # fmt: skip
-        self.estimator_.update(theta, y)
+        self.estimator_.update(theta, sensor.parse(y[None, :])[0])
         self.n_observations_ += 1
         return self
 
@@ -142,6 +156,7 @@ class Learner:
             "estimator_params": self.estimator_params or {}, "selector_params": self.selector_params or {},
             "noise_var_m2": self.noise.measurement_var_m2, "state_noise_var": self.noise.state_noise_var,
             "seed": self.seed, "init": self.init, "n_observations": self.n_observations_,
+            "sensor": self.sensor_name, "sensor_params": self.sensor_params or {},
             "prior": robots.robot_to_dict(self.prior_robot_),
             "estimator_state": self.estimator_.state(),
             "rng_state": self.rng_.bit_generator.state,
@@ -159,7 +174,8 @@ class Learner:
         prior = robots.robot_from_dict(state["prior"], f"{path} (learner.prior)")
         learner = cls(prior, state["estimator"], state["selector"], state["noise_var_m2"], state["state_noise_var"],
                       seed=state["seed"], estimator_params=state["estimator_params"] or None,
-                      selector_params=state["selector_params"] or None, init=state["init"])  # fmt: skip
+                      selector_params=state["selector_params"] or None, init=state["init"],
+                      sensor=state.get("sensor", "point"), sensor_params=state.get("sensor_params") or None)  # fmt: skip
         learner.estimator_.restore(state["estimator_state"])
         learner.rng_.bit_generator.state = state["rng_state"]
         learner.n_observations_ = state["n_observations"]

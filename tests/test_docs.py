@@ -201,7 +201,8 @@ def test_reference_lists_every_option_and_key():
     ticked = set(re.findall(r"`([^`]+)`", reference))
     words = {w for t in ticked for w in re.split(r"[\s.=,()\[\]]+", t) if w}
     missing = []
-    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "world", "method", "experiment"):
+    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "sensor", "world", "method",
+                  "experiment"):  # fmt: skip
         for option in sorted((ROOT / "conf" / group).glob("*.yaml")):
             if option.stem not in ticked:
                 missing.append(f"{group}={option.stem}")

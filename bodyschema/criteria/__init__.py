@@ -42,6 +42,36 @@ _FASTMATH = {"contract", "reassoc", "nsz", "arcp"}  # not nnan/ninf: non-finite 
 
 
 @numba.njit(cache=True, fastmath=_FASTMATH)
+def _products(jr, Q, R, kind, hq, S, T):
+    """S = jr Qᵣ jrᵀ + R and (trace criteria) T = jr Q_G jrᵀ for a reduced 3-row Jacobian jr (3, r);
+    hq (3, k) is scratch for jr Q."""
+    p = Q.shape[0]
+    k = Q.shape[1]
+    for c in range(k):
+        hq[0, c] = 0.0
+        hq[1, c] = 0.0
+        hq[2, c] = 0.0
+    for j in range(p):
+        h0, h1, h2 = jr[0, j], jr[1, j], jr[2, j]
+        for c in range(k):  # one pass over row j of Q feeds all three rows of H Q
+            q = Q[j, c]
+            hq[0, c] += h0 * q
+            hq[1, c] += h1 * q
+            hq[2, c] += h2 * q
+    for r in range(3):
+        for s in range(3):
+            acc_s = R[r, s]
+            acc_t = 0.0
+            for j in range(p):
+                acc_s += hq[r, j] * jr[s, j]
+            if kind == 0:
+                for j in range(p):
+                    acc_t += hq[r, p + j] * jr[s, j]
+            S[r, s] = acc_s
+            T[r, s] = acc_t
+
+
+@numba.njit(cache=True, fastmath=_FASTMATH)
 def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, jac, jr, hq):
     """Gain of one configuration.
 
@@ -55,6 +85,8 @@ def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, 
     if not _cone_sees(cam, y):
         return 0.0
     _reduce(jac, basis, jr)
+    # The products of _products, written out: called, its fastmath rounding differs in the last
+    # digit, and the point sensor's selections must not move.
     p = Q.shape[0]
     k = Q.shape[1]
     for c in range(k):
@@ -108,7 +140,7 @@ def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, 
     return acc / det
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True)
 def _cone_sees(cam, y):
     """Whether the field-of-view cone ``cam`` (10,) sees the marker at ``y`` (3,) (cam[0] == 0: no cone)."""
     if cam[0] == 0.0:
@@ -119,7 +151,7 @@ def _cone_sees(cam, y):
     return not (along < cam[7] * dist or dist < cam[8] or dist > cam[9])
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True)
 def _reduce(jac, basis, jr):
     """jr = jac U (d, 4 n + 3): each axis and point block onto its normal plane, the marker block kept."""
     n = basis.shape[0]
@@ -138,7 +170,7 @@ def _reduce(jac, basis, jr):
 
 
 @numba.njit(cache=True)
-def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq, z, A, Hp, S):
+def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq, z, A, S):
     """Gain of one configuration seen by pinhole cameras ``cams`` (k, 26): d = 2 k pixel rows.
 
     H = A J (the projection's Jacobian A (d, 3) times the kinematic one); 0 if a camera cannot see
@@ -151,11 +183,23 @@ def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, 
     for k in range(cams.shape[0]):
         if not _project_one(cams[k], y, z[2 * k : 2 * k + 2], A[2 * k : 2 * k + 2]):
             return 0.0
+    # H = A J: the 3 × 3 products of the point's reduced Jacobian carry over, S = A M Aᵀ + R, T = A T₃ Aᵀ
+    _reduce(jac, basis, jr)
+    M3 = np.empty((3, 3))
+    T3 = np.empty((3, 3))
+    _products(jr, Q, np.zeros((3, 3)), kind, hq, M3, T3)
+    T = np.empty((d, d))
     for r in range(d):
-        for c in range(jac.shape[1]):
-            Hp[r, c] = A[r, 0] * jac[0, c] + A[r, 1] * jac[1, c] + A[r, 2] * jac[2, c]
-    _reduce(Hp, basis, jr)
-    gain = _gain_rows(jr, Q, R, logdet_R, kind, hq, S)
+        for s in range(d):
+            acc_s = R[r, s]
+            acc_t = 0.0
+            for a in range(3):
+                for b in range(3):
+                    acc_s += A[r, a] * M3[a, b] * A[s, b]
+                    acc_t += A[r, a] * T3[a, b] * A[s, b]
+            S[r, s] = acc_s
+            T[r, s] = acc_t
+    gain = _gain_from(S, T, logdet_R, kind)
     # Weighted by the chance that the marker lands in every image: per image axis the smallest over the
     # cameras of Φ((hi − z)/σ) − Φ((lo − z)/σ), σ² = (H P Hᵀ)ᵢᵢ, so that a configuration the estimate sees
     # only at the image border, where the truth may not be, is worth less (without it an active search
@@ -173,32 +217,10 @@ def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, 
 
 
 @numba.njit(cache=True)
-def _gain_rows(jr, Q, R, logdet_R, kind, hq, S):
-    """Gain from a reduced Jacobian jr (d, r) with any d: S = jr Qᵣ jrᵀ + R (written into ``S`` (d, d))
-    by Cholesky, then tr(S⁻¹ T) or log det S − log det R."""
-    d = jr.shape[0]
-    p = Q.shape[0]
-    k = Q.shape[1]
-    for r in range(d):
-        for c in range(k):
-            hq[r, c] = 0.0
-    for j in range(p):
-        for c in range(k):
-            q = Q[j, c]
-            for r in range(d):
-                hq[r, c] += jr[r, j] * q
-    T = np.empty((d, d))
-    for r in range(d):
-        for s in range(d):
-            acc_s = R[r, s]
-            acc_t = 0.0
-            for j in range(p):
-                acc_s += hq[r, j] * jr[s, j]
-            if kind == 0:
-                for j in range(p):
-                    acc_t += hq[r, p + j] * jr[s, j]
-            S[r, s] = acc_s
-            T[r, s] = acc_t
+def _gain_from(S, T, logdet_R, kind):
+    """tr(S⁻¹ T) (trace criteria) or log det S − log det R for any d × d S, by Cholesky; NaN if S is
+    not positive definite."""
+    d = S.shape[0]
     # S = L Lᵀ
     L = np.zeros((d, d))
     logdet = 0.0
@@ -242,12 +264,12 @@ def _gain_pixels_batch(axes, points, marker, thetas, basis, Q, R, logdet_R, kind
     d = 2 * cams.shape[0]
     y = np.empty(3)
     jac = np.empty((3, 6 * n + 3))
-    jr = np.empty((d, Q.shape[0]))
-    hq = np.empty((d, Q.shape[1]))
-    z, A, Hp, S = np.empty(d), np.empty((d, 3)), np.empty((d, 6 * n + 3)), np.empty((d, d))
+    jr = np.empty((3, Q.shape[0]))
+    hq = np.empty((3, Q.shape[1]))
+    z, A, S = np.empty(d), np.empty((d, 3)), np.empty((d, d))
     for m in range(thetas.shape[0]):
         out[m] = _gain_pixels(axes, points, marker, thetas[m], basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq,
-                              z, A, Hp, S)  # fmt: skip
+                              z, A, S)  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -327,9 +349,8 @@ class Prepared:
         if self._pixels:
             self._cams = sensor.packed
             assert self._cams.shape[1] == PINHOLE_FIELDS
-            self._buffers = (np.empty(3), np.empty((3, 6 * chain.n_joints + 3)), np.empty((d, r)),
-                             np.empty((d, self.Q.shape[1])), np.empty(d), np.empty((d, 3)),
-                             np.empty((d, 6 * chain.n_joints + 3)), np.empty((d, d)))  # fmt: skip
+            self._buffers = (np.empty(3), np.empty((3, 6 * chain.n_joints + 3)), np.empty((3, r)),
+                             np.empty((3, self.Q.shape[1])), np.empty(d), np.empty((d, 3)), np.empty((d, d)))  # fmt: skip
         else:
             self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)),
                              np.empty((3, self.Q.shape[1])))  # fmt: skip

@@ -1,0 +1,291 @@
+"""Sensors (docs/sensors.md): projection against a hand-computed golden case, every measurement
+Jacobian against central differences on every built-in robot, the identifiable rank per sensor,
+recovery of a known robot from noise-free pixels and poses, the compiled pixel gain against the
+oracle, and recorded rows of each kind."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bodyschema import criteria, kinematics, robots
+from bodyschema.config import ConfigError, load_sensor_preset
+from bodyschema.criteria.reference import reference_gain
+from bodyschema.datasets import read_dataset, write_dataset
+from bodyschema.estimators.batch import map_fit
+from bodyschema.estimators.rls import RLS
+from bodyschema.estimators.robust import RobustFilter
+from bodyschema.observations import NoiseModel
+from bodyschema.sensors import CameraSensor, Pinhole, PoseSensor, look_at
+
+NOISE = NoiseModel(1e-4, 0.0)
+
+
+def placed(robot_name: str, preset: str, **overrides):
+    cfg = load_sensor_preset(preset, **overrides)
+    robot = cfg.place(robots.load(robot_name))
+    return robot.with_sensor(cfg.build(robot.chain, robot))
+
+
+def test_projection_matches_a_hand_computed_distorted_pinhole():
+    # p = (0.1, -0.05, 0.5): x = 0.2, y = -0.1, r² = 0.05; k1 = 0.1, k2 = 0.01, p1 = 0.001, p2 = -0.002, k3 = 0
+    cam = Pinhole(500.0, 510.0, 320.0, 240.0, 640, 480, (0.1, 0.01, 0.001, -0.002, 0.0))
+    radial = 1 + 0.1 * 0.05 + 0.01 * 0.05**2  # 1.005025
+    xd = 0.2 * radial + 2 * 0.001 * 0.2 * -0.1 + -0.002 * (0.05 + 2 * 0.04)  # 0.200705
+    yd = -0.1 * radial + 0.001 * (0.05 + 2 * 0.01) + 2 * -0.002 * 0.2 * -0.1  # -0.1003525
+    z, _, seen = CameraSensor([cam]).project(np.array([0.1, -0.05, 0.5]))
+    assert z == pytest.approx([500 * xd + 320, 510 * yd + 240], abs=1e-9)
+    assert z == pytest.approx([420.3525, 188.820225], abs=1e-6)
+    assert seen
+
+
+def test_projection_jacobian_and_visibility_rules():
+    sensor = CameraSensor([Pinhole(500, 500, 320, 240, 640, 480, (0.2, -0.05, 0.003, 0.001, 0.01), margin_px=10)])
+    p = np.array([0.12, 0.07, 0.6])
+    z, A, _ = sensor.project(p)
+    num = np.column_stack([(sensor.project(p + e)[0] - sensor.project(p - e)[0]) / 2e-7 for e in np.eye(3) * 1e-7])
+    assert np.abs(A - num).max() < 1e-5 * np.abs(A).max()
+    assert not sensor.project(np.array([0.0, 0.0, -0.5]))[2]  # behind the camera
+    assert not sensor.project(np.array([0.0, 0.0, 0.01]))[2]  # nearer than min_depth_m
+    # the image border with its 10 px margin: u = 320 + 500 x / z (no distortion)
+    sensor = CameraSensor([Pinhole(500, 500, 320, 240, 640, 480, margin_px=10)])
+    edge = (640 - 10 - 320) / 500 * 0.6
+    assert sensor.project(np.array([edge - 1e-4, 0.0, 0.6]))[2]
+    assert not sensor.project(np.array([edge + 1e-4, 0.0, 0.6]))[2]
+
+
+@pytest.mark.parametrize("robot_name", sorted(robots.BUILTIN))
+@pytest.mark.parametrize("preset", ["point", "pixel", "baltazar_stereo", "pose"])
+def test_measurement_jacobian_matches_central_differences(robot_name, preset):
+    robot = placed(robot_name, preset, distortion=[0.05, -0.01, 0.001, 0.002, 0.0])
+    rng = np.random.default_rng(3)
+    chain = kinematics.chain_from_params(robot.chain.params() + 0.02 * rng.standard_normal(robot.chain.n_params))
+    sensor = robot.sensor
+    for theta in robot.sample(rng, 3):
+        z, H = sensor.measure(chain, theta)
+        x = chain.params()
+        num = np.empty_like(H)
+        for j in range(x.size):
+            step = np.zeros(x.size)
+            step[j] = 1e-6
+            plus = sensor.predict(kinematics.chain_from_params(x + step), theta)
+            minus = sensor.predict(kinematics.chain_from_params(x - step), theta)
+            num[:, j] = (sensor.residual(plus, z) - sensor.residual(minus, z)) / 2e-6
+        assert np.abs(H - num).max() < 1e-6 * max(1.0, np.abs(H).max()), (robot_name, preset)
+
+
+@pytest.mark.parametrize("preset,expected", [("point", lambda n: 4 * n + 3), ("pixel", lambda n: 4 * n + 2),
+                                             ("baltazar_stereo", lambda n: 4 * n + 3), ("pose", lambda n: 4 * n + 6)])
+def test_identifiable_rank_per_sensor(preset, expected):
+    """The rank of the stacked reduced Jacobian of 60 random configurations: one camera loses the scale,
+    the pose adds the marker orientation's three (derivation in docs/sensors.md)."""
+    from bodyschema.diagnostics import diagnose
+
+    robot = placed("baltazar", preset)
+    thetas = robot.sample(np.random.default_rng(0), 60)
+    report = diagnose(robot.chain, robot.joint_names, thetas, None, 1.0, robot.sensor)
+    assert report["rank"] == expected(6) == robot.sensor.observable_rank(6)
+    scale_warned = any("global scale" in w for w in report["warnings"])
+    assert scale_warned == (preset == "pixel")
+
+
+def test_a_known_distance_restores_the_single_cameras_scale():
+    from bodyschema.diagnostics import diagnose
+
+    theta_b = [0.5, 0.3, 0.0, -0.4, 0.2, 0.0]
+    robot = placed("baltazar", "pixel", known_distance_m=True, known_theta_a=[0.0] * 6, known_theta_b=theta_b)
+    report = diagnose(robot.chain, robot.joint_names, robot.sample(np.random.default_rng(0), 60), None, 1.0,
+                      robot.sensor)  # fmt: skip
+    assert report["rank"] == 4 * 6 + 3 and not any("scale" in w for w in report["warnings"])
+    # and the learner uses it: a prior scaled by 1.2 about the camera is pulled back by the pseudo-observation
+    chain = robot.chain
+    scaled = kinematics.Chain(chain.axes, 1.2 * chain.points, 1.2 * chain.marker)
+    est = RLS().start(scaled, np.full(scaled.n_params, 0.01), NOISE, robot.sensor)
+    known = robot.sensor.known_distance
+    length = lambda c: np.linalg.norm(c.forward(known.theta_a) - c.forward(known.theta_b))  # noqa: E731
+    assert abs(length(est.chain) - known.distance_m) < 0.05 * abs(length(scaled) - known.distance_m)
+
+
+@pytest.mark.parametrize("preset", ["baltazar_stereo", "pose"])
+def test_noise_free_measurements_recover_the_robot(preset):
+    """Batch MAP from a 5°/2 cm prior on 60 noise-free measurements recovers baltazar to round-off."""
+    robot = placed("baltazar", preset)
+    rng = np.random.default_rng(1)
+    prior = robots.perturb(robot.chain, rng, math.radians(5), 0.02)
+    if robot.chain.oriented:
+        prior = prior.with_marker_rotation(robot.chain.marker_rotation + 0.05)
+    thetas = robot.sample(rng, 60)
+    thetas = thetas[robot.sees(robot.chain, thetas)]
+    ys = robot.sensor.predict(robot.chain, thetas)
+    sd = robot.sensor.sd(NOISE)
+    fit = map_fit(prior.params(), thetas, ys, sd, prior.params(), np.full(prior.n_params, 100.0), 500,
+                  sensor=robot.sensor)  # fmt: skip
+    from bodyschema import metrics
+
+    est = kinematics.chain_from_params(fit.x)
+    assert metrics.axis_error_deg(robot.chain, est) < 1e-6
+    assert metrics.location_error_m(robot.chain, est) < 1e-8
+    if robot.chain.oriented:
+        R_true = kinematics.rotvec_to_matrix(robot.chain.marker_rotation)
+        assert metrics.orientation_error_deg(R_true, kinematics.rotvec_to_matrix(est.marker_rotation)) < 1e-6
+
+
+def test_stereo_pixels_teach_more_than_the_triangulated_point():
+    """The same pixel draws, learned raw and triangulated: raw pixels end nearer the truth (the
+    triangulated point's isotropic R throws away that depth is 10× worse than the image directions)."""
+    raw = placed("baltazar4", "baltazar_stereo")
+    tri = placed("baltazar4", "baltazar_stereo", triangulate=True)
+    errors = {}
+    from bodyschema import metrics
+
+    for label, robot in (("raw", raw), ("tri", tri)):
+        rng = np.random.default_rng(7)
+        prior = robots.perturb(robot.chain, rng, math.radians(3), 0.01)
+        sensor = robot.sensor.calibrated(prior, robot.home)
+        est = RLS().start(prior, robots.prior_variance(4, math.radians(3), 0.01, "uniform"), NOISE, sensor)
+        noise_rng = np.random.default_rng(8)
+        for theta in robot.sample(np.random.default_rng(9), 300):
+            y = sensor.simulate(robot.chain, theta, noise_rng, NOISE)
+            if y is not None:
+                est.update(theta, y)
+        errors[label] = metrics.relative_orientation_error_deg(robot.chain, est.chain)
+    assert errors["raw"] < 0.8 * errors["tri"], errors
+
+
+def test_compiled_pixel_gain_agrees_with_the_oracle():
+    for preset in ("pixel", "baltazar_stereo"):
+        robot = placed("baltazar4", preset)
+        rng = np.random.default_rng(2)
+        chain = robots.perturb(robot.chain, rng, math.radians(10), 0.05)
+        A = rng.standard_normal((chain.n_params, chain.n_params))
+        P = A @ A.T * 1e-3
+        R = np.eye(robot.sensor.dim)
+        for name in ("a_opt", "d_opt"):
+            prepared = criteria.get(name).prepare(chain, P, R, robot, rng)
+            thetas = robot.sample(rng, 40)
+            gains = prepared.gains(thetas)
+            G = prepared.G
+            oracle = np.array([reference_gain(chain, P, R, G, t, None, robot.sensor) for t in thetas])
+            assert np.abs(gains - oracle).max() < 1e-9 * max(1.0, np.abs(oracle).max()), (preset, name)
+            assert (gains == 0).any() or robot.sees(chain, thetas).all()
+            assert gains[~robot.sees(chain, thetas)].tolist() == [0.0] * int((~robot.sees(chain, thetas)).sum())
+
+
+def test_pose_gain_agrees_with_the_oracle():
+    robot = placed("baltazar", "pose")
+    rng = np.random.default_rng(4)
+    chain = robot.chain
+    A = rng.standard_normal((chain.n_params, chain.n_params))
+    P = A @ A.T * 1e-3
+    R = np.diag(robot.sensor.sd(NOISE) ** 2)
+    prepared = criteria.get("a_opt").prepare(chain, P, R, robot, rng)
+    thetas = robot.sample(rng, 10)
+    oracle = [reference_gain(chain, P, R, prepared.G, t, None, robot.sensor) for t in thetas]
+    assert prepared.gains(thetas) == pytest.approx(oracle, rel=1e-9)
+
+
+def test_the_simulated_camera_sees_only_inside_its_image():
+    robot = placed("baltazar4", "baltazar_stereo")
+    thetas = robot.sample(np.random.default_rng(0), 400)
+    seen = robot.sees(robot.chain, thetas)
+    assert 0.2 < seen.mean() < 1.0  # some configurations leave the image
+    rng = np.random.default_rng(1)
+    measured = [robot.sensor.simulate(robot.chain, t, rng, NOISE) for t in thetas]
+    assert [m is not None for m in measured] == seen.tolist()
+
+
+@pytest.mark.parametrize("preset", ["pixel", "baltazar_stereo", "pose"])
+def test_recorded_rows_of_each_sensor_round_trip(tmp_path, preset):
+    robot = placed("baltazar4", preset)
+    data = write_dataset(tmp_path / "d.csv", robot, NOISE, 20, np.random.default_rng(0))
+    back = read_dataset(tmp_path / "d.csv", 4, sensor=robot.sensor)
+    assert back.y.shape == (20, robot.sensor.dim)
+    assert np.abs(robot.sensor.residual(back.y, data.y)).max() < 1e-12
+    header = (tmp_path / "d.csv").read_text().splitlines()[0].split(",")
+    assert header[4:] == list(robot.sensor.columns)
+
+
+def test_bad_pose_and_pixel_rows_name_file_line_and_column(tmp_path):
+    pose = PoseSensor()
+    path = tmp_path / "pose.csv"
+    path.write_text("q1,q2,q3,q4,x,y,z,qw,qx,qy,qz\n0,0,0,0,0.3,0,0,1,0,0,0\n0,0,0,0,0.3,0,0,0.9,0.1,0,0\n")
+    with pytest.raises(ValueError, match=r"pose.csv: line 3, columns 'qw', 'qx', 'qy', 'qz': the quaternion has norm"):
+        read_dataset(path, 4, sensor=pose)
+    path.write_text("q1,q2,q3,q4,x,y,z,qw,qx,qy\n0,0,0,0,0.3,0,0,1,0,0\n")
+    with pytest.raises(ValueError, match=r"pose.csv: missing column 'qz'"):
+        read_dataset(path, 4, sensor=pose)
+    path.write_text("q1,q2,q3,q4,x,y,z,qw,qx,qy,qz\n0,0,0,0,0.3,0,0,1,0,0,0,7\n")
+    with pytest.raises(ValueError, match=r"pose.csv: line 2 has 12 fields, the header has 11"):
+        read_dataset(path, 4, sensor=pose)
+    pixel = placed("baltazar4", "pixel").sensor
+    path = tmp_path / "px.csv"
+    path.write_text("q1,q2,q3,q4,u,v\n0,0,0,0,300,200\n0,0,0,0,abc,200\n")
+    with pytest.raises(ValueError, match=r"px.csv: line 3, column 'u': value 'abc' is not a finite number"):
+        read_dataset(path, 4, sensor=pixel)
+
+
+def test_estimators_that_cannot_use_a_sensor_say_so():
+    from bodyschema.estimators.hersch import Hersch
+    from bodyschema.estimators.sgd import SGD
+
+    robot = placed("baltazar4", "pixel")
+    for est in (Hersch(), SGD()):
+        with pytest.raises(ValueError, match="learns from 3-D marker positions only, not from sensor 'pixel'"):
+            est.start(robot.chain, np.ones(robot.chain.n_params), NOISE, robot.sensor)
+    pose = placed("baltazar4", "pose")
+    with pytest.raises(ValueError, match="needs the marker orientation"):
+        RLS().start(robots.load("baltazar4").chain, np.ones(27), NOISE, pose.sensor)
+
+
+def test_robust_learner_recovers_from_noisy_stereo():
+    robot = placed("baltazar4", "baltazar_stereo")
+    rng = np.random.default_rng(11)
+    prior = robots.perturb(robot.chain, rng, math.radians(30), 0.15)
+    est = RobustFilter(seed=0).start(prior, robots.prior_variance(4, math.radians(30), 0.15, "uniform"),
+                                     NoiseModel(1e-4, 1e-4), robot.sensor)  # fmt: skip
+    noise_rng = np.random.default_rng(12)
+    for theta in robot.sample(np.random.default_rng(13), 150):
+        y = robot.sensor.simulate(robot.chain, theta, noise_rng, NOISE)
+        if y is not None:
+            est.update(theta, y)
+    from bodyschema import metrics
+
+    assert metrics.relative_orientation_error_deg(robot.chain, est.chain) < 0.5
+    assert est.measurement_cov[0, 0] == pytest.approx(1.0, rel=0.3)  # the 1 px² it was simulated with
+
+
+def test_look_at_builds_a_right_handed_camera_frame():
+    R, t = look_at([0.0, 0.0, 1.0], [1.0, 0.0, 1.0])
+    assert np.allclose(R @ R.T, np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
+    assert R @ np.array([1.0, 0.0, 1.0]) + t == pytest.approx([0.0, 0.0, 1.0])  # straight ahead
+    assert R @ np.array([0.0, 0.0, 2.0]) + t == pytest.approx([0.0, -1.0, 0.0])  # up is −y (image rows grow down)
+    with pytest.raises(ValueError, match="straight up or down"):
+        look_at([0, 0, 0], [0, 0, 1])
+    with pytest.raises(ConfigError, match="sensor.known_distance_m needs"):
+        load_sensor_preset("pixel", known_distance_m=0.3).build()
+
+
+def test_learner_observes_the_sensors_measurement_and_continues_exactly(tmp_path):
+    from bodyschema import Learner
+
+    truth = placed("baltazar4", "pose")
+    rng = np.random.default_rng(5)
+    prior = truth.with_chain(robots.perturb(truth.chain, rng, math.radians(5), 0.03).with_marker_rotation([0.05, 0, 0]))
+    learner = Learner(prior, estimator="rls", selector="random", sensor="pose", seed=1)
+    with pytest.raises(ValueError, match=r"y \(7,\) \(x, y, z, qw, qx, qy, qz\)"):
+        learner.observe(np.zeros(4), np.zeros(3))
+    noise_rng = np.random.default_rng(6)
+    for _ in range(40):
+        theta = learner.suggest()
+        y = truth.sensor.simulate(truth.chain, theta, noise_rng, NOISE)
+        learner.observe(theta, truth.sensor.to_columns(y)[0])
+    from bodyschema import metrics
+
+    assert metrics.relative_orientation_error_deg(truth.chain, learner.robot.chain) < 1.0
+    learner.save(tmp_path / "l.yaml")
+    again = Learner.load(tmp_path / "l.yaml")
+    theta = learner.suggest()
+    assert np.array_equal(again.suggest(), theta)
+    assert np.array_equal(again.robot.chain.params(), learner.robot.chain.params())
