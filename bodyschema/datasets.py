@@ -95,8 +95,7 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     measured = list(sensor.columns)
     path = Path(path)
     try:
-        # index_col=False: a row with more fields than the header is an error, not a shifted row
-        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, index_col=False)
+        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
     except FileNotFoundError:
         raise ValueError(f"{path}: no such data file") from None
     except (OSError, UnicodeDecodeError) as exc:

@@ -33,7 +33,7 @@ import numpy as np
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, _fk_jac_one
 from bodyschema.robots import Robot
-from bodyschema.sensors import POINT, PINHOLE_FIELDS, CameraSensor, Sensor, _project_one
+from bodyschema.sensors import PINHOLE_FIELDS, POINT, CameraSensor, Sensor, _project_one
 
 __all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET"]
 

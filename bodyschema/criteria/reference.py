@@ -7,7 +7,6 @@ traces or log-determinants before and after, with no closed-form shortcut.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.stats import norm
 
 from bodyschema.camera import Camera
