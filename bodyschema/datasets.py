@@ -108,7 +108,7 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     for column in measured:
         if column not in columns:
             raise ValueError(f"{path}: missing column '{column}' (header: {', '.join(columns)})")
-    joints = [c for c in _joint_columns(columns) if c not in measured]
+    joints = _joint_columns(columns)
     expected = [f"q{i}" for i in range(1, n_joints + 1)]
     names = list(joint_names or [])
     if joints != expected and not joints and names and all(n in columns for n in names):

@@ -40,7 +40,7 @@ def _stacked_jacobian(chain: Chain, thetas: np.ndarray, sensor: Sensor) -> np.nd
     adds its row."""
     _, H = sensor.measure(chain, thetas)
     sd = sensor.sd_shape()
-    J = (H / sd[:, None]).reshape(-1, chain.n_params) if np.any(sd != 1.0) else H.reshape(-1, chain.n_params)
+    J = (H / sd[:, None]).reshape(-1, chain.n_params)
     known = sensor.known_distance
     if known is not None:
         _, row = known.residual_and_jacobian(chain)

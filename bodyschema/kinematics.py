@@ -45,6 +45,7 @@ __all__ = [
     "n_params",
     "marker_orientation",
     "orientation_jacobian",
+    "orientation_and_jacobian",
     "rotvec_to_matrix",
     "matrix_to_rotvec",
     "left_jacobian",
@@ -481,14 +482,7 @@ def marker_orientation(chain: Chain, theta: np.ndarray) -> np.ndarray:
     -------
     R : array, shape (3, 3) or (m, 3, 3)
     """
-    if not chain.oriented:
-        raise ValueError("the chain has no marker orientation (marker_rotation is None)")
-    theta2, single = _as_theta(chain, theta)
-    rots = _joint_rotations(chain, theta2)
-    total = np.broadcast_to(rotvec_to_matrix(chain.marker_rotation), (theta2.shape[0], 3, 3)).copy()
-    for i in range(chain.n_joints - 1, -1, -1):
-        total = rots[:, i] @ total
-    return total[0] if single else total
+    return _orientation(chain, theta, False)[0]
 
 
 def orientation_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
@@ -503,6 +497,15 @@ def orientation_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
     -------
     jac : array, shape (3, 6 n + 6) or (m, 3, 6 n + 6)
     """
+    return _orientation(chain, theta, True)[1]
+
+
+def orientation_and_jacobian(chain: Chain, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both :func:`marker_orientation` and :func:`orientation_jacobian` in one pass."""
+    return _orientation(chain, theta, True)
+
+
+def _orientation(chain: Chain, theta: np.ndarray, want_jac: bool):
     if not chain.oriented:
         raise ValueError("the chain has no marker orientation (marker_rotation is None)")
     theta2, single = _as_theta(chain, theta)
@@ -510,18 +513,23 @@ def orientation_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
     unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
     norms = np.linalg.norm(chain.axes, axis=1)
     rots = _joint_rotations(chain, theta2)
-    jac = np.zeros((m, 3, 6 * n + 6))
-    cum = np.broadcast_to(np.eye(3), (m, 3, 3)).copy()
+    jac = np.zeros((m, 3, 6 * n + 6)) if want_jac else None
+    cum = np.broadcast_to(np.eye(3), (m, 3, 3)).copy()  # R_<i
     for i in range(n):
-        K = _skew(unit[i])
-        t = theta2[:, i][:, None, None]
-        # θ J_l(ŵθ) = θ I + (1 − cos θ)[ŵ]× + (θ − sin θ)[ŵ]×², regular at θ = 0
-        theta_jl = t * np.eye(3) + (1.0 - np.cos(t)) * K + (t - np.sin(t)) * (K @ K)
-        proj = (np.eye(3) - np.outer(unit[i], unit[i])) / norms[i]
-        jac[:, :, 6 * i : 6 * i + 3] = cum @ theta_jl @ proj
+        if want_jac:
+            K = _skew(unit[i])
+            t = theta2[:, i][:, None, None]
+            # θ J_l(ŵθ) = θ I + (1 − cos θ)[ŵ]× + (θ − sin θ)[ŵ]×², regular at θ = 0
+            theta_jl = t * np.eye(3) + (1.0 - np.cos(t)) * K + (t - np.sin(t)) * (K @ K)
+            proj = (np.eye(3) - np.outer(unit[i], unit[i])) / norms[i]
+            jac[:, :, 6 * i : 6 * i + 3] = cum @ theta_jl @ proj
         cum = cum @ rots[:, i]
-    jac[:, :, 6 * n + 3 :] = cum @ left_jacobian(chain.marker_rotation)
-    return jac[0] if single else jac
+    R = cum @ rotvec_to_matrix(chain.marker_rotation)
+    if want_jac:
+        jac[:, :, 6 * n + 3 :] = cum @ left_jacobian(chain.marker_rotation)
+    if single:
+        return R[0], None if jac is None else jac[0]
+    return R, jac
 
 
 def transform_chain(chain: Chain, rotation: np.ndarray, translation: np.ndarray) -> Chain:

@@ -35,15 +35,11 @@ from bodyschema.kinematics import (
     forward_many,
     marker_orientation,
     matrix_to_rotvec,
-    orientation_jacobian,
+    orientation_and_jacobian,
     rotvec_to_matrix,
 )
 
 __all__ = ["Sensor", "PointSensor", "Pinhole", "CameraSensor", "PoseSensor", "KnownDistance", "POINT", "look_at"]
-
-#: fields of a packed pinhole row for the compiled code: see :meth:`Pinhole.packed`
-PINHOLE_FIELDS = 26
-
 
 @numba.njit(cache=True)
 def _project_one(cam, p, z, A):
@@ -465,9 +461,8 @@ class PoseSensor(Sensor):
 
     def measure(self, chain, theta):
         y, J = forward_and_jacobian(chain, theta)
-        R = marker_orientation(chain, theta)
-        z = np.concatenate([y, matrix_to_rotvec(R)], axis=-1)
-        return z, np.concatenate([J, orientation_jacobian(chain, theta)], axis=-2)
+        R, J_rot = orientation_and_jacobian(chain, theta)
+        return np.concatenate([y, matrix_to_rotvec(R)], axis=-1), np.concatenate([J, J_rot], axis=-2)
 
     def predict(self, chain, theta):
         return np.concatenate([forward(chain, theta), matrix_to_rotvec(marker_orientation(chain, theta))], axis=-1)

@@ -33,7 +33,7 @@ import numpy as np
 from bodyschema.camera import Camera
 from bodyschema.kinematics import Chain, _fk_jac_one
 from bodyschema.robots import Robot
-from bodyschema.sensors import PINHOLE_FIELDS, POINT, CameraSensor, Sensor, _project_one
+from bodyschema.sensors import POINT, CameraSensor, Sensor, _project_one
 
 __all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET"]
 
@@ -41,7 +41,7 @@ TRACE, LOGDET = 0, 1
 _FASTMATH = {"contract", "reassoc", "nsz", "arcp"}  # not nnan/ninf: non-finite gains must stay visible
 
 
-@numba.njit(cache=True, fastmath=_FASTMATH)
+@numba.njit(cache=True, fastmath=_FASTMATH, inline="always")
 def _products(jr, Q, R, kind, hq, S, T):
     """S = jr Qᵣ jrᵀ + R and (trace criteria) T = jr Q_G jrᵀ for a reduced 3-row Jacobian jr (3, r);
     hq (3, k) is scratch for jr Q."""
@@ -85,34 +85,9 @@ def _gain_one(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, y, 
     if not _cone_sees(cam, y):
         return 0.0
     _reduce(jac, basis, jr)
-    # The products of _products, written out: called, its fastmath rounding differs in the last
-    # digit, and the point sensor's selections must not move.
-    p = Q.shape[0]
-    k = Q.shape[1]
-    for c in range(k):
-        hq[0, c] = 0.0
-        hq[1, c] = 0.0
-        hq[2, c] = 0.0
-    for j in range(p):
-        h0, h1, h2 = jr[0, j], jr[1, j], jr[2, j]
-        for c in range(k):  # one pass over row j of Q feeds all three rows of H Q
-            q = Q[j, c]
-            hq[0, c] += h0 * q
-            hq[1, c] += h1 * q
-            hq[2, c] += h2 * q
     S = np.empty((3, 3))
     T = np.empty((3, 3))
-    for r in range(3):
-        for s in range(3):
-            acc_s = R[r, s]
-            acc_t = 0.0
-            for j in range(p):
-                acc_s += hq[r, j] * jr[s, j]
-            if kind == 0:
-                for j in range(p):
-                    acc_t += hq[r, p + j] * jr[s, j]
-            S[r, s] = acc_s
-            T[r, s] = acc_t
+    _products(jr, Q, R, kind, hq, S, T)
     det = (
         S[0, 0] * (S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1])
         - S[0, 1] * (S[1, 0] * S[2, 2] - S[1, 2] * S[2, 0])
@@ -348,7 +323,6 @@ class Prepared:
         self._compiled = self._pixels or (sensor.dim == 3 and sensor.linear and not chain.oriented)
         if self._pixels:
             self._cams = sensor.packed
-            assert self._cams.shape[1] == PINHOLE_FIELDS
             self._buffers = (np.empty(3), np.empty((3, 6 * chain.n_joints + 3)), np.empty((3, r)),
                              np.empty((3, self.Q.shape[1])), np.empty(d), np.empty((d, 3)), np.empty((d, d)))  # fmt: skip
         else:

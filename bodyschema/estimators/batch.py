@@ -36,12 +36,9 @@ def _whitened(x, thetas, ys, sigma, x_prior, prior_sd, sensor=POINT):
     chain = chain_from_params(x)
     y_pred, H = sensor.measure(chain, thetas)
     residual = ys - y_pred if sensor.linear else sensor.residual(ys, y_pred)
-    if np.ndim(sigma) == 0:
-        r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
-        J = np.vstack([-H.reshape(-1, x.size) / sigma, np.diag(1.0 / prior_sd)])
-    else:  # one standard deviation per measured coordinate (d,)
-        r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
-        J = np.vstack([-(H / sigma[:, None]).reshape(-1, x.size), np.diag(1.0 / prior_sd)])
+    # sigma is one number or one per measured coordinate (d,): as a column it divides H's rows either way
+    r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
+    J = np.vstack([-(H / np.reshape(sigma, (-1, 1))).reshape(-1, x.size), np.diag(1.0 / prior_sd)])
     known = sensor.known_distance
     if known is not None:  # the known length as one more whitened residual
         value, jac = known.residual_and_jacobian(chain)
@@ -126,9 +123,8 @@ class BatchMAP(Estimator):
 
     def fit(self) -> BatchMAP:
         """Refit on every observation so far (warm-started from the last solution)."""
-        sd = self.sensor.sd(self.noise_)
-        sigma = float(sd[0]) if np.all(sd == sd[0]) else sd
-        fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), sigma, self.x_prior_, self.prior_sd_,
+        fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), self.sensor.sd(self.noise_), self.x_prior_,
+                      self.prior_sd_,
                       self.max_nfev, self.tol, sensor=self.sensor)  # fmt: skip
         self._check_estimate(fit.x)
         self.x_ = fit.x

@@ -181,10 +181,8 @@ class RobustFilter(ParameterFilter):
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
             y_after, H_after = sensor.measure(chain_from_params(x_post), theta)
             e = y - y_after if sensor.linear else sensor.residual(y, y_after)
-            if np.any(self.shape_ != 1.0):  # in the first coordinate's units
-                root = np.sqrt(self.shape_)
-                e, H_after = e / root, H_after / root[:, None]
-            sample = matched_noise_sample(e, H_after, P_post)
+            root = np.sqrt(self.shape_)  # in the first coordinate's units
+            sample = matched_noise_sample(e / root, H_after / root[:, None], P_post)
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
@@ -248,9 +246,8 @@ class RobustFilter(ParameterFilter):
         return max(var_m2, self.min_noise_sd_m**2) * np.diag(self.shape_)
 
     def _sigma(self):
-        """The standard deviation map_fit whitens with: one number, or one per coordinate."""
-        sigma = math.sqrt(self.R[0, 0])
-        return sigma if np.all(self.shape_ == 1.0) else sigma * np.sqrt(self.shape_)
+        """The standard deviations (d,) map_fit whitens with."""
+        return math.sqrt(self.R[0, 0]) * np.sqrt(self.shape_)
 
     @property
     def measurement_cov(self) -> np.ndarray:
