@@ -289,3 +289,20 @@ def test_learner_observes_the_sensors_measurement_and_continues_exactly(tmp_path
     theta = learner.suggest()
     assert np.array_equal(again.suggest(), theta)
     assert np.array_equal(again.robot.chain.params(), learner.robot.chain.params())
+
+
+def test_a_lost_estimate_looks_where_it_predicts_the_marker_nearest_the_image():
+    """An estimate that predicts the marker outside the image everywhere proposes the configuration it
+    predicts nearest the image (not an error: the camera sees the true arm)."""
+    from bodyschema.selectors.random import RandomSelector
+
+    robot = placed("baltazar4", "baltazar_stereo")
+    lost = kinematics.Chain(robot.chain.axes, robot.chain.points + [1.0, 0.0, 0.0], robot.chain.marker + [1.0, 0, 0])
+    est = RLS().start(lost, np.full(lost.n_params, 0.01), NOISE, robot.sensor)
+    selector = RandomSelector(max_tries=4)
+    theta = selector.propose(est, robot.with_chain(lost), np.random.default_rng(0))
+    assert selector.n_lost_ == 1 and not robot.sees(lost, theta)
+    draws = robot.sample(np.random.default_rng(0), 4 * 256)
+    outside = robot.sensor.outside_px(lost, draws)
+    assert 0 < robot.sensor.outside_px(lost, theta) == pytest.approx(outside.min()) < 1e9
+    assert np.all(robot.sensor.outside_px(robot.chain, draws[robot.sees(robot.chain, draws)]) == 0.0)
