@@ -304,5 +304,6 @@ def test_a_lost_estimate_looks_where_it_predicts_the_marker_nearest_the_image():
     assert selector.n_lost_ == 1 and not robot.sees(lost, theta)
     draws = robot.sample(np.random.default_rng(0), 4 * 256)
     outside = robot.sensor.outside_px(lost, draws)
-    assert 0 < robot.sensor.outside_px(lost, theta) == pytest.approx(outside.min()) < 1e9
+    assert robot.sensor.outside_px(lost, theta) == pytest.approx(outside.min())
+    assert 0 < outside.min() < 1e9  # in front of the cameras, beyond the image edge
     assert np.all(robot.sensor.outside_px(robot.chain, draws[robot.sees(robot.chain, draws)]) == 0.0)
