@@ -19,7 +19,7 @@ import pandas as pd  # noqa: E402
 
 __all__ = [
     "METRIC_LABELS", "method_colour", "convergence_figure", "joint_convergence_figure",
-    "criteria_figure", "selection_time_figure", "converged_at_figure", "save",
+    "criteria_figure", "selection_time_figure", "converged_at_figure", "sensor_figure", "save",
 ]  # fmt: skip
 
 METRIC_LABELS = {
@@ -218,6 +218,49 @@ def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: 
         ax.grid(True, axis="y", alpha=0.3)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
+
+
+def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
+    """The sensor comparisons of ``scripts/measure_sensors.py`` (one row per run, a ``comparison``
+    column): final orientation error per stereo variant, the wrist axes' errors with poses and points,
+    and held-out errors of the recorded poses (robust learner against batch MAP)."""
+    panels = [c for c in ("stereo", "pose", "recorded") if c in set(table["comparison"])]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    for ax, comparison in zip(axes[0], panels):
+        rows = table[(table["comparison"] == comparison) & table["final_orient_err_deg"].notna()] \
+            if comparison != "recorded" else table[table["comparison"] == comparison]  # fmt: skip
+        labels = list(dict.fromkeys(rows["label"]))
+        if comparison == "stereo":
+            data = [rows.loc[rows["label"] == lab, "final_orient_err_deg"] for lab in labels]
+            ax.boxplot(data, showfliers=True)
+            ax.set_xticks(range(1, len(labels) + 1), [lab.replace(", ", "\n") for lab in labels], fontsize=7)
+            ax.set_yscale("log")
+            ax.set_ylabel("final relative orientation error (deg)")
+            ax.set_title("stereo head: pixels vs triangulated (300 obs.)", fontsize=9)
+        elif comparison == "pose":
+            joints = [c for c in rows.columns if c in ("axis_err_deg_forearm_rotation", "axis_err_deg_wrist_flexion")]
+            data, names = [], []
+            for lab in labels:
+                for joint in joints:
+                    data.append(rows.loc[rows["label"] == lab, joint])
+                    names.append(f"{lab}\n{joint.removeprefix('axis_err_deg_')}")
+            ax.boxplot(data)
+            ax.set_xticks(range(1, len(names) + 1), names, fontsize=7)
+            ax.set_yscale("log")
+            ax.set_ylabel("final axis error (deg)")
+            ax.set_title("wrist joints: full pose vs point (1 cm, 1°)", fontsize=9)
+        else:
+            medians = rows.groupby("label", sort=False)[["pred_err_m", "pred_orient_err_deg"]].median()
+            x = np.arange(len(medians))
+            ax.bar(x - 0.2, medians["pred_err_m"] * 1e3, 0.4, label="position (mm)")
+            ax.bar(x + 0.2, medians["pred_orient_err_deg"], 0.4, label="orientation (deg)")
+            ax.set_xticks(x, medians.index)
+            ax.legend(fontsize=8)
+            ax.set_title("recorded poses, 50 rows: held-out error (median)", fontsize=9)
+        ax.grid(True, axis="y", alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
     return fig
 
 

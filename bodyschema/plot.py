@@ -30,6 +30,13 @@ PAPER_FIGURES = {
 KNOWN_PRESETS = (*PAPER_FIGURES, "criteria", "criteria_bayesopt")
 
 
+def sensor_tables(results_dir: str | Path) -> pd.DataFrame | None:
+    """Every table of ``scripts/measure_sensors.py`` under ``results_dir/sensors`` in one, or None."""
+    tables = [read_table(Path(results_dir) / "sensors", name) for name in ("stereo", "pose", "recorded", "cost")]
+    tables = [t for t in tables if t is not None]
+    return pd.concat(tables, ignore_index=True) if tables else None
+
+
 def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, verbose: bool = False) -> list[Path]:
     """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``.
 
@@ -65,6 +72,11 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
             emit(figures.joint_convergence_figure(run, truth.chain.axes, truth.chain.points, list(truth.joint_names),
                                                   "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
                  "fig6_joints", "make figures")  # fmt: skip
+
+    sensors = sensor_tables(results_dir)
+    if sensors is not None:
+        emit(figures.sensor_figure(sensors, "Sensors (seeds 200-219; scripts/measure_sensors.py)"), "sensors",
+             "make figures")  # fmt: skip
 
     criteria = [read_table(results_dir / name, "metrics") for name in ("criteria", "criteria_bayesopt")]
     if criteria[0] is not None:

@@ -17,7 +17,7 @@ import pandas as pd
 
 from bodyschema.results import read_table
 
-__all__ = ["Claim", "converged_steps", "evaluate_claims", "render", "main"]
+__all__ = ["Claim", "converged_steps", "evaluate_claims", "sensor_claims", "render", "main"]
 
 
 @dataclass
@@ -201,6 +201,67 @@ def robust_targets(results: str | Path) -> list[Claim]:
     return claims
 
 
+def _stereo_claim(stereo: pd.DataFrame, raw: str, tri: str) -> Claim | None:
+    """Raw pixels against the triangulated point, medians over the seeds where both runs finished."""
+    done = stereo[stereo["final_orient_err_deg"].notna()]
+    a, b = done[done["label"] == raw].set_index("seed"), done[done["label"] == tri].set_index("seed")
+    if a.empty or b.empty:
+        return None
+    seeds = a.index.intersection(b.index)
+    med_a, med_b = a.loc[seeds, "final_orient_err_deg"].median(), b.loc[seeds, "final_orient_err_deg"].median()
+    lower = 1.0 - med_a / med_b
+    n = int((stereo["label"] == raw).sum())
+    return Claim(f"Stereo: {raw} vs {tri}", "—",
+                 f"{med_a:.2f}° vs {med_b:.2f}° ({lower:.0%} lower; {len(a)} of {n} pixel runs finished, "
+                 f"{len(b)} of {int((stereo['label'] == tri).sum())} triangulated)",
+                 "yes" if lower >= 0.4 and len(a) == n else "no",
+                 "median over the common seeds ≥ 40 % lower, every pixel run finishing")  # fmt: skip
+
+
+def sensor_claims(results: str | Path) -> list[Claim]:
+    """The sensor targets (docs/sensors.md) from the tables of ``scripts/measure_sensors.py``."""
+    from bodyschema.plot import sensor_tables
+
+    table = sensor_tables(results)
+    if table is None:
+        return []
+    claims = []
+    stereo = table[table["comparison"] == "stereo"]
+    for raw, tri in (("rls pixels", "rls triangulated"), ("rls pixels, q 1e-4", "rls triangulated, q 1e-4"),
+                     ("robust pixels", "robust triangulated")):  # fmt: skip
+        claim = _stereo_claim(stereo, raw, tri)
+        if claim is not None:
+            claims.append(claim)
+    pose = table[table["comparison"] == "pose"]
+    if {"pose", "point"} <= set(pose["label"]):
+        joints = ("axis_err_deg_forearm_rotation", "axis_err_deg_wrist_flexion")
+        med = pose.groupby("label")[list(joints)].median()
+        ratios = med.loc["pose"] / med.loc["point"]
+        claims.append(Claim("Pose: the wrist axes learnable (baltazar, 1 cm / 1°, 300 obs.)", "—",
+                            ", ".join(f"{j.removeprefix('axis_err_deg_')} {med.loc['pose', j]:.2f}° vs "
+                                      f"{med.loc['point', j]:.2f}° ({ratios[j]:.3f}×)" for j in joints),
+                            "yes" if (ratios <= 0.2).all() else "no", "median with pose ≤ 1/5 of with points, both joints"))  # fmt: skip
+    recorded = table[table["comparison"] == "recorded"]
+    if {"robust", "batch MAP"} <= set(recorded["label"]):
+        mine, best = recorded[recorded["label"] == "robust"].set_index("seed"), \
+            recorded[recorded["label"] == "batch MAP"].set_index("seed")  # fmt: skip
+        ratio = {c: (mine[c] / best.loc[mine.index, c]) for c in ("pred_err_m", "pred_orient_err_deg")}
+        claims.append(Claim("Recorded poses: the robust learner after 50 rows vs batch MAP", "—",
+                            f"position {ratio['pred_err_m'].median():.3f}× (worst {ratio['pred_err_m'].max():.3f}×), "
+                            f"orientation {ratio['pred_orient_err_deg'].median():.3f}× (worst "
+                            f"{ratio['pred_orient_err_deg'].max():.3f}×), {len(mine)} data sets",
+                            "yes" if all((r <= 1.1).all() for r in ratio.values()) else "no",
+                            "held-out errors within 10 % of batch MAP's on the same rows, every data set"))  # fmt: skip
+    cost = table[table["comparison"] == "cost"]
+    if {"stereo", "point"} <= set(cost["label"]):
+        per_step = cost.groupby("label")["step_time_s"].median()
+        ratio = per_step["stereo"] / per_step["point"]
+        claims.append(Claim("Stereo per-step cost on arm12 (RLS + DIRECT-L, 1000 evaluations)", "—",
+                            f"{per_step['stereo'] * 1e3:.1f} ms vs {per_step['point'] * 1e3:.1f} ms ({ratio:.2f}×)",
+                            "yes" if ratio <= 1.5 else "no", "median per-step time ≤ 1.5× the point sensor's"))  # fmt: skip
+    return claims
+
+
 def convergence_table(results: str | Path) -> list[str]:
     """Markdown rows: converged-at per metric, per preset and method (median [IQR], never counted)."""
     rows = []
@@ -243,7 +304,7 @@ def _claims_table(claims: list[Claim]) -> list[str]:
 
 
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
-           robust: list[Claim] | None = None) -> str:  # fmt: skip
+           robust: list[Claim] | None = None, sensors: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -280,6 +341,11 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
                   "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
                   "the reproduction.", "", *_claims_table(robust)]  # fmt: skip
+    if sensors:
+        lines += ["", "## Beyond the paper: sensors", "",
+                  "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
+                  "`scripts/measure_sensors.py` on seeds 200-219 (recorded poses: 20 simulated data sets); "
+                  "the tables are in `results/sensors/`.", "", *_claims_table(sensors)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
@@ -332,7 +398,7 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     claims = evaluate_claims(results)
     robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
     robust = [c for c in robust if c.holds != "n/a"]
-    return render(claims, NOTES, commands, results, robust), claims
+    return render(claims, NOTES, commands, results, robust, sensor_claims(results)), claims
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -136,3 +136,57 @@ def test_robust_targets_on_hand_computed_tables(tmp_path):
     assert final.ours == "1.15° / 7.0 mm (median)" and final.holds == "no"
     assert claims["Doubled error: robust_direct converges in ≥ 19 of 20 runs, median ≤ 250"].holds == "yes"
     assert claims["Doubled error: robust_random converges in ≥ 19 of 20 runs by 2000"].holds == "no"  # 18 of 20
+
+
+def test_sensor_claims_on_hand_computed_tables(tmp_path):
+    """The sensor targets, each computed by hand from constructed tables of scripts/measure_sensors.py."""
+    import numpy as np
+
+    from bodyschema import figures
+    from bodyschema.plot import sensor_tables
+
+    folder = tmp_path / "sensors"
+    folder.mkdir()
+    nan = float("nan")
+    stereo = pd.DataFrame({
+        "comparison": "stereo",
+        "label": ["rls pixels"] * 3 + ["rls triangulated"] * 3 + ["robust pixels"] * 3 + ["robust triangulated"] * 3,
+        "seed": [1, 2, 3] * 4,
+        # rls: seed 3's pixel run failed; medians over seeds 1, 2: 0.5 vs 1.0 -> 50 % lower, but a run lost
+        "final_orient_err_deg": [0.4, 0.6, nan, 0.9, 1.1, 1.5, 0.3, 0.2, 0.25, 0.4, 0.5, 0.45],
+    })  # fmt: skip
+    pose = pd.DataFrame({"comparison": "pose", "label": ["pose"] * 2 + ["point"] * 2, "seed": [1, 2] * 2,
+                         "final_orient_err_deg": 1.0,
+                         "axis_err_deg_forearm_rotation": [0.2, 0.4, 3.0, 3.0],
+                         "axis_err_deg_wrist_flexion": [0.5, 0.9, 3.0, 4.0]})  # fmt: skip
+    recorded = pd.DataFrame({"comparison": "recorded", "label": ["robust"] * 2 + ["batch MAP"] * 2,
+                             "seed": [1, 2, 1, 2], "final_orient_err_deg": nan,
+                             "pred_err_m": [0.0105, 0.020, 0.010, 0.020],
+                             "pred_orient_err_deg": [1.0, 2.3, 1.0, 2.0]})  # fmt: skip
+    cost = pd.DataFrame({"comparison": "cost", "label": ["stereo", "point"], "seed": [1, 1],
+                         "step_time_s": [0.03, 0.02]})  # fmt: skip
+    for name, table in (("stereo", stereo), ("pose", pose), ("recorded", recorded), ("cost", cost)):
+        table.to_csv(folder / f"{name}.csv", index=False)
+    claims = report.sensor_claims(tmp_path)
+    by_name = {c.claim: c for c in claims}
+    rls = by_name["Stereo: rls pixels vs rls triangulated"]
+    assert rls.ours.startswith("0.50° vs 1.00° (50% lower; 2 of 3 pixel runs finished") and rls.holds == "no"
+    robust = by_name["Stereo: robust pixels vs robust triangulated"]
+    assert robust.ours.startswith("0.25° vs 0.45° (44% lower; 3 of 3") and robust.holds == "yes"
+    wrist = by_name["Pose: the wrist axes learnable (baltazar, 1 cm / 1°, 300 obs.)"]
+    # medians 0.3 vs 3.0 (0.1x) and 0.7 vs 3.5 (0.2x, at the bar)
+    assert "(0.100×)" in wrist.ours and "(0.200×)" in wrist.ours and wrist.holds == "yes"
+    rec = by_name["Recorded poses: the robust learner after 50 rows vs batch MAP"]
+    # position ratios 1.05 and 1.0; orientation 1.0 and 1.15 > 1.1 on data set 2
+    assert rec.ours.startswith("position 1.025× (worst 1.050×), orientation 1.075× (worst 1.150×)")
+    assert rec.holds == "no"
+    assert by_name["Stereo per-step cost on arm12 (RLS + DIRECT-L, 1000 evaluations)"].ours.endswith("(1.50×)")
+    fig = figures.sensor_figure(sensor_tables(tmp_path), "t")
+    stereo_axis, pose_axis, recorded_axis = fig.axes
+    # the recorded panel's bars are the medians of the table (position in mm, orientation in degrees)
+    heights = [round(p.get_height(), 6) for p in recorded_axis.patches]
+    assert heights == [15.25, 15.0, 1.65, 1.5]
+    # the stereo panel's box medians are the labels' medians over finished runs (each box adds 7 lines:
+    # box, 2 whiskers, 2 caps, the median, the fliers)
+    medians = [float(np.median(line.get_ydata())) for line in stereo_axis.lines[5::7]]
+    assert medians == pytest.approx([0.5, 1.1, 0.25, 0.45])
