@@ -228,10 +228,6 @@ class Sensor(ABC):
         theta = np.asarray(theta, dtype=float)
         return np.ones(theta.shape[:-1], dtype=bool)
 
-    def outside_px(self, chain: Chain, theta: np.ndarray) -> np.ndarray:
-        """How far outside the view the marker is predicted, shape () or (m,): 0 where it is seen."""
-        return np.where(self.sees(chain, theta), 0.0, np.inf)
-
     def simulate(self, chain: Chain, theta: np.ndarray, rng: np.random.Generator, noise) -> np.ndarray | None:
         """One noisy measurement of the true ``chain`` at ``theta`` (n,), or None if unseen. The noise is
         drawn either way, so the stream stays aligned whatever is seen."""
@@ -376,19 +372,6 @@ class CameraSensor(Sensor):
 
     def sees(self, chain, theta):
         return self.project(forward(chain, theta))[2]
-
-    def outside_px(self, chain, theta):
-        """Pixels beyond the nearest image's margin (the largest over the cameras); 1e9 behind a camera."""
-        y = forward(chain, theta)
-        z, _, _ = self.project(y)
-        worst = np.zeros(np.shape(y)[:-1])
-        for k, cam in enumerate(self.cameras):
-            cols = z[..., 2 * k : 2 * k + 2]
-            lo, hi = cam.margin_px, np.array([cam.width_px, cam.height_px]) - cam.margin_px
-            beyond = np.maximum(np.maximum(lo - cols, cols - hi), 0.0).max(axis=-1)
-            depth = y @ self.packed[k, 19:22] + self.packed[k, 24]
-            worst = np.maximum(worst, np.where(depth > cam.min_depth_m, beyond, 1e9))
-        return worst
 
     def sd(self, noise):
         if self.triangulate:

@@ -19,9 +19,10 @@ import time
 import numpy as np
 
 from bodyschema import criteria, robots
+from bodyschema.config import load_sensor_preset
 from bodyschema.criteria.reference import reference_gain
 from bodyschema.estimators.rls import RLS
-from bodyschema.kinematics import forward_and_jacobian
+from bodyschema.kinematics import forward_and_jacobian, transform_chain
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.selectors.bayesopt import BayesOptSelector
 from bodyschema.selectors.direct import DirectSelector
@@ -88,6 +89,18 @@ def main() -> None:
                          ("Joseph-form oracle (reference.py)", t_ref)):  # fmt: skip
             print(f"    {label:42s} {1 / t:12,.0f}/s  {t * 1e6:9.2f} µs  {t_ref / t:7.1f}x oracle")
         print(f"    -> 2000 evaluations: compiled {2000 * t_single * 1e3:.1f} ms, plain numpy {2000 * t_numpy:.2f} s")
+        # the same state seen by a stereo head (4 pixel rows) and by a single camera: the compiled pixel kernel
+        for preset in ("pixel", "stereo"):
+            cfg = load_sensor_preset(preset, position_m=[-0.6, 0.0, 0.3], look_at_m=[0.3, 0.0, 0.0])
+            seen_by = robot.with_sensor(cfg.build())
+            # the estimate in camera 1's frame (P kept: only the time matters here), behind the arm's base
+            chain = transform_chain(p0.chain, *cfg.frame)
+            pixel = criterion.prepare(chain, p0.P, np.eye(seen_by.sensor.dim), seen_by, rng)
+            seen = float(seen_by.sees(chain, cands[:5000]).mean())
+            pixel.gains(cands[:2])
+            t_pixel = min(timed(lambda: [pixel.gain(cands[k]) for k in range(5000)])[0] for _ in range(3)) / 5000
+            print(f"    {'compiled ' + preset + ', single call':42s} {1 / t_pixel:12,.0f}/s  {t_pixel * 1e6:9.2f} µs  "
+                  f"{t_pixel / t_single:7.2f}x the point sensor's ({seen:.0%} of candidates seen)")  # fmt: skip
 
         print(f"  {'selector':30s} {'median time':>12s} {'quality median':>15s} {'min':>6s} {'>= 0.97':>9s}")
         rows = []

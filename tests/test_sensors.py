@@ -291,19 +291,33 @@ def test_learner_observes_the_sensors_measurement_and_continues_exactly(tmp_path
     assert np.array_equal(again.robot.chain.params(), learner.robot.chain.params())
 
 
-def test_a_lost_estimate_looks_where_it_predicts_the_marker_nearest_the_image():
-    """An estimate that predicts the marker outside the image everywhere proposes the configuration it
-    predicts nearest the image (not an error: the camera sees the true arm)."""
+def test_a_lost_estimate_explores_the_whole_box():
+    """Under a camera sensor an estimate that sees the marker nowhere, or whose view failed LOST_AFTER
+    times in a row, proposes uniform configurations (the camera sees the true arm; the estimate is
+    wrong). Under a cone camera nothing changes: no visible configuration is an error."""
+    from bodyschema.camera import Camera
+    from bodyschema.selectors import NoVisibleConfiguration
+    from bodyschema.selectors.direct import DirectSelector
     from bodyschema.selectors.random import RandomSelector
 
     robot = placed("baltazar4", "baltazar_stereo")
-    lost = kinematics.Chain(robot.chain.axes, robot.chain.points + [1.0, 0.0, 0.0], robot.chain.marker + [1.0, 0, 0])
-    est = RLS().start(lost, np.full(lost.n_params, 0.01), NOISE, robot.sensor)
-    selector = RandomSelector(max_tries=4)
-    theta = selector.propose(est, robot.with_chain(lost), np.random.default_rng(0))
-    assert selector.n_lost_ == 1 and not robot.sees(lost, theta)
-    draws = robot.sample(np.random.default_rng(0), 4 * 256)
-    outside = robot.sensor.outside_px(lost, draws)
-    assert robot.sensor.outside_px(lost, theta) == pytest.approx(outside.min())
-    assert 0 < outside.min() < 1e9  # in front of the cameras, beyond the image edge
-    assert np.all(robot.sensor.outside_px(robot.chain, draws[robot.sees(robot.chain, draws)]) == 0.0)
+    lost = kinematics.Chain(robot.chain.axes, robot.chain.points + [2.0, 0.0, 0.0], robot.chain.marker + [2.0, 0, 0])
+    prior_var = np.full(lost.n_params, 0.01)
+    est = RLS().start(lost, prior_var, NOISE, robot.sensor)
+    assert not robot.sees(lost, robot.sample(np.random.default_rng(0), 2000)).any()
+    selector = RandomSelector(max_tries=2)
+    rng = np.random.default_rng(1)
+    theta = selector.propose(est, robot.with_chain(lost), rng)
+    assert selector.n_lost_ == 1 and np.all((robot.lower <= theta) & (theta <= robot.upper))
+    # a view that fails in a row: the third unseen proposal from an unchanged estimate is uniform
+    good = RLS().start(robot.chain, prior_var, NOISE, robot.sensor)
+    direct = DirectSelector(max_evals=60)
+    proposals = [direct.propose(good, robot, np.random.default_rng(2)) for _ in range(5)]
+    # streaks 0, 1, 2, 3, 4: the second repeats the first (replaced), the 4th and 5th are uniform
+    assert direct.n_lost_ == 2 and direct.n_fallbacks_ >= 1 and robot.sees(robot.chain, proposals[0])
+    good.update(proposals[0], robot.sensor.predict(robot.chain, proposals[0]))  # seen: the streak ends
+    direct.propose(good, robot, np.random.default_rng(2))
+    assert direct.unseen_streak_ == 0
+    coned = robot.with_sensor(load_sensor_preset("point").build()).with_camera(Camera([0, 0, 0], [0, 0, -1], 5.0))
+    with pytest.raises(NoVisibleConfiguration):
+        RandomSelector(max_tries=2).propose(RLS().start(lost, prior_var, NOISE), coned.with_chain(lost), rng)

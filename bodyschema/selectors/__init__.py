@@ -34,6 +34,24 @@ class Selector(ABC):
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """Next configuration (n,) radians within ``robot.lower``/``robot.upper``."""
 
+    #: unseen proposals in a row after which the estimate's view is not trusted (see :meth:`unseen_streak`)
+    LOST_AFTER = 3
+
+    def unseen_streak(self, estimator: Estimator) -> int:
+        """Proposals in a row after which the estimator learned nothing (under a camera: the true marker
+        was outside the image where the estimate saw it inside); call once per proposal."""
+        key = (estimator.chain.params().tobytes(), getattr(estimator, "n_updates_", None),
+               len(getattr(estimator, "ys_", ())))  # fmt: skip
+        streak = getattr(self, "unseen_streak_", 0) + 1 if key == getattr(self, "last_estimate_", None) else 0
+        self.unseen_streak_, self.last_estimate_ = streak, key
+        return streak
+
+    def lost_proposal(self, robot: Robot, rng: np.random.Generator) -> np.ndarray:
+        """A configuration uniform in the box, whatever the estimate predicts: for an estimate whose view
+        has proved wrong (the run checked that the camera sees the true arm). Counted in ``n_lost_``."""
+        self.n_lost_ = getattr(self, "n_lost_", 0) + 1
+        return robot.sample(rng)
+
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """Index of the next of a finite set of ``candidates`` (m, n), e.g. the rows of a recorded data set."""
         raise ValueError(
@@ -71,17 +89,20 @@ class ActiveSelector(Selector):
 
         A search whose every evaluation was out of view (all gains zero) must not propose
         an invisible configuration; the fallback is counted in ``n_fallbacks_``. So is a repeat: under a
-        camera, the same proposal from an unchanged estimate means the last one was not seen (the
-        truth's marker was outside the image where the estimate's was inside) and would not be again.
+        camera, the same proposal after an unseen one would not be seen again. Under a camera sensor,
+        after ``LOST_AFTER`` unseen proposals in a row the estimate's view is not trusted:
+        :meth:`lost_proposal`.
         """
         if not robot.view_limited:
             return theta
-        key = estimator.chain.params().tobytes()
-        repeat = key == getattr(self, "last_estimate_", None) and np.array_equal(theta, self.last_theta_)
+        streak = self.unseen_streak(estimator)
+        if streak >= self.LOST_AFTER and robot.camera is None:  # a cone is a fixed rule: never overruled
+            return self.lost_proposal(robot, rng)
+        repeat = streak > 0 and np.array_equal(theta, self.last_theta_)
         if repeat or not robot.sees(estimator.chain, theta):
             from bodyschema.selectors.random import RandomSelector
 
             self.n_fallbacks_ = getattr(self, "n_fallbacks_", 0) + 1
             theta = RandomSelector().propose(estimator, robot, rng)
-        self.last_estimate_, self.last_theta_ = key, theta
+        self.last_theta_ = theta
         return theta

@@ -30,22 +30,18 @@ class RandomSelector(Selector):
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         if not robot.view_limited:
             return robot.sample(rng)
-        nearest, nearest_px = None, np.inf
+        # under a camera sensor (not a cone: that is a fixed rule of the setup), an estimate whose view
+        # has failed LOST_AFTER times in a row, or that sees the marker nowhere, is lost, not the camera
+        lost_allowed = robot.camera is None
+        if lost_allowed and self.unseen_streak(estimator) >= self.LOST_AFTER:
+            return self.lost_proposal(robot, rng)
         for _ in range(self.max_tries):
             thetas = robot.sample(rng, 256)
             seen = np.flatnonzero(robot.sees(estimator.chain, thetas))
             if seen.size:
                 return thetas[seen[0]]
-            if robot.camera is None:
-                outside = robot.sensor.outside_px(estimator.chain, thetas)
-                if outside.min() < nearest_px:
-                    nearest, nearest_px = thetas[int(np.argmin(outside))], float(outside.min())
-        if nearest is not None:
-            # Only a camera sensor limits the view, and the estimate sees the marker nowhere: it is lost,
-            # not the camera misplaced (the run checked that the camera sees the arm). Look where it
-            # predicts the marker nearest the image; a real observation there puts it back on track.
-            self.n_lost_ = getattr(self, "n_lost_", 0) + 1
-            return nearest
+        if lost_allowed:
+            return self.lost_proposal(robot, rng)
         raise NoVisibleConfiguration(
             f"random selector: no visible configuration in {256 * self.max_tries} draws; check the camera"
         )
