@@ -372,6 +372,9 @@ class RunConfig:
                 raise ConfigError(f"world.test_fraction must be in (0, 1), got {self.world.test_fraction}")
         self.noise.model()  # validates the variances
         self.camera.build()
+        if self.camera.enabled and self.sensor.kind in ("pixel", "stereo"):
+            raise ConfigError(f"camera={self.camera.name} is the field-of-view cone of a 3-D sensor; a camera sensor "
+                              f"(sensor={self.sensor.name}) sees what its image shows: use camera=none")  # fmt: skip
         if self.sensor.known_distance_m is not True:
             self.sensor.build()
         if not 0 < self.init.orientation_sd_deg <= 180:

@@ -321,3 +321,17 @@ def test_a_lost_estimate_explores_the_whole_box():
     coned = robot.with_sensor(load_sensor_preset("point").build()).with_camera(Camera([0, 0, 0], [0, 0, -1], 5.0))
     with pytest.raises(NoVisibleConfiguration):
         RandomSelector(max_tries=2).propose(RLS().start(lost, prior_var, NOISE), coned.with_chain(lost), rng)
+
+
+def test_a_camera_sensor_replaces_the_cone(tmp_path):
+    """With a camera sensor the image bounds are the visibility rule: the cone of camera= is refused."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "bodyschema.runner", "sensor=baltazar_stereo", "camera=baltazar_head", "steps=2",
+           f"hydra.run.dir={tmp_path}"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("bodyschema-run: error: camera=baltazar_head is the field-of-view cone of a 3-D "
+                                   "sensor; a camera sensor (sensor=baltazar_stereo) sees what its image shows: use "
+                                   "camera=none")  # fmt: skip
