@@ -234,7 +234,8 @@ def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
         if comparison == "stereo":
             data = [rows.loc[rows["label"] == lab, "final_orient_err_deg"] for lab in labels]
             ax.boxplot(data, showfliers=True)
-            ax.set_xticks(range(1, len(labels) + 1), [lab.replace(", ", "\n") for lab in labels], fontsize=7)
+            ax.set_xticks(range(1, len(labels) + 1), [lab.replace(", ", "\n").replace(" ", "\n", 1) for lab in labels],
+                          fontsize=7)
             ax.set_yscale("log")
             ax.set_ylabel("final relative orientation error (deg)")
             ax.set_title("stereo head: pixels vs triangulated (300 obs.)", fontsize=9)

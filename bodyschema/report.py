@@ -213,7 +213,8 @@ def _stereo_claim(stereo: pd.DataFrame, raw: str, tri: str) -> Claim | None:
     n = int((stereo["label"] == raw).sum())
     return Claim(f"Stereo: {raw} vs {tri}", "—",
                  f"{med_a:.2f}° vs {med_b:.2f}° ({lower:.0%} lower; {len(a)} of {n} pixel runs finished, "
-                 f"{len(b)} of {int((stereo['label'] == tri).sum())} triangulated)",
+                 f"{len(b)} of {int((stereo['label'] == tri).sum())} triangulated; runs ending above 5°: "
+                 f"{int((a['final_orient_err_deg'] > 5).sum())} and {int((b['final_orient_err_deg'] > 5).sum())})",
                  "yes" if lower >= 0.4 and len(a) == n else "no",
                  "median over the common seeds ≥ 40 % lower, every pixel run finishing")  # fmt: skip
 

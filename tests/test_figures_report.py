@@ -171,6 +171,7 @@ def test_sensor_claims_on_hand_computed_tables(tmp_path):
     by_name = {c.claim: c for c in claims}
     rls = by_name["Stereo: rls pixels vs rls triangulated"]
     assert rls.ours.startswith("0.50° vs 1.00° (50% lower; 2 of 3 pixel runs finished") and rls.holds == "no"
+    assert rls.ours.endswith("runs ending above 5°: 0 and 0)")
     robust = by_name["Stereo: robust pixels vs robust triangulated"]
     assert robust.ours.startswith("0.25° vs 0.45° (44% lower; 3 of 3") and robust.holds == "yes"
     wrist = by_name["Pose: the wrist axes learnable (baltazar, 1 cm / 1°, 300 obs.)"]

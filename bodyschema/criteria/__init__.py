@@ -145,7 +145,8 @@ def _reduce(jac, basis, jr):
 
 
 @numba.njit(cache=True)
-def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq, z, A, S):
+def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq, z, A, S, T, M3,
+                 T3, zero3):  # fmt: skip
     """Gain of one configuration seen by pinhole cameras ``cams`` (k, 26): d = 2 k pixel rows.
 
     H = A J (the projection's Jacobian A (d, 3) times the kinematic one); 0 if a camera cannot see
@@ -160,10 +161,7 @@ def _gain_pixels(axes, points, marker, theta, basis, Q, R, logdet_R, kind, cam, 
             return 0.0
     # H = A J: the 3 × 3 products of the point's reduced Jacobian carry over, S = A M Aᵀ + R, T = A T₃ Aᵀ
     _reduce(jac, basis, jr)
-    M3 = np.empty((3, 3))
-    T3 = np.empty((3, 3))
-    _products(jr, Q, np.zeros((3, 3)), kind, hq, M3, T3)
-    T = np.empty((d, d))
+    _products(jr, Q, zero3, kind, hq, M3, T3)
     for r in range(d):
         for s in range(d):
             acc_s = R[r, s]
@@ -241,10 +239,11 @@ def _gain_pixels_batch(axes, points, marker, thetas, basis, Q, R, logdet_R, kind
     jac = np.empty((3, 6 * n + 3))
     jr = np.empty((3, Q.shape[0]))
     hq = np.empty((3, Q.shape[1]))
-    z, A, S = np.empty(d), np.empty((d, 3)), np.empty((d, d))
+    z, A, S, T = np.empty(d), np.empty((d, 3)), np.empty((d, d)), np.empty((d, d))
+    M3, T3, zero3 = np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, 3))
     for m in range(thetas.shape[0]):
         out[m] = _gain_pixels(axes, points, marker, thetas[m], basis, Q, R, logdet_R, kind, cam, cams, y, jac, jr, hq,
-                              z, A, S)  # fmt: skip
+                              z, A, S, T, M3, T3, zero3)  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -324,7 +323,8 @@ class Prepared:
         if self._pixels:
             self._cams = sensor.packed
             self._buffers = (np.empty(3), np.empty((3, 6 * chain.n_joints + 3)), np.empty((3, r)),
-                             np.empty((3, self.Q.shape[1])), np.empty(d), np.empty((d, 3)), np.empty((d, d)))  # fmt: skip
+                             np.empty((3, self.Q.shape[1])), np.empty(d), np.empty((d, 3)), np.empty((d, d)),
+                             np.empty((d, d)), np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, 3)))  # fmt: skip
         else:
             self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)),
                              np.empty((3, self.Q.shape[1])))  # fmt: skip
