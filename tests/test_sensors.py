@@ -335,3 +335,57 @@ def test_a_camera_sensor_replaces_the_cone(tmp_path):
     assert done.stderr.strip() == ("bodyschema-run: error: camera=baltazar_head is the field-of-view cone of a 3-D "
                                    "sensor; a camera sensor (sensor=baltazar_stereo) sees what its image shows: use "
                                    "camera=none")  # fmt: skip
+
+
+def test_a_single_camera_run_warns_and_says_so_in_its_diagnostics(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "bodyschema.runner", "robot=baltazar4", "sensor=pixel", "steps=20", "n_heldout=20",
+           "progress=false", f"hydra.run.dir={tmp_path}"]  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "warning: sensor 'pixel' cannot identify the global scale" in done.stderr
+    report = json.loads((tmp_path / "diagnostics.json").read_text())
+    assert report["identifiable_rank"] == 4 * 4 + 2 and report["unobservable"] == ["global scale"]
+    assert report["sensor"]["name"] == "pixel" and report["sensor"]["unit"] == "px"
+
+
+@pytest.mark.parametrize("preset", ["baltazar_stereo", "pose"])
+def test_the_ukf_learns_from_every_sensor(preset):
+    """The UKF on 80 noisy measurements from a 10°/3 cm prior: at least 5× nearer the truth in orientation."""
+    from bodyschema import metrics
+    from bodyschema.estimators.ukf import UKF
+
+    robot = placed("baltazar4", preset)
+    rng = np.random.default_rng(21)
+    prior = robots.perturb(robot.chain, rng, math.radians(10), 0.03)
+    if robot.chain.oriented:
+        prior = prior.with_marker_rotation(robot.chain.marker_rotation + 0.05)
+    var = np.r_[robots.prior_variance(4, math.radians(10), 0.03, "uniform"), [0.01] * (3 * robot.chain.oriented)]
+    est = UKF().start(prior, var, NoiseModel(1e-4, 1e-8), robot.sensor)
+    noise_rng = np.random.default_rng(22)
+    for theta in robot.sample(np.random.default_rng(23), 80):
+        y = robot.sensor.simulate(robot.chain, theta, noise_rng, NOISE)
+        if y is not None:
+            est.update(theta, y)
+    before = metrics.relative_orientation_error_deg(robot.chain, prior)
+    after = metrics.relative_orientation_error_deg(robot.chain, est.chain)
+    assert after < before / 5, (before, after)
+    if robot.chain.oriented:
+        R_true = kinematics.rotvec_to_matrix(robot.chain.marker_rotation)
+        assert metrics.orientation_error_deg(R_true, kinematics.rotvec_to_matrix(est.chain.marker_rotation)) < 0.5
+
+
+def test_bodyschema_dataset_writes_each_sensors_columns(tmp_path):
+    from bodyschema.datasets import main
+
+    for preset, columns in (("pose", "x,y,z,qw,qx,qy,qz"), ("baltazar_stereo", "u1,v1,u2,v2"), ("pixel", "u,v")):
+        out = tmp_path / f"{preset}.csv"
+        main(["--robot", "baltazar4", "--sensor", preset, "--rows", "12", "--seed", "3", "--out", str(out)])
+        lines = out.read_text().splitlines()
+        assert lines[0] == "q1,q2,q3,q4," + columns and len(lines) == 13
+    with pytest.raises(SystemExit) as stop:
+        main(["--robot", "baltazar4", "--sensor", "nope", "--out", str(tmp_path / "x.csv")])
+    assert stop.value.code == 2
