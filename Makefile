@@ -9,7 +9,7 @@ PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bay
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.xz).
 RESULTS ?= results
 
-.PHONY: run test lint wheel-check bench reproduce figures report clean
+.PHONY: run test lint wheel-check bench mutation reproduce figures report clean
 
 $(PY):
 	@echo "make: creating the virtual environment $(VENV) (first run only)"
@@ -44,6 +44,12 @@ lint: $(VENV)/.installed-test
 ## wheel-check: build the wheel, install it in a clean venv, run smoke + collect + plot from it (CI runs it)
 wheel-check:
 	bash scripts/check_wheel.sh $(PYTHON)
+
+## mutation: which plausible bugs the tests let through (cosmic-ray, sampled per module; not in CI;
+## MUTATION_ARGS="--per-module 40 --modules metrics kinematics"); writes outputs/mutation/
+mutation: $(VENV)/.installed-test
+	$(PY) -m pip install -q -e '.[mutation]'
+	$(PY) scripts/mutation.py $(MUTATION_ARGS)
 
 ## bench: speed benchmarks, each against a plain reference in the same run
 bench: $(VENV)/.installed-run

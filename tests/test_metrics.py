@@ -3,9 +3,10 @@
 import math
 
 import numpy as np
+import pytest
 
 from bodyschema import metrics, robots
-from bodyschema.kinematics import Chain, rotation_matrix
+from bodyschema.kinematics import Chain, marker_orientation, matrix_to_rotvec, rotation_matrix, rotvec_to_matrix
 
 
 def test_truth_has_zero_error_even_in_unobservable_directions():
@@ -58,3 +59,31 @@ def test_reached_at_is_the_first_step_below_even_if_it_rises_again():
     assert metrics.reached_at(steps, np.array([5.0, 1.0, 1.0, 1.0, 1.0]), 1.0) is None  # strictly below
     assert metrics.reached_at(steps, errors, 0.5) is None
     assert metrics.reached_at(steps, errors, 10.0) == 0
+
+
+def test_orientation_errors_are_the_rotation_angles_between():
+    """A turn of 0.2 rad about any axis between two orientations is 0.2 rad = 11.459°; the pose metrics
+    of a marker orientation off by 0.1 rad are 5.730° at every configuration."""
+    R_true = rotvec_to_matrix(np.array([0.3, -0.2, 0.5]))
+    turned = rotvec_to_matrix(np.array([0.0, 0.2, 0.0])) @ R_true
+    assert metrics.orientation_error_deg(R_true, turned) == pytest.approx(math.degrees(0.2), abs=1e-9)
+    assert metrics.orientation_error_deg(R_true, R_true) == pytest.approx(0.0, abs=1e-6)
+    robot = robots.load("baltazar4")
+    rho = np.array([0.1, 0.2, 0.3])
+    true = robot.chain.with_marker_rotation(rho)
+    est = robot.chain.with_marker_rotation(matrix_to_rotvec(rotvec_to_matrix(np.array([0.0, 0.0, 0.1]))
+                                                            @ rotvec_to_matrix(rho)))  # fmt: skip
+    thetas = robot.sample(np.random.default_rng(0), 5)
+    errors = metrics.pose_errors(true, est, thetas, marker_orientation(true, thetas))
+    assert errors["marker_orient_err_deg"] == pytest.approx(math.degrees(0.1), abs=1e-9)
+    assert errors["pred_orient_err_deg"] == pytest.approx(math.degrees(0.1), abs=1e-9)
+
+
+def test_relative_orientation_of_a_two_joint_chain():
+    """Axes z and x (90° apart) against z and x tilted 10° towards z (80°): a 10° error; one joint: 0."""
+    true = Chain([[0, 0, 1], [1, 0, 0]], [[0, 0, 0], [0, 0, 0.1]], [0.2, 0, 0])
+    tilted = [math.cos(math.radians(10)), 0, math.sin(math.radians(10))]
+    est = Chain([[0, 0, 1], tilted], [[0, 0, 0], [0, 0, 0.1]], [0.2, 0, 0])
+    assert metrics.relative_orientation_error_deg(true, est) == pytest.approx(10.0, abs=1e-9)
+    one = Chain([[0, 0, 1]], [[0, 0, 0]], [0.2, 0, 0])
+    assert metrics.relative_orientation_error_deg(one, Chain([[1, 0, 0]], [[0, 0, 0]], [0.2, 0, 0])) == 0.0

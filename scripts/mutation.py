@@ -1,0 +1,136 @@
+"""``make mutation``: which plausible bugs does the test suite let through? (cosmic-ray)
+
+For each module that decides the numbers, cosmic-ray puts one small bug at a time into a copy of
+the tree (a flipped sign or operator, a changed number or comparison, a negated condition, a
+dropped ``-``) and runs that module's tests; a mutant the tests pass *survives*. To fit a 2-core
+machine, the operators are the plausible-bug ones (no bitwise or exotic arithmetic replacements),
+and each module is sampled to ``--per-module`` mutants with a fixed seed, so a run is reproducible
+and its score an unbiased estimate of the module's full score. Two modules run at a time.
+
+    python scripts/mutation.py [--per-module 40] [--modules metrics kinematics ...] [--out outputs/mutation]
+
+Writes ``OUT/summary.csv`` (per module: mutants, killed, survived, timeouts, incompetent, score)
+and ``OUT/survivors.txt`` (every surviving mutant's diff, to read and decide: a missing test, or an
+equivalent mutant that no test can catch). Not part of CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import re
+import shutil
+import sqlite3
+import subprocess
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
+#: module -> the tests that hold it (run with -x: the first failure kills the mutant)
+MODULES = {
+    "kinematics": ("bodyschema/kinematics.py", ["tests/test_kinematics.py", "tests/test_sensors.py"]),
+    "sensors": ("bodyschema/sensors.py", ["tests/test_sensors.py"]),
+    "metrics": ("bodyschema/metrics.py", ["tests/test_metrics.py"]),
+    "estimators": ("bodyschema/estimators/__init__.py", ["tests/test_estimators.py", "tests/test_rls.py"]),
+    "rls": ("bodyschema/estimators/rls.py", ["tests/test_rls.py", "tests/test_estimators.py"]),
+    "robust": ("bodyschema/estimators/robust.py", ["tests/test_robust.py"]),
+    "ukf": ("bodyschema/estimators/ukf.py", ["tests/test_estimators.py"]),
+    "batch": ("bodyschema/estimators/batch.py", ["tests/test_estimators.py", "tests/test_robust.py"]),
+    "hersch": ("bodyschema/estimators/hersch.py", ["tests/test_estimators.py"]),
+    "criteria": ("bodyschema/criteria/__init__.py", ["tests/test_criteria.py"]),
+    "selectors": ("bodyschema/selectors/__init__.py", ["tests/test_selectors.py"]),
+    "direct": ("bodyschema/selectors/direct.py", ["tests/test_selectors.py"]),
+    "runner": ("bodyschema/runner.py", ["tests/test_runner.py"]),
+    "urdf": ("bodyschema/urdf.py", ["tests/test_real_robots.py", "tests/test_robots.py"]),
+    "datasets": ("bodyschema/datasets.py", ["tests/test_usability.py", "tests/test_reliability.py"]),
+    "diagnostics": ("bodyschema/diagnostics.py", ["tests/test_runner.py", "tests/test_sensors.py"]),
+}
+
+#: operators that are not plausible bugs in this code (bitwise and exotic arithmetic, decorators)
+EXCLUDED_OPERATORS = re.compile(r"BitAnd|BitOr|BitXor|LShift|RShift|FloorDiv|Mod|Pow|Invert|RemoveDecorator"
+                                r"|_Is$|_IsNot$|_Is_|_IsNot_|_In$|_NotIn$")  # fmt: skip
+
+
+def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:
+    """One module's sampled mutation session in its own copy of the tree; its counts and survivors."""
+    path, tests = MODULES[name]
+    with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
+        tree = Path(tmp) / "tree"
+        files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+        for rel in files.split():
+            target = tree / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if (ROOT / rel).is_file():
+                shutil.copy2(ROOT / rel, target)
+        command = f"{PYTHON} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+        config = tree / "cosmic-ray.toml"
+        config.write_text(f'[cosmic-ray]\nmodule-path = "{path}"\ntimeout = {timeout_s}\nexcluded-modules = []\n'
+                          f'test-command = "{command}"\n\n[cosmic-ray.distributor]\nname = "local"\n')  # fmt: skip
+        session = tree / "session.sqlite"
+        env = {**os.environ, "PYTHONPATH": str(tree), "NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+        cosmic = [PYTHON, "-m", "cosmic_ray.cli"]
+        subprocess.run(cosmic + ["init", str(config), str(session)], cwd=tree, env=env, check=True,
+                       capture_output=True)  # fmt: skip
+        with sqlite3.connect(session) as db:
+            jobs = db.execute("select job_id, operator_name from mutation_specs order by job_id").fetchall()
+            plausible = [job for job, op in jobs if not EXCLUDED_OPERATORS.search(op)]
+            keep = set(random.Random(f"{seed}-{name}").sample(plausible, min(per_module, len(plausible))))
+            drop = [(job,) for job, _ in jobs if job not in keep]
+            db.executemany("delete from mutation_specs where job_id = ?", drop)
+            db.executemany("delete from work_items where job_id = ?", drop)
+        subprocess.run(cosmic + ["exec", str(config), str(session)], cwd=tree, env=env, capture_output=True)
+        with sqlite3.connect(session) as db:
+            rows = db.execute("select s.operator_name, s.start_pos_row, lower(r.worker_outcome), lower(r.test_outcome), "
+                              "r.diff "
+                              "from mutation_specs s join work_results r using (job_id) "
+                              "order by s.start_pos_row").fetchall()  # fmt: skip
+    counts = {"module": path, "mutants": len(rows), "plausible_total": len(plausible),
+              "killed": sum(r[3] == "killed" for r in rows), "survived": sum(r[3] == "survived" for r in rows),
+              "timeouts": sum(r[2] == "timeout" for r in rows),
+              "incompetent": sum(r[3] == "incompetent" for r in rows)}  # fmt: skip
+    judged = counts["killed"] + counts["survived"]
+    counts["score"] = round(counts["killed"] / judged, 3) if judged else None
+    survivors = [f"### {path}:{row} {op}\n{diff}" for op, row, _, outcome, diff in rows if outcome == "survived"]
+    return {"counts": counts, "survivors": survivors}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--modules", nargs="*", default=list(MODULES), choices=list(MODULES))
+    parser.add_argument("--per-module", type=int, default=40, help="mutants sampled per module (seeded)")
+    parser.add_argument("--timeout-s", type=float, default=240.0, help="a mutant's test run longer than this is a timeout")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "mutation")
+    args = parser.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    with ProcessPoolExecutor(args.jobs) as pool:
+        futures = {name: pool.submit(run_module, name, args.per_module, args.timeout_s, args.seed)
+                   for name in args.modules}  # fmt: skip
+        results = {}
+        for name, future in futures.items():
+            results[name] = future.result()
+            c = results[name]["counts"]
+            print(f"mutation: {name:12s} {c['killed']:3d} killed, {c['survived']:3d} survived of {c['mutants']} "
+                  f"(of {c['plausible_total']} plausible), score {c['score']}", file=sys.stderr, flush=True)  # fmt: skip
+    import pandas as pd
+
+    table = pd.DataFrame([r["counts"] for r in results.values()])
+    judged = table["killed"].sum() + table["survived"].sum()
+    total = {"module": "all", **{k: int(table[k].sum()) for k in ("mutants", "plausible_total", "killed", "survived",
+                                                                   "timeouts", "incompetent")},
+             "score": round(table["killed"].sum() / judged, 3) if judged else None}  # fmt: skip
+    table = pd.concat([table, pd.DataFrame([total])], ignore_index=True)
+    table.to_csv(args.out / "summary.csv", index=False)
+    (args.out / "survivors.txt").write_text("\n\n".join(s for r in results.values() for s in r["survivors"]) + "\n")
+    print(table.to_string(index=False))
+    print(args.out / "summary.csv")
+
+
+if __name__ == "__main__":
+    main()
