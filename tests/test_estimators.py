@@ -193,3 +193,91 @@ def test_every_estimator_runs_through_the_runner(tmp_path, estimator):
     m = pd.read_csv(tmp_path / "metrics.csv", keep_default_na=False)
     assert m["estimator"].eq(estimator).all() and len(m) == 3
     assert (m["trace_p"] == "").all() == (estimator in ("hersch", "sgd"))
+
+
+# --- the shared filter machinery, value by value (each test named after the bug it catches) ------------
+
+
+def test_repair_covariance_leaves_a_healthy_matrix_and_floors_a_broken_one():
+    from bodyschema.estimators import EIGEN_FLOOR, repair_covariance
+
+    healthy = np.array([[2.0, 0.3], [0.3, 1.0]])
+    same, repaired = repair_covariance(healthy)
+    assert not repaired and np.array_equal(same, healthy)
+    # eigenvalues 2 and -1 along a rotated basis: the repair keeps the basis, floors -1 at 2e-12
+    c, s = math.cos(0.4), math.sin(0.4)
+    V = np.array([[c, -s], [s, c]])
+    fixed, repaired = repair_covariance(V @ np.diag([2.0, -1.0]) @ V.T)
+    assert repaired
+    assert np.allclose(fixed, V @ np.diag([2.0, 2.0 * EIGEN_FLOOR]) @ V.T, rtol=0, atol=1e-13)
+
+
+def test_only_the_robust_learner_estimates_the_noise():
+    from bodyschema.estimators.robust import RobustFilter
+
+    assert [e.estimates_noise for e in (RLS(), UKF(), BatchMAP(), Hersch(), SGD(), RobustFilter())] == [
+        False, False, False, False, False, True]  # fmt: skip
+
+
+def test_the_update_count_counts_accepted_updates_only():
+    robot = robots.load("baltazar4")
+    est = RLS().start(robot.chain, np.full(27, 1e-4), NoiseModel(1e-4))
+    thetas = robot.sample(np.random.default_rng(0), 5)
+    for theta in thetas:
+        est.update(theta, robot.chain.forward(theta))
+    est.update(thetas[0], np.array([np.nan, 0.0, 0.0]))  # rejected
+    assert est.n_updates_ == 5 and est.n_rejected_ == 1
+
+
+def test_canonical_false_keeps_the_axes_as_they_are():
+    robot = robots.load("baltazar4")
+    long_axes = robot.chain.__class__(2.0 * robot.chain.axes, robot.chain.points, robot.chain.marker)
+    theta = robot.sample(np.random.default_rng(1))
+    kept = RLS(canonical=False).start(long_axes, np.full(27, 1e-4), NoiseModel(1e-4)).update(theta, robot.chain.forward(theta))
+    unit = RLS().start(long_axes, np.full(27, 1e-4), NoiseModel(1e-4)).update(theta, robot.chain.forward(theta))
+    assert np.allclose(np.linalg.norm(kept.chain.axes, axis=1), 2.0, atol=1e-3)
+    assert np.allclose(np.linalg.norm(unit.chain.axes, axis=1), 1.0, atol=1e-12)
+
+
+def test_saved_state_is_plain_yaml_and_restores_every_kind_of_value():
+    import yaml
+
+    robot = robots.load("baltazar4")
+    est = RLS().start(robot.chain, np.full(27, 1e-4), NoiseModel(1e-4))
+    est.extra_ = [np.arange(3.0), np.float64(2.5), np.int64(4), "text"]
+    state = est.state()
+    text = yaml.safe_dump(state)  # plain data only: numpy values would make safe_dump fail
+    back = RLS().start(robot.chain, np.ones(27), NoiseModel(1e-4)).restore(yaml.safe_load(text))
+    assert np.array_equal(back.P, est.P) and np.array_equal(back.x, est.x)
+    assert isinstance(back.extra_[0], np.ndarray) and back.extra_[0].tolist() == [0.0, 1.0, 2.0]
+    assert back.extra_[1:] == [2.5, 4, "text"] and type(state["extra_"][1]) is float
+
+
+def test_sigma_weights_closed_form():
+    # p = 4, α = 0.5, β = 2, κ = 1: λ = 0.25·5 − 4 = −2.75; p + λ = 1.25
+    lam, wm, wc = sigma_weights(4, 0.5, 2.0, 1.0)
+    assert lam == pytest.approx(-2.75)
+    assert wm[0] == pytest.approx(-2.2) and wm[1:] == pytest.approx([0.4] * 8)
+    assert wc[0] == pytest.approx(-2.2 + 1.0 - 0.25 + 2.0) and wc[1:] == pytest.approx([0.4] * 8)
+    assert wm.sum() == pytest.approx(1.0)
+
+
+def test_ukf_defaults_are_the_documented_spread():
+    est = UKF().start(robots.load("baltazar4").chain, np.full(27, 1e-4), NoiseModel(1e-4))
+    assert est.lam_ == pytest.approx(1e-6 * 27 - 27)
+
+
+def test_ukf_update_in_a_subspace_equals_the_plain_update_when_h_lives_there():
+    """A linear h of the first k coordinates and a block-diagonal P: the sigma points in span(U) (k of
+    them, with k's weights) give exactly the plain update, which for a linear h is the Kalman update."""
+    rng = np.random.default_rng(3)
+    p, k, d = 6, 3, 2
+    A = rng.standard_normal((k, k))
+    P = np.eye(p)
+    P[:k, :k] = A @ A.T + np.eye(k)
+    H = np.hstack([rng.standard_normal((d, k)), np.zeros((d, p - k))])
+    x, y, R = rng.standard_normal(p), rng.standard_normal(d), 0.1 * np.eye(d)
+    plain = ukf_update(x, P, y, lambda X: X @ H.T, R, *sigma_weights(p, 0.5, 2.0, 0.0))
+    sub = ukf_update(x, P, y, lambda X: X @ H.T, R, *sigma_weights(k, 0.5, 2.0, 0.0), np.eye(p)[:, :k])
+    for a, b in zip(plain, sub):
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12)

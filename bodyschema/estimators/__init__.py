@@ -170,8 +170,9 @@ class ParameterFilter(Estimator):
 
         known = self.sensor.known_distance
         residual, jac = known.residual_and_jacobian(self.chain_)
-        x, P, *_ = rls_update(self.x, self.P, np.zeros(1), np.zeros(1), jac[None, :], np.array([[known.sd_m**2]]),
-                              innovation=np.array([residual]))  # fmt: skip
+        # the residual is the innovation: y = residual against a prediction of 0
+        x, P, *_ = rls_update(self.x, self.P, np.array([residual]), np.zeros(1), jac[None, :],
+                              np.array([[known.sd_m**2]]))  # fmt: skip
         self.set_estimate(x, P)
 
     @abstractmethod
