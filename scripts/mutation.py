@@ -35,7 +35,7 @@ PYTHON = sys.executable
 MODULES = {
     "kinematics": ("bodyschema/kinematics.py", ["tests/test_kinematics.py", "tests/test_sensors.py"]),
     "sensors": ("bodyschema/sensors.py", ["tests/test_sensors.py"]),
-    "metrics": ("bodyschema/metrics.py", ["tests/test_metrics.py"]),
+    "metrics": ("bodyschema/metrics.py", ["tests/test_metrics.py", "tests/test_sensors.py"]),
     "estimators": ("bodyschema/estimators/__init__.py", ["tests/test_estimators.py", "tests/test_rls.py"]),
     "rls": ("bodyschema/estimators/rls.py", ["tests/test_rls.py", "tests/test_estimators.py"]),
     "robust": ("bodyschema/estimators/robust.py", ["tests/test_robust.py"]),
@@ -43,9 +43,9 @@ MODULES = {
     "batch": ("bodyschema/estimators/batch.py", ["tests/test_estimators.py", "tests/test_robust.py"]),
     "hersch": ("bodyschema/estimators/hersch.py", ["tests/test_estimators.py"]),
     "criteria": ("bodyschema/criteria/__init__.py", ["tests/test_criteria.py"]),
-    "selectors": ("bodyschema/selectors/__init__.py", ["tests/test_selectors.py"]),
+    "selectors": ("bodyschema/selectors/__init__.py", ["tests/test_selectors.py", "tests/test_sensors.py"]),
     "direct": ("bodyschema/selectors/direct.py", ["tests/test_selectors.py"]),
-    "runner": ("bodyschema/runner.py", ["tests/test_runner.py"]),
+    "runner": ("bodyschema/runner.py", ["tests/test_runner.py", "tests/test_usability.py"]),
     "urdf": ("bodyschema/urdf.py", ["tests/test_real_robots.py", "tests/test_robots.py"]),
     "datasets": ("bodyschema/datasets.py", ["tests/test_usability.py", "tests/test_reliability.py"]),
     "diagnostics": ("bodyschema/diagnostics.py", ["tests/test_runner.py", "tests/test_sensors.py"]),
@@ -77,7 +77,10 @@ def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:
         subprocess.run(cosmic + ["init", str(config), str(session)], cwd=tree, env=env, check=True,
                        capture_output=True)  # fmt: skip
         with sqlite3.connect(session) as db:
-            jobs = db.execute("select job_id, operator_name from mutation_specs order by job_id").fetchall()
+            # ordered by place and operator, not by job id (a fresh uuid per init): the same source and
+            # seed sample the same mutants, so runs before and after a test change compare like with like
+            jobs = db.execute("select job_id, operator_name from mutation_specs order by start_pos_row, "
+                              "start_pos_col, operator_name, occurrence").fetchall()  # fmt: skip
             plausible = [job for job, op in jobs if not EXCLUDED_OPERATORS.search(op)]
             keep = set(random.Random(f"{seed}-{name}").sample(plausible, min(per_module, len(plausible))))
             drop = [(job,) for job, _ in jobs if job not in keep]

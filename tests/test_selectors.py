@@ -1,6 +1,8 @@
 """Search methods: limits, exact budgets, determinism, a constructed known optimum, visibility,
 and the paper's behaviour (active beats random)."""
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -131,3 +133,27 @@ def test_active_beats_random_on_orientation_in_the_real_setting(tmp_path):
                 final[sel] = pd.read_csv(out / "metrics.csv")["orient_err_deg"].iloc[-1]
             wins += final["direct"] < final["random"]
     assert wins >= 4
+
+
+def test_the_cosine_box_map_puts_directs_first_trisection_at_7_50_and_93_percent():
+    """DIRECT samples the unit cube at the centre, then at 1/6 and 5/6 of each side; the cosine map
+    θ = lower + span (1 − cos πu)/2 puts those at 6.7 %, 50 % and 93.3 % of the range (linear: 1/6, 5/6)."""
+    from bodyschema.selectors.direct import maximise_in_box
+
+    lower, upper = np.array([0.0, -2.0]), np.array([1.0, 2.0])
+    for box_map, edges in (("cosine", ((1 - math.cos(math.pi / 6)) / 2, (1 - math.cos(5 * math.pi / 6)) / 2)),
+                           ("linear", (1 / 6, 5 / 6))):  # fmt: skip
+        seen = []
+        maximise_in_box(lambda t: seen.append(t.copy()) or -float(np.sum(t**2)), lower, upper, 5, "GN_DIRECT_L", 0,
+                        box_map)  # fmt: skip
+        fractions = (np.array(seen) - lower) / (upper - lower)
+        assert fractions[0] == pytest.approx([0.5, 0.5])
+        firsts = sorted(set(np.round(fractions[1:, 0], 9)) | set(np.round(fractions[1:, 1], 9)))
+        assert firsts == pytest.approx(sorted({round(edges[0], 9), 0.5, round(edges[1], 9)}))
+
+
+def test_a_non_finite_objective_counts_as_zero_gain():
+    from bodyschema.selectors.direct import maximise_in_box
+
+    theta, value, evals = maximise_in_box(lambda t: float("nan"), np.zeros(2), np.ones(2), 30, "GN_DIRECT_L", 0)
+    assert value == 0.0 and evals == 30 and theta == pytest.approx([0.5, 0.5])
