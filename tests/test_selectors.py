@@ -148,8 +148,9 @@ def test_the_cosine_box_map_puts_directs_first_trisection_at_7_50_and_93_percent
                         box_map)  # fmt: skip
         fractions = (np.array(seen) - lower) / (upper - lower)
         assert fractions[0] == pytest.approx([0.5, 0.5])
-        firsts = sorted(set(np.round(fractions[1:, 0], 9)) | set(np.round(fractions[1:, 1], 9)))
-        assert firsts == pytest.approx(sorted({round(edges[0], 9), 0.5, round(edges[1], 9)}))
+        # DIRECT-L steps along the first side first, the lower third before the upper
+        expected = [[edges[0], 0.5], [edges[1], 0.5], [0.5, edges[0]], [0.5, edges[1]]]
+        assert np.allclose(fractions[1:], expected, rtol=0, atol=1e-12)
 
 
 def test_a_non_finite_objective_counts_as_zero_gain():

@@ -44,7 +44,7 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
     """
     n = lower.size
     span = upper - lower
-    best = {"theta": lower + 0.5 * span, "value": -np.inf, "evals": 0}
+    best = {"theta": None, "value": -np.inf, "evals": 0}  # the first evaluation always replaces it (values are finite)
     cosine = box_map == "cosine"
     middle, half = lower + 0.5 * span, 0.5 * span
 
