@@ -9,7 +9,7 @@ PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bay
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.xz).
 RESULTS ?= results
 
-.PHONY: run test lint wheel-check bench mutation reproduce figures report clean
+.PHONY: run test test-slow lint wheel-check bench mutation reproduce figures report clean
 
 $(PY):
 	@echo "make: creating the virtual environment $(VENV) (first run only)"
@@ -33,9 +33,13 @@ run: $(VENV)/.installed-run
 	@rm -f outputs-smoke.log
 	$(BIN)/bodyschema-collect outputs/smoke --out outputs/smoke-collected
 
-## test: the test suite (slow tests excluded; `make test PYTEST_ARGS="-m slow"` runs them)
+## test: the test suite (slow tests excluded: `make test-slow` runs them)
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q $(PYTEST_ARGS)
+
+## test-slow: the tests marked slow (real sweeps, kills, every documented command; CI runs them)
+test-slow: $(VENV)/.installed-test
+	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 
 ## lint: ruff over the package, tests and scripts (CI runs it)
 lint: $(VENV)/.installed-test

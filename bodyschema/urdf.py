@@ -70,9 +70,9 @@ def _rotation_rpy(rpy) -> np.ndarray:
 
 def _origin(joint) -> np.ndarray:
     T = np.eye(4)
-    if joint.origin is not None:
-        T[:3, :3] = _rotation_rpy(joint.origin.rpy or (0.0, 0.0, 0.0))
-        T[:3, 3] = joint.origin.xyz or (0.0, 0.0, 0.0)
+    if joint.origin is not None:  # the parser fills a missing xyz or rpy with zeros
+        T[:3, :3] = _rotation_rpy(joint.origin.rpy)
+        T[:3, 3] = joint.origin.xyz
     return T
 
 
@@ -155,13 +155,13 @@ def to_urdf_text(robot: Robot) -> str:
         offset = chain.points[i] - previous
         model.add_joint(u.Joint(
             name=joint_name, parent=parent, child=child, joint_type="revolute",
-            axis=[float(a) for a in axes[i]], origin=u.Pose(xyz=[float(o) for o in offset], rpy=[0.0, 0.0, 0.0]),
+            axis=[float(a) for a in axes[i]], origin=u.Pose(xyz=[float(o) for o in offset]),
             limit=u.JointLimit(effort=0.0, velocity=0.0, lower=float(robot.lower[i]), upper=float(robot.upper[i])),
         ))  # fmt: skip
         parent, previous = child, chain.points[i]
     model.add_link(u.Link(name="marker"))
     model.add_joint(u.Joint(name="marker_joint", parent=parent, child="marker", joint_type="fixed",
-                            origin=u.Pose(xyz=[float(o) for o in chain.marker - previous], rpy=[0.0, 0.0, 0.0])))  # fmt: skip
+                            origin=u.Pose(xyz=[float(o) for o in chain.marker - previous])))  # fmt: skip
     return model.to_xml_string()
 
 

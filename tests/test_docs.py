@@ -98,6 +98,7 @@ def _run(command: str, cwd: Path, cap: bool = True) -> subprocess.CompletedProce
                           env={**subprocess.os.environ, "PATH": env_path}, check=False)  # fmt: skip
 
 
+@pytest.mark.slow  # runs every shown command: about a minute (CI runs the slow tests)
 @pytest.mark.parametrize("page", PAGES, ids=[p.name if p.parent == ROOT else f"docs/{p.name}" for p in PAGES])
 def test_every_shown_command_runs(page, tmp_path):
     cwd = _workdir(tmp_path)

@@ -192,7 +192,9 @@ def test_every_estimator_runs_through_the_runner(tmp_path, estimator):
     run(_cfg(f"estimator={estimator}", "steps=20", "eval_every=10", "n_heldout=50"), tmp_path)
     m = pd.read_csv(tmp_path / "metrics.csv", keep_default_na=False)
     assert m["estimator"].eq(estimator).all() and len(m) == 3
-    assert (m["trace_p"] == "").all() == (estimator in ("hersch", "sgd"))
+    covariance_free = estimator in ("hersch", "sgd")
+    assert (m["trace_p"] == "").all() == covariance_free
+    assert (m["measurement_var_m2"] == "").all() == covariance_free  # the filters and batch report R
 
 
 # --- the shared filter machinery, value by value (each test named after the bug it catches) ------------
@@ -281,3 +283,63 @@ def test_ukf_update_in_a_subspace_equals_the_plain_update_when_h_lives_there():
     sub = ukf_update(x, P, y, lambda X: X @ H.T, R, *sigma_weights(k, 0.5, 2.0, 0.0), np.eye(p)[:, :k])
     for a, b in zip(plain, sub):
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
+def _hersch_loss_gradient(axes, links, theta, y, h=1e-7):
+    """Central-difference gradient of ½‖y − ŷ(axes, links)‖² in the raw axes (n, 3) and links (n+1, 3)."""
+
+    def loss(a, l):
+        return 0.5 * float(np.sum((y - chain_from_links(a, l).forward(theta)) ** 2))
+
+    grads = []
+    for base, other, first in ((axes, links, True), (links, axes, False)):
+        g = np.zeros_like(base)
+        for idx in np.ndindex(base.shape):
+            step = np.zeros_like(base)
+            step[idx] = h
+            plus = loss(base + step, other) if first else loss(other, base + step)
+            minus = loss(base - step, other) if first else loss(other, base - step)
+            g[idx] = (plus - minus) / (2 * h)
+        grads.append(g)
+    return grads
+
+
+def test_one_hersch_step_is_the_normalised_steepest_descent_step():
+    # Hersch et al. 2008: both blocks move a fixed length along the negative loss gradient, then the
+    # axes are renormalised. The gradient here is by finite differences, not the model's Jacobian.
+    robot = robots.load("baltazar")
+    rng = np.random.default_rng(3)
+    prior = robots.perturb(robot.chain, rng, 0.1, 0.02)
+    est = Hersch(step_length_m=1e-3, step_angle_rad=0.01, repeats=1).start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6))
+    axes0, links0 = est.axes_.copy(), est.links_.copy()
+    theta = robot.sample(rng)
+    y = robot.chain.forward(theta)
+    g_axes, g_links = _hersch_loss_gradient(axes0, links0, theta, y)
+    est.update(theta, y)
+    np.testing.assert_allclose(est.links_, links0 - 1e-3 * g_links / np.linalg.norm(g_links), atol=1e-9)
+    axes = axes0 - 0.01 * g_axes / np.linalg.norm(g_axes)
+    np.testing.assert_allclose(est.axes_, axes / np.linalg.norm(axes, axis=1, keepdims=True), atol=1e-8)
+    assert est.n_skipped_ == 0
+
+
+def test_hersch_applies_each_sample_four_times_and_skips_outliers():
+    robot = robots.load("baltazar4")
+    rng = np.random.default_rng(4)
+    prior = robots.perturb(robot.chain, rng, 0.1, 0.02)
+    theta = robot.sample(rng)
+    y = robot.chain.forward(theta)
+    default = Hersch().start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6)).update(theta, y)
+    single = Hersch(repeats=1).start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6))
+    for _ in range(4):
+        single.update(theta, y)
+    np.testing.assert_allclose(default.chain.params(), single.chain.params(), atol=1e-15)
+    single.update(theta, y)  # a fifth step moves it further: four is not a no-op count
+    assert not np.allclose(default.chain.params(), single.chain.params(), atol=1e-9)
+    # a sample farther than outlier_m from the prediction is skipped and counted, once per sample
+    far = y + np.array([0.0, 0.0, 0.51])
+    skipping = Hersch(outlier_m=0.5).start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6))
+    skipping.update(theta, far).update(theta, far)
+    assert skipping.n_skipped_ == 2
+    np.testing.assert_allclose(skipping.chain.params(), prior.params(), rtol=0, atol=1e-15)
+    near = robot.chain.forward(theta) + np.array([0.0, 0.0, 0.3])
+    assert Hersch(outlier_m=0.5).start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6)).update(theta, near).n_skipped_ == 0

@@ -87,3 +87,21 @@ def test_relative_orientation_of_a_two_joint_chain():
     assert metrics.relative_orientation_error_deg(true, est) == pytest.approx(10.0, abs=1e-9)
     one = Chain([[0, 0, 1]], [[0, 0, 0]], [0.2, 0, 0])
     assert metrics.relative_orientation_error_deg(one, Chain([[1, 0, 0]], [[0, 0, 0]], [0.2, 0, 0])) == 0.0
+
+
+def test_a_flipped_axis_is_180_degrees_off_even_where_the_cosine_rounds_below_minus_one():
+    # this axis's unit vector dotted with its negation rounds to −1.0000000000000002: unclipped, arccos is NaN
+    a = np.array([[0.9034701816518086, 0.09401229776087457, -0.7434992493538084]])
+    true = Chain(a, np.zeros((1, 3)), np.zeros(3))
+    flipped = Chain(-a, np.zeros((1, 3)), np.zeros(3))
+    assert metrics.axis_error_deg(true, flipped) == 180.0
+
+
+def test_prediction_errors_are_one_distance_per_configuration():
+    robot = robots.load("baltazar4")
+    rng = np.random.default_rng(2)
+    thetas = robot.sample(rng, 5)
+    y = robot.chain.forward(thetas) + np.array([[0.0, 0.0, 0.0], [0.003, 0, 0], [0, -0.004, 0], [0, 0, 0.012],
+                                                [0.003, 0.004, 0.0]])  # fmt: skip
+    np.testing.assert_allclose(metrics.prediction_error_m(robot.chain, thetas, y), [0.0, 0.003, 0.004, 0.012, 0.005],
+                               atol=1e-15)  # fmt: skip

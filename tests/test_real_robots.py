@@ -253,3 +253,14 @@ def test_diagnostics_flag_a_joint_the_data_never_moved(tmp_path):
 def _frozen_overrides(folder):
     return ["world=dataset", f"world.path={folder / 'frozen.csv'}", "robot=file", f"robot.path={folder / 'prior.yaml'}",
             "noise.measurement_var_m2=1e-6", "steps=200", "init.axis_sd=0.3"]  # fmt: skip
+
+
+def test_urdf_roll_pitch_yaw_is_scipys_extrinsic_xyz():
+    """URDF's rpy is R = Rz(yaw) Ry(pitch) Rx(roll): scipy's extrinsic 'xyz' Euler angles, at random angles
+    where every entry of the matrix matters (no zero or ±90° angle)."""
+    from scipy.spatial.transform import Rotation
+
+    from bodyschema.urdf import _rotation_rpy
+
+    for rpy in np.random.default_rng(0).uniform(-3.0, 3.0, (20, 3)):
+        np.testing.assert_allclose(_rotation_rpy(rpy), Rotation.from_euler("xyz", rpy).as_matrix(), atol=1e-14)

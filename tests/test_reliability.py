@@ -81,6 +81,7 @@ def _check_files_whole(out: Path) -> None:
         robots.from_yaml(out / "model.yaml")
 
 
+@pytest.mark.slow  # kills real sweeps: about 17 s
 def test_sigkill_at_random_moments_leaves_only_complete_rows_and_resume_finishes(tmp_path):
     rng = np.random.default_rng(0)
     out = tmp_path / "run"
@@ -107,6 +108,7 @@ def test_sigkill_at_random_moments_leaves_only_complete_rows_and_resume_finishes
     assert (out / COMPLETE_MARKER).exists() and len(pd.read_csv(out / "metrics.csv")) == 7
 
 
+@pytest.mark.slow  # two real sweeps: about 8 s
 def test_two_sweeps_at_the_same_time_do_not_interfere(tmp_path):
     procs = [subprocess.Popen([str(BIN / "bodyschema-run"), "-m", "experiment=smoke", f"hydra.sweep.dir={tmp_path / n}",
                                "hydra.launcher.n_jobs=1", "seed=0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -224,3 +224,35 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
+
+
+def test_box_starts_fill_the_prior_box_on_both_sides_with_unit_axes():
+    # uniform over x ± √3 sd: the half-width of a uniform error of that standard deviation
+    robot = robots.load("baltazar4")
+    x, sd = robot.chain.params(), np.full(robot.chain.n_params, 0.01)
+    starts = box_starts(x, sd, 4000, np.random.default_rng(0))
+    points = np.r_[np.concatenate([np.arange(6 * j + 3, 6 * j + 6) for j in range(4)]), np.arange(24, 27)]
+    offset = (starts[:, points] - x[points]) / (math.sqrt(3.0) * 0.01)
+    assert offset.min() >= -1.0 and offset.max() <= 1.0
+    assert offset.min() < -0.99 and offset.max() > 0.99  # both ends reached, so no side is cut
+    assert abs(offset.mean()) < 0.02 and offset.std() == pytest.approx(1 / math.sqrt(3.0), rel=0.02)
+    axes = starts[:, : 24].reshape(-1, 4, 6)[:, :, :3]
+    np.testing.assert_allclose(np.linalg.norm(axes, axis=2), 1.0, atol=1e-12)
+
+
+def test_a_link_bent_after_many_consistent_observations_raises_the_alarm():
+    """An arm that changes mid-run (a bent link, a new tool): the NIS test must fire long after the last
+    re-solve, not only in the first window. (The re-solve then fits old and new data together: the
+    learner keeps every observation, so a changed arm is a new run, docs/robust.md.)"""
+    truth = robots.load("baltazar")
+    rng = np.random.default_rng(21)
+    sigma = 0.005
+    prior = robots.perturb(truth.chain, rng, math.radians(1.0), 0.005)
+    est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, seed=0)
+    est.start(prior, np.full(truth.chain.n_params, 0.02**2), NoiseModel(sigma**2, 0.0))
+    _drive(est, truth, 200, rng, sigma)
+    alarms_before = est.n_inconsistent_
+    assert alarms_before <= 1  # a consistent filter: at most a rare false alarm (α per window)
+    bent = truth.with_chain(robots.perturb(truth.chain, rng, math.radians(8.0), 0.04))
+    _drive(est, bent, 100, rng, sigma)
+    assert est.n_inconsistent_ > alarms_before and est.n_resolves_ >= 1

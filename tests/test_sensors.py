@@ -194,6 +194,11 @@ def test_the_simulated_camera_sees_only_inside_its_image():
     rng = np.random.default_rng(1)
     measured = [robot.sensor.simulate(robot.chain, t, rng, NOISE) for t in thetas]
     assert [m is not None for m in measured] == seen.tolist()
+    # a seen measurement is the projection plus σ = 1 px of noise, one draw of d per call, seen or not
+    draws = np.random.default_rng(1).standard_normal((len(thetas), 4))
+    for theta, m, draw, ok in zip(thetas, measured, draws, seen):
+        if ok:
+            np.testing.assert_allclose(m, robot.sensor.predict(robot.chain, theta) + draw, rtol=0, atol=1e-9)
 
 
 @pytest.mark.parametrize("preset", ["pixel", "baltazar_stereo", "pose"])
@@ -389,3 +394,49 @@ def test_bodyschema_dataset_writes_each_sensors_columns(tmp_path):
     with pytest.raises(SystemExit) as stop:
         main(["--robot", "baltazar4", "--sensor", "nope", "--out", str(tmp_path / "x.csv")])
     assert stop.value.code == 2
+
+
+@pytest.mark.parametrize("preset", ["point", "pixel", "pose"])
+def test_the_map_fits_whitened_jacobian_is_the_derivative_of_its_residual(preset):
+    """Levenberg–Marquardt and the fit's covariance both use J = ∂r/∂x of the whitened residual (the
+    measurements, the prior rows and, for the camera, the known distance): checked by central differences."""
+    from bodyschema.estimators.batch import _whitened
+
+    extra = {"known_distance_m": True, "known_theta_a": [0.0] * 4, "known_theta_b": [0.4, -0.3, 0.2, 0.1],
+             "known_distance_sd_m": 0.002} if preset == "pixel" else {}  # fmt: skip
+    robot = placed("baltazar4", preset, **extra)
+    rng = np.random.default_rng(5)
+    x = robot.chain.params() + 0.02 * rng.standard_normal(robot.chain.n_params)
+    thetas = robot.sample(rng, 4)
+    # the rotation residual log(R_y R̂ᵀ) has slope −H only where it vanishes (Gauss–Newton drops the
+    # inverse right Jacobian), so the pose is measured at x itself; the linear residuals at the truth
+    ys = robot.sensor.predict(kinematics.chain_from_params(x) if preset == "pose" else robot.chain, thetas)
+    sigma = 0.5 + np.arange(robot.sensor.dim)  # one per coordinate, all different
+    x_prior, prior_sd = robot.chain.params(), 0.01 + 0.1 * rng.random(x.size)
+    r, J = _whitened(x, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)
+    assert r.size == thetas.shape[0] * robot.sensor.dim + x.size + (preset == "pixel")
+    num = np.empty_like(J)
+    for j in range(x.size):
+        step = np.zeros(x.size)
+        step[j] = 1e-6
+        num[:, j] = (_whitened(x + step, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)[0]
+                     - _whitened(x - step, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)[0]) / 2e-6  # fmt: skip
+    assert np.abs(J - num).max() < 1e-5 * np.abs(J).max()
+    # the prior rows and the known-distance row hold their values, not only their slopes
+    np.testing.assert_allclose(r[thetas.shape[0] * robot.sensor.dim :][: x.size], (x - x_prior) / prior_sd)
+    if preset == "pixel":
+        value, _ = robot.sensor.known_distance.residual_and_jacobian(kinematics.chain_from_params(x))
+        assert r[-1] == pytest.approx(value / 0.002, rel=1e-12)
+
+
+def test_quaternions_of_rotation_vectors_are_the_closed_form_with_w_positive():
+    from bodyschema.sensors import quaternion_to_rotvec, rotvec_to_quaternion
+
+    rng = np.random.default_rng(0)
+    axes = rng.normal(size=(50, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = rng.uniform(0.0, 0.99 * math.pi, 50)
+    expected = np.column_stack([np.cos(angles / 2), np.sin(angles / 2)[:, None] * axes])
+    q = rotvec_to_quaternion(angles[:, None] * axes)
+    np.testing.assert_allclose(q, expected, atol=1e-12)
+    np.testing.assert_allclose(quaternion_to_rotvec(-q), angles[:, None] * axes, atol=1e-12)  # q and −q: one rotation

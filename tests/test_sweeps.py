@@ -96,6 +96,7 @@ def _same_tables(a: dict, b: dict) -> bool:
     return all(filecmp.cmp(a[t], b[t], shallow=False) for t in ("metrics", "joints", "summary"))
 
 
+@pytest.mark.slow  # a real multirun, collected and resumed: about 30 s
 def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
     params = yaml.safe_load((ROOT / "conf" / "experiment" / "smoke.yaml").read_text())["hydra"]["sweeper"]["params"]
     methods = set(params["method"].split(","))

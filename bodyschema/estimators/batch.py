@@ -143,11 +143,6 @@ class BatchMAP(Estimator):
             self.fit()
         return self
 
-    def residual_m(self) -> np.ndarray:
-        """Residual norms ‖y_k − h(x̂, θ_k)‖ (m,) on the observations so far, in the sensor's units."""
-        z = self.sensor.predict(self.chain, np.array(self.thetas_))
-        return np.linalg.norm(self.sensor.residual(np.array(self.ys_), z), axis=1)
-
     @property
     def chain(self) -> Chain:
         return canonicalize(chain_from_params(self.x_), self.reference_)

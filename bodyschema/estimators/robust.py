@@ -247,7 +247,7 @@ class RobustFilter(ParameterFilter):
 
     def _sigma(self):
         """The standard deviations (d,) map_fit whitens with."""
-        return math.sqrt(self.R[0, 0]) * np.sqrt(self.shape_)
+        return np.sqrt(np.diag(self.R))
 
     @property
     def measurement_cov(self) -> np.ndarray:

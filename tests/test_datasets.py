@@ -1,0 +1,114 @@
+"""Recorded data sets (bodyschema/datasets.py), in process: which columns are joints, the exact
+one-line messages for bad rows, the gravity-sag proxy against a closed form, and the
+``bodyschema-dataset`` command's files against the robot they were written from."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from bodyschema import robots
+from bodyschema.datasets import gravity_torque, main, read_dataset
+from bodyschema.kinematics import Chain
+
+DATA = Path(__file__).parent / "data"
+
+
+def _table(path: Path, columns: dict) -> Path:
+    pd.DataFrame(columns).to_csv(path, index=False)
+    return path
+
+
+def _rows(n: int = 5) -> dict:
+    rng = np.random.default_rng(0)
+    return {"x": rng.normal(size=n), "y": rng.normal(size=n), "z": rng.normal(size=n),
+            "q1": np.linspace(0.1, 0.5, n), "q2": np.linspace(-0.5, -0.1, n)}  # fmt: skip
+
+
+def test_joint_columns_are_q1_to_qn_in_number_order_wherever_they_stand(tmp_path):
+    rows = _rows()
+    # q2 before q1 and after the measurements: the chain order is the number, not the column order
+    path = _table(tmp_path / "d.csv", {"q2": rows["q2"], "x": rows["x"], "y": rows["y"], "z": rows["z"], "q1": rows["q1"]})
+    data = read_dataset(path, 2)
+    np.testing.assert_array_equal(data.theta, np.column_stack([rows["q1"], rows["q2"]]))
+    np.testing.assert_array_equal(data.y, np.column_stack([rows["x"], rows["y"], rows["z"]]))
+    np.testing.assert_array_equal(data.lines, [2, 3, 4, 5, 6])
+    # q10 sorts after q9, not after q1
+    many = {"x": [0.0], "y": [0.0], "z": [0.0], **{f"q{i}": [i / 100] for i in (10, 1, 2, 3, 4, 5, 6, 7, 8, 9)}}
+    np.testing.assert_allclose(read_dataset(_table(tmp_path / "m.csv", many), 10).theta, [np.arange(1, 11) / 100])
+    # the robot's own joint names when there are no q columns
+    named = _table(tmp_path / "n.csv", {"elbow": rows["q2"], "shoulder": rows["q1"], "x": rows["x"], "y": rows["y"],
+                                        "z": rows["z"]})  # fmt: skip
+    np.testing.assert_array_equal(read_dataset(named, 2, joint_names=["shoulder", "elbow"]).theta, data.theta)
+    with pytest.raises(ValueError, match=r"joint columns q1, q2 do not match the prior robot's 3 joints "
+                                         r"\(expected q1 … q3\)$"):  # fmt: skip
+        read_dataset(path, 3)
+    with pytest.raises(ValueError, match=r"joint columns q2 do not match the prior robot's 2 joints"):
+        read_dataset(_table(tmp_path / "q2.csv", {k: v for k, v in rows.items() if k != "q1"}), 2)
+
+
+def test_bad_values_give_exact_one_line_messages(tmp_path):
+    rows = _rows()
+    text = pd.DataFrame(rows).astype(object)
+    text.loc[2, "q1"] = "abc"
+    with pytest.raises(ValueError) as err:
+        read_dataset(_table(tmp_path / "t.csv", text), 2)
+    assert str(err.value) == f"{tmp_path / 't.csv'}: line 4, column 'q1': value 'abc' is not a finite number"
+    far = dict(rows, z=np.r_[rows["z"][:1], 250.0, rows["z"][2:]])
+    with pytest.raises(ValueError) as err:
+        read_dataset(_table(tmp_path / "f.csv", far), 2)
+    assert str(err.value) == (f"{tmp_path / 'f.csv'}: line 3, column 'z': value '250.0' is out of range in "
+                              "m (|x|,|y|,|z| must be <= 100 m)")  # fmt: skip
+    # with more than one bad row the message counts them and names the way to skip them
+    two = dict(far, x=np.r_[np.nan, rows["x"][1:]])
+    with pytest.raises(ValueError) as err:
+        read_dataset(_table(tmp_path / "two.csv", two), 2)
+    assert str(err.value) == (f"{tmp_path / 'two.csv'}: line 2, column 'x': value '' is not a finite number "
+                              "(2 bad rows in all; world.skip_bad_rows=true skips them)")  # fmt: skip
+
+
+def test_skipping_bad_rows_warns_with_the_first_problem(tmp_path, capsys):
+    rows = _rows()
+    rows["x"] = np.r_[rows["x"][:3], np.inf, rows["x"][4:]]
+    data = read_dataset(_table(tmp_path / "s.csv", rows), 2, skip_bad_rows=True)
+    assert data.lines.tolist() == [2, 3, 4, 6] and len(data) == 4
+    assert capsys.readouterr().err.strip() == (f"warning: {tmp_path / 's.csv'}: skipped 1 of 5 rows with bad values "
+                                               "(first: line 5, column 'x': value 'inf' is not a finite number)")  # fmt: skip
+    rows["x"] = np.full(5, np.nan)
+    with pytest.raises(ValueError, match="every row has a bad value"):
+        read_dataset(_table(tmp_path / "all.csv", rows), 2, skip_bad_rows=True)
+
+
+def test_gravity_torque_of_a_horizontal_link_is_its_closed_form():
+    # one joint at the origin, marker 1 m along x, gravity along −z: the torque r × g = (0, 1, 0) per unit
+    # mass, so 1 about +y, −1 about −y and none about the vertical axis
+    for axis, expected in (((0.0, 1.0, 0.0), 1.0), ((0.0, -1.0, 0.0), -1.0), ((0.0, 0.0, 1.0), 0.0), ((1.0, 0.0, 0.0), 0.0)):
+        chain = Chain(np.array([axis]), np.zeros((1, 3)), np.array([1.0, 0.0, 0.0]))
+        assert gravity_torque(chain, np.zeros(1)) == pytest.approx([expected], abs=1e-15)
+    # two joints about y, 0.5 m apart: the first carries the second joint's point and the marker
+    chain = Chain(np.array([[0.0, 1.0, 0.0]] * 2), np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]), np.array([1.0, 0.0, 0.0]))
+    assert gravity_torque(chain, np.zeros(2)) == pytest.approx([0.5 + 1.0, 0.5], abs=1e-15)
+    # turned by 90° about y the arm hangs straight down: no torque
+    assert gravity_torque(chain, np.array([-np.pi / 2, 0.0])) == pytest.approx([0.0, 0.0], abs=1e-15)
+
+
+def test_bodyschema_dataset_writes_rows_of_the_robot_it_names(tmp_path, capsys):
+    """From a URDF without --marker the marker is the tip link's origin; rows are the truth plus the noise
+    asked for (σ = 1 mm, so every residual is below 5 mm), the prior is perturbed and written too."""
+    main(["--robot", str(DATA / "two_link.urdf"), "--base-link", "base", "--tip-link", "fore", "--rows", "40",
+          "--sensor-var-m2", "1e-6", "--out", str(tmp_path / "d.csv"), "--truth-out", str(tmp_path / "truth.yaml"),
+          "--prior-out", str(tmp_path / "prior.yaml")])  # fmt: skip
+    assert capsys.readouterr().out.split() == [str(tmp_path / n) for n in ("d.csv", "truth.yaml", "prior.yaml")]
+    truth = robots.from_urdf(DATA / "two_link.urdf", "base", "fore")
+    np.testing.assert_allclose(robots.from_yaml(tmp_path / "truth.yaml").chain.params(), truth.chain.params(), atol=1e-12)
+    data = read_dataset(tmp_path / "d.csv", 2)
+    residual = np.linalg.norm(data.y - truth.chain.forward(data.theta), axis=1)
+    assert len(data) == 40 and 0.5e-3 < np.sqrt(np.mean(residual**2) / 3) < 1.5e-3 and residual.max() < 5e-3
+    prior = robots.from_yaml(tmp_path / "prior.yaml").chain
+    assert 1e-3 < np.abs(prior.params() - truth.chain.params()).max() < 0.2
+    with pytest.raises(SystemExit) as code:
+        main(["--robot", "baltazar", "--rows", "0", "--out", str(tmp_path / "x.csv")])
+    assert code.value.code == 2 and capsys.readouterr().err.strip() == "bodyschema-dataset: error: --rows must be >= 1, got 0"
