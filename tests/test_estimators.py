@@ -288,8 +288,8 @@ def test_ukf_update_in_a_subspace_equals_the_plain_update_when_h_lives_there():
 def _hersch_loss_gradient(axes, links, theta, y, h=1e-7):
     """Central-difference gradient of ½‖y − ŷ(axes, links)‖² in the raw axes (n, 3) and links (n+1, 3)."""
 
-    def loss(a, l):
-        return 0.5 * float(np.sum((y - chain_from_links(a, l).forward(theta)) ** 2))
+    def loss(axes_, links_):
+        return 0.5 * float(np.sum((y - chain_from_links(axes_, links_).forward(theta)) ** 2))
 
     grads = []
     for base, other, first in ((axes, links, True), (links, axes, False)):
