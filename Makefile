@@ -33,11 +33,12 @@ run: $(VENV)/.installed-run
 	@rm -f outputs-smoke.log
 	$(BIN)/bodyschema-collect outputs/smoke --out outputs/smoke-collected
 
-## test: the test suite (slow tests excluded: `make test-slow` runs them)
+## test: the test suite on every core (pytest-xdist; slow tests excluded: `make test-slow` runs them)
 test: $(VENV)/.installed-test
-	$(PY) -m pytest -q $(PYTEST_ARGS)
+	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
 
-## test-slow: the tests marked slow (real sweeps, kills, every documented command; CI runs them)
+## test-slow: the tests marked slow (real sweeps, kills, every documented command; CI runs them),
+## one at a time: they start sweeps of their own on every core
 test-slow: $(VENV)/.installed-test
 	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
 

@@ -76,8 +76,7 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
         s_min = float(sv[U.shape[1] - 1]) if sv.size >= U.shape[1] else 0.0
         out["rank"] = rank
         out["condition_number"] = s_max / s_min if s_min > 0 else None
-        full = sv[: U.shape[1]] if sv.size >= U.shape[1] else np.r_[sv, np.zeros(U.shape[1] - sv.size)]
-        o1 = float(np.exp(np.mean(np.log(full))) / math.sqrt(thetas.shape[0])) if s_min > 0 else 0.0
+        o1 = float(np.exp(np.mean(np.log(sv[: U.shape[1]]))) / math.sqrt(thetas.shape[0])) if s_min > 0 else 0.0
         out["observability"] = {"O1": o1, "O2": s_min / s_max, "O3": s_min, "O4": s_min**2 / s_max}
         if rank < identifiable:
             warnings.append(f"the data determine only {rank} of the {U.shape[1]} observable parameters "

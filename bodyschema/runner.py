@@ -292,7 +292,9 @@ def main(cfg: DictConfig) -> None:
             print(f"{out_dir / 'metrics.csv'} (complete, skipped)")
             return
         # One BLAS thread: parallel jobs share the cores, and the matrices here are small.
-        with threadpool_limits(limits=1):
+        # A diverging learner overflows before the run's own checks stop it (exit code 3); numpy's
+        # warnings would bury that one line.
+        with threadpool_limits(limits=1), np.errstate(over="ignore", invalid="ignore"):
             path = run(run_cfg, out_dir)
     except (ValueError, NoVisibleConfiguration, NumericalError) as exc:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
@@ -325,7 +327,7 @@ def final_message(out_dir: Path, metrics_shown: Path) -> str:
         if pd.notna(summary.get(key)):
             parts.append(f"{label} {summary[key] * scale:.2f}{unit}")
     folder = metrics_shown.parent
-    return (f"after {summary['n_observed']} observations: {', '.join(parts)} "
+    return (f"after {int(summary['n_observed'])} observations: {', '.join(parts)} "
             f"(summary: {folder / 'summary.csv'}; learned robot: {folder / 'model.yaml'}; "
             f"plot: bodyschema-plot {metrics_shown})")  # fmt: skip
 

@@ -9,9 +9,10 @@ and its score an unbiased estimate of the module's full score. Two modules run a
 
     python scripts/mutation.py [--per-module 40] [--modules metrics kinematics ...] [--out outputs/mutation]
 
-Writes ``OUT/summary.csv`` (per module: mutants, killed, survived, timeouts, incompetent, score)
-and ``OUT/survivors.txt`` (every surviving mutant's diff, to read and decide: a missing test, or an
-equivalent mutant that no test can catch). Not part of CI.
+Writes ``OUT/summary.csv`` (per module: mutants, killed, survived, equivalent, timeouts, incompetent,
+score = killed / (killed + survived), the accepted equivalents left out) and ``OUT/survivors.txt``
+(every surviving mutant's diff, to read and decide: a missing test, or an equivalent mutant that no
+test can catch, which then goes into ``EQUIVALENT`` with its reason). Not part of CI.
 """
 
 from __future__ import annotations
@@ -34,22 +35,48 @@ PYTHON = sys.executable
 #: module -> the tests that hold it (run with -x: the first failure kills the mutant)
 MODULES = {
     "kinematics": ("bodyschema/kinematics.py", ["tests/test_kinematics.py", "tests/test_sensors.py"]),
-    "sensors": ("bodyschema/sensors.py", ["tests/test_sensors.py"]),
+    "sensors": ("bodyschema/sensors.py", ["tests/test_sensors.py", "tests/test_datasets.py"]),
     "metrics": ("bodyschema/metrics.py", ["tests/test_metrics.py", "tests/test_sensors.py"]),
-    "estimators": ("bodyschema/estimators/__init__.py", ["tests/test_estimators.py", "tests/test_rls.py"]),
+    "estimators": ("bodyschema/estimators/__init__.py", ["tests/test_estimators.py", "tests/test_rls.py",
+                                                         "tests/test_runner.py"]),
     "rls": ("bodyschema/estimators/rls.py", ["tests/test_rls.py", "tests/test_estimators.py"]),
-    "robust": ("bodyschema/estimators/robust.py", ["tests/test_robust.py"]),
-    "ukf": ("bodyschema/estimators/ukf.py", ["tests/test_estimators.py"]),
-    "batch": ("bodyschema/estimators/batch.py", ["tests/test_estimators.py", "tests/test_robust.py"]),
+    "robust": ("bodyschema/estimators/robust.py", ["tests/test_robust.py", "tests/test_sensors.py"]),
+    "ukf": ("bodyschema/estimators/ukf.py", ["tests/test_estimators.py", "tests/test_sensors.py"]),
+    "batch": ("bodyschema/estimators/batch.py", ["tests/test_estimators.py", "tests/test_sensors.py",
+                                                 "tests/test_robust.py"]),
     "hersch": ("bodyschema/estimators/hersch.py", ["tests/test_estimators.py"]),
-    "criteria": ("bodyschema/criteria/__init__.py", ["tests/test_criteria.py"]),
+    "sgd": ("bodyschema/estimators/sgd.py", ["tests/test_estimators.py", "tests/test_runner.py"]),
+    "criteria": ("bodyschema/criteria/__init__.py", ["tests/test_criteria.py", "tests/test_sensors.py"]),
     "selectors": ("bodyschema/selectors/__init__.py", ["tests/test_selectors.py", "tests/test_sensors.py"]),
     "direct": ("bodyschema/selectors/direct.py", ["tests/test_selectors.py"]),
-    "runner": ("bodyschema/runner.py", ["tests/test_runner.py", "tests/test_usability.py"]),
+    "bayesopt": ("bodyschema/selectors/bayesopt.py", ["tests/test_selectors.py", "tests/test_surrogate.py"]),
+    "pool": ("bodyschema/selectors/pool.py", ["tests/test_selectors.py", "tests/test_real_robots.py"]),
+    "runner": ("bodyschema/runner.py", ["tests/test_runner.py", "tests/test_usability.py",
+                                        "tests/test_reliability.py"]),
     "urdf": ("bodyschema/urdf.py", ["tests/test_real_robots.py", "tests/test_robots.py"]),
-    "datasets": ("bodyschema/datasets.py", ["tests/test_usability.py", "tests/test_reliability.py"]),
-    "diagnostics": ("bodyschema/diagnostics.py", ["tests/test_runner.py", "tests/test_sensors.py"]),
+    "datasets": ("bodyschema/datasets.py", ["tests/test_datasets.py", "tests/test_real_robots.py",
+                                            "tests/test_sensors.py"]),
+    "diagnostics": ("bodyschema/diagnostics.py", ["tests/test_diagnostics.py", "tests/test_sensors.py",
+                                                  "tests/test_real_robots.py"]),
 }
+
+#: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
+#: reason: (module, operator pattern, text of the original line, why). They are reported apart and
+#: left out of the score.
+EQUIVALENT = [
+    ("bodyschema/kinematics.py", "NumberReplacer", "_fk_jac_one(per_joint[:, :3], per_joint[:, 3:]",
+     "a (n, 2) view of the (n, 6) row-major rows: the compiled kernel reads w[2] from the same memory"),
+    ("bodyschema/diagnostics.py", "ReplaceComparisonOperator_Gt_NotEq", "if s_min > 0 else 0.0",
+     "a singular value is never negative: > 0 and != 0 agree"),
+    ("bodyschema/estimators/robust.py", "ReplaceComparisonOperator_GtE_Gt", "m >= max(self.checkpoints_, default=0)",
+     "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),
+    ("bodyschema/selectors/direct.py", "ExceptionReplacer", "except (nlopt.ForcedStop, nlopt.RoundoffLimited)",
+     "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
+    ("bodyschema/criteria/__init__.py", "NumberReplacer", "self._buffers = (np.empty(3)",
+     "a scratch buffer one larger than needed: only its first 3 entries are used"),
+    ("bodyschema/estimators/batch.py", "NumberReplacer", "max_nfev: int = 50, tol: float = 1e-10",
+     "map_fit's default evaluation budget: every caller passes its own (the estimator's max_nfev)"),
+]
 
 #: operators that are not plausible bugs in this code (bitwise and exotic arithmetic, decorators)
 EXCLUDED_OPERATORS = re.compile(r"BitAnd|BitOr|BitXor|LShift|RShift|FloorDiv|Mod|Pow|Invert|RemoveDecorator"
@@ -92,14 +119,27 @@ def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:
                               "r.diff "
                               "from mutation_specs s join work_results r using (job_id) "
                               "order by s.start_pos_row").fetchall()  # fmt: skip
+    survived = [(op, row, diff, equivalent_reason(path, op, diff)) for op, row, _, outcome, diff in rows
+                if outcome == "survived"]  # fmt: skip
     counts = {"module": path, "mutants": len(rows), "plausible_total": len(plausible),
-              "killed": sum(r[3] == "killed" for r in rows), "survived": sum(r[3] == "survived" for r in rows),
+              "killed": sum(r[3] == "killed" for r in rows), "survived": sum(why is None for *_, why in survived),
+              "equivalent": sum(why is not None for *_, why in survived),
               "timeouts": sum(r[2] == "timeout" for r in rows),
               "incompetent": sum(r[3] == "incompetent" for r in rows)}  # fmt: skip
     judged = counts["killed"] + counts["survived"]
     counts["score"] = round(counts["killed"] / judged, 3) if judged else None
-    survivors = [f"### {path}:{row} {op}\n{diff}" for op, row, _, outcome, diff in rows if outcome == "survived"]
+    survivors = [f"### {path}:{row} {op}{'' if why is None else f' (equivalent: {why})'}\n{diff}"
+                 for op, row, diff, why in survived]  # fmt: skip
     return {"counts": counts, "survivors": survivors}
+
+
+def equivalent_reason(path: str, operator: str, diff: str) -> str | None:
+    """The reason a surviving mutant is accepted as equivalent, or None (a missing test)."""
+    removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
+    for module, pattern, text, why in EQUIVALENT:
+        if module == path and re.search(pattern, operator) and any(text in line for line in removed):
+            return why
+    return None
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -119,14 +159,15 @@ def main(argv: list[str] | None = None) -> None:
         for name, future in futures.items():
             results[name] = future.result()
             c = results[name]["counts"]
-            print(f"mutation: {name:12s} {c['killed']:3d} killed, {c['survived']:3d} survived of {c['mutants']} "
+            print(f"mutation: {name:12s} {c['killed']:3d} killed, {c['survived']:3d} survived, {c['equivalent']} "
+                  f"equivalent of {c['mutants']} "
                   f"(of {c['plausible_total']} plausible), score {c['score']}", file=sys.stderr, flush=True)  # fmt: skip
     import pandas as pd
 
     table = pd.DataFrame([r["counts"] for r in results.values()])
     judged = table["killed"].sum() + table["survived"].sum()
     total = {"module": "all", **{k: int(table[k].sum()) for k in ("mutants", "plausible_total", "killed", "survived",
-                                                                   "timeouts", "incompetent")},
+                                                                   "equivalent", "timeouts", "incompetent")},
              "score": round(table["killed"].sum() / judged, 3) if judged else None}  # fmt: skip
     table = pd.concat([table, pd.DataFrame([total])], ignore_index=True)
     table.to_csv(args.out / "summary.csv", index=False)

@@ -96,3 +96,45 @@ def test_console_script_bad_input_is_one_line_and_exit_2(tmp_path, args, message
     assert res.returncode == 2
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], res.stderr
+
+
+@pytest.mark.parametrize("args, name", [(["estimator=sgd", "estimator.learning_rate=1e300"], "SGD"),
+                                        (["estimator=hersch", "estimator.step_length_m=1e308"], "Hersch")])  # fmt: skip
+def test_a_diverging_learner_is_one_line_and_exit_3(tmp_path, args, name):
+    """Exit code 3 is a numerical failure (README), apart from 2 for bad input; the rows written before it stay."""
+    res = _cli(tmp_path, *args, "steps=5", "eval_every=1", "hydra.run.dir=out")
+    assert res.returncode == 3, res.stderr
+    assert res.stderr.strip() == f"bodyschema-run: error: estimator {name}: the estimate became non-finite"
+    metrics = pd.read_csv(tmp_path / "out" / "metrics.csv")
+    assert metrics["step"].iloc[0] == 0 and metrics["pred_err_m"].notna().all()
+
+
+def test_a_run_is_complete_only_for_exactly_its_own_config(tmp_path):
+    from bodyschema.runner import is_complete
+
+    cfg = RunConfig.from_dictconfig(_compose("steps=3", "eval_every=3", "n_heldout=10", "robot=baltazar4"))
+    assert not is_complete(cfg, tmp_path)
+    run(cfg, tmp_path)
+    assert is_complete(cfg, tmp_path)
+    # other seeds' digests sort both above and below this one: only equality counts
+    others = [RunConfig.from_dictconfig(_compose("steps=3", "eval_every=3", "n_heldout=10", "robot=baltazar4",
+                                                 f"seed={s}")) for s in range(1, 6)]  # fmt: skip
+    digests = [o.config_digest() for o in others]
+    assert min(digests) < cfg.config_digest() < max(digests)
+    assert not any(is_complete(o, tmp_path) for o in others)
+
+
+def test_final_message_names_the_final_errors_and_the_files(tmp_path):
+    from bodyschema.runner import final_message
+
+    columns = {"n_observed": [40], "final_orient_err_deg": [1.234], "final_loc_err_m": [0.004561],
+               "final_pred_err_m": [0.0078949]}  # fmt: skip
+    pd.DataFrame(columns).to_csv(tmp_path / "summary.csv", index=False)
+    shown = Path("out") / "metrics.csv"
+    assert final_message(tmp_path, shown) == (
+        "after 40 observations: orientation 1.23°, location 4.56 mm, prediction 7.89 mm "
+        "(summary: out/summary.csv; learned robot: out/model.yaml; plot: bodyschema-plot out/metrics.csv)")
+    # a recorded data set has no true chain: only the prediction error is shown
+    pd.DataFrame({**columns, "final_orient_err_deg": [None], "final_loc_err_m": [None]}).to_csv(
+        tmp_path / "summary.csv", index=False)
+    assert final_message(tmp_path, shown).startswith("after 40 observations: prediction 7.89 mm (summary:")

@@ -77,8 +77,10 @@ class Estimator(ABC):
         return False
 
     def _check_estimate(self, x: np.ndarray) -> None:
-        if not np.all(np.isfinite(x)):
-            raise NumericalError(f"estimator {type(self).__name__}: the estimate became non-finite")
+        # the norm, not each entry: an estimate of 1e300 m is finite but its axes cannot be normalised
+        with np.errstate(over="ignore"):
+            if not np.isfinite(np.linalg.norm(x)):
+                raise NumericalError(f"estimator {type(self).__name__}: the estimate became non-finite")
 
     def check_sensor(self, sensor: Sensor | None, prior: Chain) -> Sensor:
         """The sensor to learn from (None: the 3-D point); a one-line error if this estimator cannot."""
