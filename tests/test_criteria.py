@@ -97,3 +97,21 @@ def test_camera_gives_zero_gain_out_of_view():
 def test_unknown_criterion_lists_the_choices():
     with pytest.raises(ValueError, match="'e_opt' is unknown; choose one of a_opt, a_opt_weighted, d_opt, v_opt"):
         criteria.get("e_opt")
+
+
+def test_the_cameras_depth_range_zeroes_the_compiled_gain_beyond_it():
+    """A nearly all-seeing cone (170°) cut by near_m/far_m at the 30 % and 70 % quantiles of the marker's
+    distance: visible is exactly the distance band, and the compiled gain is 0 outside it, the oracle's inside."""
+    robot, chain, P, R, rng = _state("baltazar4", 5)
+    thetas = robot.sample(rng, 400)
+    position = np.array([0.05, 0.0, 0.35])
+    dist = np.linalg.norm(chain.forward(thetas) - position, axis=1)
+    near, far = np.quantile(dist, [0.3, 0.7])
+    camera = Camera(position, [0.3, 0, -0.6], 170.0, near, far)
+    in_band = (dist >= near) & (dist <= far)
+    seen = camera.visible(chain.forward(thetas))
+    assert seen.sum() > 100 and np.array_equal(seen, in_band & seen) and (in_band & ~seen).sum() < 20
+    gains = criteria.get("a_opt").prepare(chain, P, R, robot.with_camera(camera), rng).gains(thetas)
+    assert np.all(gains[~seen] == 0) and np.all(gains[seen] > 0)
+    far_only = Camera(position, [0.3, 0, -0.6], 170.0, 0.0, far)  # the near limit alone moves the answer
+    assert (criteria.get("a_opt").prepare(chain, P, R, robot.with_camera(far_only), rng).gains(thetas) > 0).sum() > seen.sum()

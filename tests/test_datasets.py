@@ -112,3 +112,28 @@ def test_bodyschema_dataset_writes_rows_of_the_robot_it_names(tmp_path, capsys):
     with pytest.raises(SystemExit) as code:
         main(["--robot", "baltazar", "--rows", "0", "--out", str(tmp_path / "x.csv")])
     assert code.value.code == 2 and capsys.readouterr().err.strip() == "bodyschema-dataset: error: --rows must be >= 1, got 0"
+
+
+def test_a_recorded_world_judges_on_held_out_rows_and_reports_the_used_rows_residual():
+    """pred_* on the held-out rows, train_residual_m the mean residual of the rows used so far only."""
+    from bodyschema.datasets import Dataset
+    from bodyschema.observations import DatasetWorld
+
+    robot = robots.load("baltazar4")
+    rng = np.random.default_rng(0)
+    theta = robot.sample(rng, 4)
+    offsets = np.array([[0.001, 0, 0], [0, 0.002, 0], [0, 0, 0.5], [0.003, 0.004, 0]])  # row 2 is never used
+    train = Dataset(theta, robot.chain.forward(theta) + offsets, np.arange(2, 6), "train")
+    held_theta = robot.sample(rng, 3)
+    held = Dataset(held_theta, robot.chain.forward(held_theta) + [[0.01, 0, 0], [0, 0.02, 0], [0, 0, 0.06]],
+                   np.arange(6, 9), "held")  # fmt: skip
+    world = DatasetWorld(train, held)
+    assert world.evaluate(robot.chain)["train_residual_m"] is None  # nothing used yet
+    np.testing.assert_array_equal(world.take(0)[0], theta[0])
+    np.testing.assert_array_equal(world.take(0)[0], theta[1])  # the next remaining row
+    np.testing.assert_array_equal(world.take(1)[0], theta[3])  # rows 0, 1 gone: index 1 of [2, 3] is row 3
+    out = world.evaluate(robot.chain)
+    assert out["train_residual_m"] == pytest.approx((0.001 + 0.002 + 0.005) / 3, abs=1e-12)
+    assert out["pred_err_m"] == pytest.approx(0.03, abs=1e-12)
+    assert out["pred_median_m"] == pytest.approx(0.02, abs=1e-12) and out["pred_max_m"] == pytest.approx(0.06, abs=1e-12)
+    np.testing.assert_array_equal(world.candidates(), theta[[2]])

@@ -343,3 +343,20 @@ def test_hersch_applies_each_sample_four_times_and_skips_outliers():
     np.testing.assert_allclose(skipping.chain.params(), prior.params(), rtol=0, atol=1e-15)
     near = robot.chain.forward(theta) + np.array([0.0, 0.0, 0.3])
     assert Hersch(outlier_m=0.5).start(prior, np.ones(robot.chain.n_params), NoiseModel(1e-6)).update(theta, near).n_skipped_ == 0
+
+
+@pytest.mark.parametrize("estimator", [RLS(), UKF(), BatchMAP(refit_every=10), SGD()], ids=lambda e: type(e).__name__)
+def test_each_learned_axis_point_is_the_point_of_its_line_nearest_the_priors(estimator):
+    """A point can slide along its axis without changing any prediction; the learners report the one
+    nearest the prior's point (docs/model.md), so (p̂ − p_prior) ⟂ ŵ, and not the one nearest the origin."""
+    robot = robots.load("baltazar")
+    est, world, rng = _start(estimator, robot, 0, 5.0, 0.05, NoiseModel(1e-6, 1e-10))
+    prior_points = est.chain.points.copy()
+    for _ in range(30):
+        theta = robot.sample(rng)
+        est.update(theta, world.observe(theta))
+    chain = est.chain
+    axes = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
+    assert np.abs(np.sum((chain.points - prior_points) * axes, axis=1)).max() < 1e-12
+    assert np.abs(chain.points - prior_points).max() > 1e-4  # it did move
+    assert np.abs(np.sum(chain.points * axes, axis=1)).max() > 1e-3  # so the origin is not the reference

@@ -165,32 +165,70 @@ def test_learner_loop_reproduces_the_runner(tmp_path):
     assert learner.predict(np.zeros(4)).shape == (3,) and learner.covariance.shape == (27, 27)
 
 
-def test_learner_save_and_load_continue_exactly(tmp_path):
+@pytest.mark.parametrize("estimator, selector", [("robust", "pool"), ("rls", "pool"), ("ukf", "pool"), ("batch", "pool"),
+                                                ("hersch", "random"), ("sgd", "random")])  # fmt: skip
+def test_learner_save_and_load_continue_exactly(tmp_path, estimator, selector):
+    """Every estimator: 12 observations, saved, loaded, 8 more equal 20 straight, bit for bit (estimate,
+    covariance and the next suggestion: the selector's random stream is restored too)."""
     truth = robots.load("baltazar")
     rng = np.random.default_rng(3)
     prior = truth.with_chain(robots.perturb(truth.chain, rng, 0.1, 0.03))
     world = SimulatedWorld(truth, NoiseModel(1e-4), np.random.default_rng(4))
+    params = {"n_candidates": 500} if selector == "pool" else None
+    estimator_params = {"refit_every": 5} if estimator == "batch" else None  # so that a fit falls on each side
 
     def drive(learner, n):
         for _ in range(n):
             theta = learner.suggest()
             learner.observe(theta, world.observe(theta))
 
-    straight = Learner(prior, selector="pool", selector_params={"n_candidates": 500}, seed=1)
+    def new_learner():
+        return Learner(prior, estimator=estimator, selector=selector, selector_params=params,
+                       estimator_params=estimator_params, seed=1)  # fmt: skip
+
+    straight = new_learner()
     drive(straight, 20)
     world.rng = np.random.default_rng(4)
-    first = Learner(prior, selector="pool", selector_params={"n_candidates": 500}, seed=1)
+    first = new_learner()
     drive(first, 12)
     first.save(tmp_path / "model.yaml")
     resumed = Learner.load(tmp_path / "model.yaml")
     drive(resumed, 8)
     np.testing.assert_array_equal(resumed.robot.chain.params(), straight.robot.chain.params())
-    np.testing.assert_array_equal(resumed.covariance, straight.covariance)
+    if straight.covariance is not None:
+        np.testing.assert_array_equal(resumed.covariance, straight.covariance)
+    np.testing.assert_array_equal(resumed.suggest(), straight.suggest())
+    assert not np.array_equal(resumed.robot.chain.params(), first.robot.chain.params())  # it did learn after loading
     assert robots.from_yaml(tmp_path / "model.yaml").n_joints == 6  # still a plain robot file
+
+
+def test_learner_refuses_unknown_or_unfit_pairs():
+    prior = robots.load("baltazar")
     with pytest.raises(ValueError, match="needs a covariance"):
         Learner(prior, estimator="hersch", selector="direct")
     with pytest.raises(ValueError, match="selector 'simplex' is unknown"):
         Learner(prior, selector="simplex")
+
+
+def test_learner_choose_picks_the_candidate_of_largest_gain():
+    """Learner.choose among given configurations (a planner's reachable set) is the argmax of the
+    criterion, computed here by the Joseph-form oracle."""
+    from bodyschema.criteria.reference import reference_gain
+
+    truth = robots.load("baltazar4")
+    prior = truth.with_chain(robots.perturb(truth.chain, np.random.default_rng(0), 0.1, 0.03))
+    learner = Learner(prior, estimator="rls", selector="pool", seed=0)
+    world = SimulatedWorld(truth, NoiseModel(1e-4), np.random.default_rng(1))
+    for theta in truth.sample(np.random.default_rng(2), 10):
+        learner.observe(theta, world.observe(theta))
+    candidates = truth.sample(np.random.default_rng(3), 50)
+    est = learner.estimator
+    prepared = learner.selector.prepared(est, learner.robot, np.random.default_rng(0))
+    oracle = np.array([reference_gain(est.chain, est.covariance, est.measurement_cov, prepared.G, t) for t in candidates])
+    best = learner.choose(candidates)
+    assert best == int(np.argmax(oracle)) and oracle[best] > np.sort(oracle)[-2]  # a strict best
+    with pytest.raises(ValueError, match="cannot choose among recorded rows"):
+        Learner(prior, estimator="rls", selector="direct").choose(candidates)
 
 
 BAD_DATA = [

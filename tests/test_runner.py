@@ -138,3 +138,13 @@ def test_final_message_names_the_final_errors_and_the_files(tmp_path):
     pd.DataFrame({**columns, "final_orient_err_deg": [None], "final_loc_err_m": [None]}).to_csv(
         tmp_path / "summary.csv", index=False)
     assert final_message(tmp_path, shown).startswith("after 40 observations: prediction 7.89 mm (summary:")
+
+
+@pytest.mark.parametrize("override, message", [
+    ("camera.direction=[0,0,0]", "camera.direction has zero length"),
+    ("camera.half_angle_deg=180", r"camera.half_angle_deg must be in \(0, 180\), got 180.0"),
+    ("camera.near_m=2.5", "camera needs 0 <= near_m < far_m, got near 2.5, far 2.0"),
+])  # fmt: skip
+def test_a_bad_camera_cone_is_a_config_error_naming_the_key(override, message):
+    with pytest.raises(ConfigError, match=message):
+        RunConfig.from_dictconfig(_compose("camera=baltazar_head", override))

@@ -158,3 +158,29 @@ def test_a_non_finite_objective_counts_as_zero_gain():
 
     theta, value, evals = maximise_in_box(lambda t: float("nan"), np.zeros(2), np.ones(2), 30, "GN_DIRECT_L", 0)
     assert value == 0.0 and evals == 30 and theta == pytest.approx([0.5, 0.5])
+
+
+def test_randomised_direct_is_seeded_from_the_run_stream():
+    """GN_DIRECT_L_RAND draws from nlopt's generator, seeded from the selector's stream: the same stream
+    gives the same proposal (above), another stream another; plain DIRECT-L is deterministic whatever
+    the stream (A-optimality draws nothing)."""
+    robot = robots.load("baltazar")
+    est = _estimator(robot)
+    rand = [DirectSelector(max_evals=317, algorithm="GN_DIRECT_L_RAND").propose(est, robot, np.random.default_rng(s))
+            for s in (5, 6, 7)]  # fmt: skip
+    assert not np.array_equal(rand[0], rand[1]) and not np.array_equal(rand[1], rand[2])
+    plain = [DirectSelector(max_evals=317).propose(est, robot, np.random.default_rng(s)) for s in (5, 6)]
+    np.testing.assert_array_equal(plain[0], plain[1])
+
+
+def test_bayesopt_refits_the_hyperparameters_every_refit_every_points(monkeypatch):
+    robot = robots.load("baltazar4")
+    est = _estimator(robot)
+    selector = BayesOptSelector(max_evals=27, n_initial=5, refit_every=10, ei_max_evals=40)
+    calls = []
+    fit = selector.gp_.fit
+    monkeypatch.setattr(selector.gp_, "fit", lambda X, y, optimise: calls.append((len(X), optimise)) or fit(X, y, optimise))
+    selector.propose(est, robot, np.random.default_rng(0))
+    # 22 EI steps on 5, 6, …, 26 points; hyperparameters optimised at the 1st, 11th and 21st, warm-started between
+    assert [n for n, _ in calls] == list(range(5, 27))
+    assert [k for k, (_, optimise) in enumerate(calls) if optimise] == [0, 10, 20]
