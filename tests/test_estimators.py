@@ -80,6 +80,10 @@ def test_hersch_converges_but_needs_more_observations_than_rls():
         rls_to_reach.append(step)
     mean_curve = np.mean(curves, axis=0)
     assert np.all(np.diff(mean_curve) < 0), mean_curve  # falls monotonically on average
+    # and as fast as Hersch's rule makes it, not merely slower than RLS: 600 samples take the mean error
+    # to 0.231 of its start here (per seed: 0.18–0.37 of each one's start), one step per sample to 0.285
+    ratio = np.mean([c[-1] / c[0] for c in curves])
+    assert 0.20 < ratio < 0.26, ratio
     # RLS reaches Hersch's 600-sample error in far fewer observations
     assert max(rls_to_reach) * 4 <= checkpoints[-1], rls_to_reach
 
@@ -162,23 +166,34 @@ def _cfg(*overrides):
 
 
 def test_summary_csv_holds_converged_at_computed_from_metrics(tmp_path):
+    """Every summary column against metrics.csv, by brute force from the definitions (docs/model.md):
+    converged at = the first evaluated step from which every later error is below the threshold;
+    reached at = the first evaluated step below it; final = the last row."""
     cfg = _cfg("steps=120", "eval_every=10", "n_heldout=100", "converged.orient_err_deg=5",
                "converged.loc_err_m=0.02", "converged.pred_err_m=1e-9")  # fmt: skip
     run(cfg, tmp_path)
     m = pd.read_csv(tmp_path / "metrics.csv")
-    s = pd.read_csv(tmp_path / "summary.csv", keep_default_na=False)
-    assert tuple(s.columns) == SUMMARY_COLUMNS and len(s) == 1
+    s = pd.read_csv(tmp_path / "summary.csv", keep_default_na=False).iloc[0]
+    assert tuple(s.index) == SUMMARY_COLUMNS
 
-    def by_hand(column, threshold):  # last step at or above the threshold, plus one evaluation
-        above = m.index[m[column] >= threshold]
-        if len(above) == 0:
-            return m["step"].iloc[0]
-        return None if above[-1] == len(m) - 1 else m["step"].iloc[above[-1] + 1]
+    def converged(column, threshold):
+        for k, step in enumerate(m["step"]):
+            if all(e < threshold for e in m[column].iloc[k:]):
+                return step
+        return ""
 
-    assert s["converged_at_orient"].iloc[0] == by_hand("orient_err_deg", 5)
-    assert s["converged_at_loc"].iloc[0] == by_hand("loc_err_m", 0.02)
-    assert s["converged_at_pred"].iloc[0] == ""  # never below 1 nm: empty
-    assert s["final_orient_err_deg"].iloc[0] == m["orient_err_deg"].iloc[-1]
+    def reached(column, threshold):
+        return next((step for step, e in zip(m["step"], m[column]) if e < threshold), "")
+
+    for key, column, threshold in (("orient", "orient_err_deg", 5), ("loc", "loc_err_m", 0.02), ("pred", "pred_err_m", 1e-9)):
+        assert s[f"converged_at_{key}"] == converged(column, threshold), key
+        assert s[f"reached_at_{key}"] == reached(column, threshold), key
+    # the thresholds chosen so that both kinds of answer occur: a step, and "never" (empty)
+    assert s["converged_at_orient"] != "" and s["converged_at_pred"] == "" and s["reached_at_pred"] == ""
+    assert int(s["reached_at_loc"]) <= int(s["converged_at_loc"])
+    for key in ("orient_err_deg", "axis_err_deg", "loc_err_m", "pred_err_m"):
+        assert s[f"final_{key}"] == m[key].iloc[-1], key
+    assert s["n_observed"] == 120 and s["steps"] == 120
 
 
 @pytest.mark.parametrize("selector", ["direct", "pool", "bayesopt"])

@@ -46,6 +46,19 @@ def test_convergence_figure_has_three_panels_and_writes_files(tmp_path):
     assert [ax.get_ylabel() for ax in panels] == [figures.METRIC_LABELS[m] for m in figures.PANELS]
     assert all(ax.get_yscale() == "log" for ax in panels)  # exponential decays span decades
     assert all(len(ax.lines) == 3 for ax in panels)  # one median line per method
+    # the plotted values are the table's: per method and step the median over seeds (line) and the
+    # quartiles (band), computed here with numpy
+    steps = np.arange(0, 201, 10)
+    for ax, metric in zip(panels, figures.PANELS):
+        for line, band, method in zip(ax.lines, ax.collections, sorted(METHODS)):
+            per_step = [table[(table["method"] == method) & (table["step"] == s)][metric].to_numpy() for s in steps]
+            np.testing.assert_array_equal(line.get_xdata(), steps)
+            np.testing.assert_allclose(line.get_ydata(), [np.median(v) for v in per_step], rtol=1e-12)
+            vertices = band.get_paths()[0].vertices
+            for s, v in zip(steps, per_step):
+                at = vertices[np.isclose(vertices[:, 0], s), 1]
+                assert np.isclose(at, np.percentile(v, 25)).any() and np.isclose(at, np.percentile(v, 75)).any()
+            assert line.get_label() == figures._label(method)
     png, pdf = figures.save(fig, tmp_path / "fig")
     assert png.stat().st_size > 10_000 and pdf.stat().st_size > 1_000
     assert Image.open(png).size[0] > 1000

@@ -120,28 +120,35 @@ def recorded(tmp_path_factory):
     return folder
 
 
-def _dataset_run(folder, out, selector, seed, steps=200):
+def _dataset_run(folder, out, selector, seed, steps=200, eval_every=10):
     cfg = _cfg("world=dataset", f"world.path={folder / 'data.csv'}", "robot=file", f"robot.path={folder / 'prior.yaml'}",
-               f"selector={selector}", "noise.measurement_var_m2=1e-6", f"steps={steps}", "eval_every=10",
+               f"selector={selector}", "noise.measurement_var_m2=1e-6", f"steps={steps}", f"eval_every={eval_every}",
                f"seed={seed}")  # fmt: skip
     run(cfg, out)
     return pd.read_csv(out / "metrics.csv")
 
 
 def test_dataset_world_reaches_the_noise_floor_and_pool_beats_random(recorded, tmp_path):
+    """The held-out error after 200 rows sits just above the noise floor (the mean norm of the held-out
+    rows' own noise, which no model can remove); pool reaches 1.5× the floor in fewer rows than random in
+    every seed. Measured, 5 seeds: final error 1.03–1.13× the floor (mean 1.07×); rows to 1.5×, pool
+    12–16 (mean 13.2) against random 14–22 (mean 19.2), judged every 2 rows."""
     noise_floor = 1.5957691216 * 1e-3  # mean norm of 3-D Gaussian noise: 2 sqrt(2/pi) sigma, sigma = 1 mm
     target = 1.5 * noise_floor
     needed = {"random": [], "pool": []}
+    finals = []
     for seed in range(5):
         for selector in needed:
-            m = _dataset_run(recorded, tmp_path / f"{selector}{seed}", selector, seed)
+            m = _dataset_run(recorded, tmp_path / f"{selector}{seed}", selector, seed, eval_every=2)
             assert m["orient_err_deg"].isna().all()  # no ground truth on recorded data
-            if selector == "random" and seed == 0:
-                assert m["pred_err_m"].iloc[-1] <= 1.2 * noise_floor, m["pred_err_m"].iloc[-1]
-                assert (m["pred_max_m"] >= m["pred_median_m"]).all()
+            assert (m["pred_max_m"] >= m["pred_median_m"]).all()
+            finals.append(m["pred_err_m"].iloc[-1] / noise_floor)
             below = m.index[m["pred_err_m"] <= target]
             needed[selector].append(m["step"][below[0]] if len(below) else 10_000)
-    assert np.mean(needed["pool"]) <= np.mean(needed["random"]), needed
+    # the floor bounds the error from below (a model below it would be fitting the held-out noise)
+    assert 0.98 < np.mean(finals) < 1.12 and max(finals) < 1.2, finals
+    assert all(p < r for p, r in zip(needed["pool"], needed["random"])), needed
+    assert np.mean(needed["pool"]) <= 0.8 * np.mean(needed["random"]), needed
     summary = pd.read_csv(tmp_path / "pool0" / "summary.csv", keep_default_na=False)
     assert summary["converged_at_orient"].iloc[0] == "" and summary["n_observed"].iloc[0] == 200
 

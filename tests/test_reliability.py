@@ -144,9 +144,12 @@ def _start(robot, seed, angle, length, noise, estimator=None):
 
 
 def _healthy(est):
+    """Finite, symmetric, positive definite, and so without a repair (the repair always returns such a
+    matrix: a check after it alone would pass whatever the update did)."""
     assert np.all(np.isfinite(est.x)) and np.all(np.isfinite(est.P))
     np.testing.assert_array_equal(est.P, est.P.T)
     np.linalg.cholesky(est.P)
+    assert est.n_repairs_ == 0
 
 
 def test_non_finite_observations_are_rejected_and_counted():

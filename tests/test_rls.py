@@ -59,26 +59,37 @@ def _learn(robot, seed, noise, angle_deg, length_m, steps, mode="uniform"):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_near_noise_free_recovery_of_baltazar(seed):
-    # sigma_R^2 = 1e-10 with the small nugget the paper prescribes against linearisation error
+    # sigma_R^2 = 1e-10 with the small nugget the paper prescribes against linearisation error.
+    # Measured on seeds 0-2: 0.009°, 0.042°, 0.008° and 46, 61, 20 µm; without the nugget 0.44°, 36°, 38°
+    # (the bounds leave 2-3× round-off and linearisation room and fail on a missing nugget on every seed).
     robot = robots.load("baltazar")
     est = _learn(robot, seed, NoiseModel(1e-10, 1e-8), 10.0, 0.05, 300)
-    assert metrics.relative_orientation_error_deg(robot.chain, est.chain) < 0.5
-    assert metrics.location_error_m(robot.chain, est.chain) < 2e-3
+    assert metrics.relative_orientation_error_deg(robot.chain, est.chain) < 0.1
+    assert metrics.location_error_m(robot.chain, est.chain) < 2e-4
 
 
-def test_covariance_stays_symmetric_positive_definite_over_5000_updates():
+def test_covariance_over_5000_updates_is_the_information_forms_without_repair():
+    """Without stabilising noise the EKF covariance is exactly (P0⁻¹ + Σ Hₖᵀ R⁻¹ Hₖ)⁻¹ with each Hₖ taken
+    where the update linearised: checked every 500 updates (measured agreement 4e-13 of max |P|; the
+    bound 1e-10 leaves round-off room). A flipped or dropped term of the Joseph form breaks it, and no
+    repair may have been needed (a repair hides a broken update behind a healthy-looking matrix)."""
     robot = robots.load("baltazar")
     rng = np.random.default_rng(3)
     noise = NoiseModel(1e-4, 0.0)  # no nugget: the unobservable directions keep only their prior
     angle = math.radians(30)
     est = RLS().start(robots.perturb(robot.chain, rng, angle, 0.15), robots.prior_variance(6, angle, 0.15, "uniform"), noise)
     world = SimulatedWorld(robot, noise, rng)
+    info = np.linalg.inv(est.P)
     for step in range(1, 5001):
         theta = robot.sample(rng)
+        _, H = est.sensor.measure(est.chain_, theta)
         est.update(theta, world.observe(theta))
+        info += H.T @ H / 1e-4
         if step % 500 == 0:
             np.testing.assert_array_equal(est.P, est.P.T)
-            assert np.linalg.eigvalsh(est.P).min() > 0
+            expected = np.linalg.inv(info)
+            assert np.abs(est.P - expected).max() < 1e-10 * np.abs(expected).max(), step
+    assert est.n_repairs_ == 0 and est.n_updates_ == 5000
 
 
 def test_start_validates_prior_variance():
