@@ -26,7 +26,7 @@ import sqlite3
 import subprocess
 import sys
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -152,28 +152,40 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "mutation")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    survivors_path = args.out / "survivors.txt"
+    survivors_path.write_text("")
+    results = {}
     with ProcessPoolExecutor(args.jobs) as pool:
-        futures = {name: pool.submit(run_module, name, args.per_module, args.timeout_s, args.seed)
+        futures = {pool.submit(run_module, name, args.per_module, args.timeout_s, args.seed): name
                    for name in args.modules}  # fmt: skip
-        results = {}
-        for name, future in futures.items():
+        for future in as_completed(futures):
+            name = futures[future]
             results[name] = future.result()
             c = results[name]["counts"]
             print(f"mutation: {name:12s} {c['killed']:3d} killed, {c['survived']:3d} survived, {c['equivalent']} "
-                  f"equivalent of {c['mutants']} "
-                  f"(of {c['plausible_total']} plausible), score {c['score']}", file=sys.stderr, flush=True)  # fmt: skip
+                  f"equivalent of {c['mutants']} (of {c['plausible_total']} plausible), score {c['score']}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            # written as each module finishes: an interrupted run keeps what it has judged
+            with survivors_path.open("a") as handle:
+                handle.writelines(f"{block}\n\n" for block in results[name]["survivors"])
+            write_summary([results[n]["counts"] for n in args.modules if n in results], args.out / "summary.csv")
+    table = write_summary([results[n]["counts"] for n in args.modules], args.out / "summary.csv")
+    print(table.to_string(index=False))
+    print(args.out / "summary.csv")
+
+
+def write_summary(counts: list[dict], path: Path):
+    """The per-module table plus an 'all' row (the score over every judged mutant), written to ``path``."""
     import pandas as pd
 
-    table = pd.DataFrame([r["counts"] for r in results.values()])
+    table = pd.DataFrame(counts)
     judged = table["killed"].sum() + table["survived"].sum()
     total = {"module": "all", **{k: int(table[k].sum()) for k in ("mutants", "plausible_total", "killed", "survived",
                                                                    "equivalent", "timeouts", "incompetent")},
              "score": round(table["killed"].sum() / judged, 3) if judged else None}  # fmt: skip
     table = pd.concat([table, pd.DataFrame([total])], ignore_index=True)
-    table.to_csv(args.out / "summary.csv", index=False)
-    (args.out / "survivors.txt").write_text("\n\n".join(s for r in results.values() for s in r["survivors"]) + "\n")
-    print(table.to_string(index=False))
-    print(args.out / "summary.csv")
+    table.to_csv(path, index=False)
+    return table
 
 
 if __name__ == "__main__":
