@@ -224,3 +224,27 @@ def test_reference_lists_every_option_and_key():
                                   "converged") and field.name not in words:  # fmt: skip
                 missing.append(f"{cls.__name__}.{field.name}")
     assert missing == []
+
+
+def test_every_test_the_readme_names_exists():
+    """Each test named in README's claims table (`file.py::name`, or a bare `test_…` for the same file as
+    the name before it in that row) is a test function of that file."""
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("| claim | held by |") : readme.index("keeps this table honest")]
+    named = 0
+    for row in table.splitlines()[2:]:
+        if not row.startswith("|"):
+            continue
+        current = None
+        for token in re.findall(r"`([^`]+)`", row.split("|")[2]):
+            if "::" in token:
+                current, token = token.split("::")
+            if not token.startswith("test_"):
+                continue
+            assert current is not None, row
+            source = (ROOT / "tests" / current).read_text()
+            assert re.search(rf"^def {re.escape(token)}\(", source, re.M), f"{current}::{token}"
+            named += 1
+    assert named >= 70, named  # the parser found the table
