@@ -204,3 +204,25 @@ def test_sensor_claims_on_hand_computed_tables(tmp_path):
     # box, 2 whiskers, 2 caps, the median, the fliers)
     medians = [float(np.median(line.get_ydata())) for line in stereo_axis.lines[5::7]]
     assert medians == pytest.approx([0.5, 1.1, 0.25, 0.45])
+
+
+def test_converged_at_boxes_and_selection_times_plot_the_tables_values():
+    summary = _summary({"rls_direct": [(50, 60), (None, 40), (70, 80), (30, None)],
+                        "rls_random": [(90, 100), (110, None), (None, None), (130, 150)]})  # fmt: skip
+    fig = figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"), "t")
+    for ax, column in zip(fig.axes, ("converged_at_orient", "converged_at_loc")):
+        labels = [t.get_text() for t in ax.get_xticklabels()]
+        for method, label in zip(("rls_direct", "rls_random"), labels):
+            values = pd.to_numeric(summary.loc[summary["method"] == method, column]).dropna()
+            assert (f"({4 - len(values)} never)" in label) if len(values) < 4 else ("never" not in label)
+        expected = [np.median(pd.to_numeric(summary.loc[summary["method"] == m, column]).dropna()) for m in
+                    ("rls_direct", "rls_random")]  # fmt: skip
+        box_medians = [ax.lines[6 * k + 4].get_ydata()[0] for k in range(2)]  # per box: 2 whiskers, 2 caps, median, fliers
+        assert box_medians == pytest.approx(expected), column
+    timing = pd.DataFrame({"robot": ["baltazar", "baltazar", "arm12", "baltazar"], "selector": ["direct"] * 3 + ["pool"],
+                           "median_select_time_s": [0.004, 0.006, 0.009, 0.002]})  # fmt: skip
+    ax = figures.selection_time_figure(timing, {"baltazar": 6, "arm12": 12}).axes[0]
+    lines = {line.get_label(): line for line in ax.lines if not line.get_label().startswith("_")}
+    np.testing.assert_allclose(lines["direct"].get_xdata(), [6, 12])
+    np.testing.assert_allclose(lines["direct"].get_ydata(), [5.0, 9.0])  # medians in ms
+    np.testing.assert_allclose(lines["pool"].get_ydata(), [2.0])

@@ -4,6 +4,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from hydra import compose, initialize_config_module
@@ -65,7 +66,19 @@ def test_plain_run_writes_all_files(tmp_path):
     assert tuple(j.columns) == JOINT_COLUMNS and len(j) == 4 * 4
     t = pd.read_csv(tmp_path / "timing.csv")
     assert tuple(t.columns) == TIMING_COLUMNS and t["step"].tolist() == list(range(1, 26))
-    assert (tmp_path / "model.yaml").exists()
+    assert (t[["select_time_s", "update_time_s"]] > 0).all().all()
+    # the values, not only the shapes: the last rows are the saved model's, judged against the truth
+    from bodyschema import metrics, robots
+
+    model, truth = robots.from_yaml(tmp_path / "model.yaml").chain, robots.load("baltazar4").chain
+    last = j[j["step"] == 25]
+    np.testing.assert_allclose(last[["axis_x", "axis_y", "axis_z"]].to_numpy(), model.axes, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(last[["point_x", "point_y", "point_z"]].to_numpy(), model.points, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(last["axis_err_deg"], metrics.joint_errors(truth, model).axis_err_deg, rtol=1e-9)
+    final = m.iloc[-1]
+    assert final["orient_err_deg"] == pytest.approx(metrics.relative_orientation_error_deg(truth, model), rel=1e-9)
+    assert final["loc_err_m"] == pytest.approx(metrics.location_error_m(truth, model), rel=1e-9)
+    assert final["marker_err_m"] == pytest.approx(metrics.marker_error_m(truth, model), rel=1e-9)
 
 
 def _cli(tmp_path, *args):
