@@ -1,5 +1,7 @@
 """Kinematics against independent truth: finite differences, 4x4 twist exponentials, closed forms."""
 
+import math
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -131,3 +133,51 @@ def test_joint_frames_move_with_the_chain():
         np.testing.assert_allclose(points[i], sub.forward(theta[:i]), atol=1e-12)
         tip = K.Chain(robot.chain.axes[:i], robot.chain.points[:i], robot.chain.points[i] + robot.chain.axes[i])
         np.testing.assert_allclose(axes[i], tip.forward(theta[:i]) - points[i], atol=1e-12)
+
+
+def test_chain_validation_names_the_problem():
+    axes, points, marker = np.eye(3), np.zeros((3, 3)), np.zeros(3)
+    cases = [
+        ((axes, np.zeros((2, 3)), marker), r"points has shape \(2, 3\), expected \(3, 3\) to match axes"),
+        ((axes, points, np.zeros(2)), r"marker has shape \(2,\), expected \(3,\)"),
+        ((np.zeros((0, 3)), np.zeros((0, 3)), marker), "a chain needs at least one joint"),
+        ((np.array([[1.0, 0, 0], [0, 0, 0], [0, 1, 0]]), points, marker), "axis of joint 2 has zero length"),
+    ]
+    for args, message in cases:
+        with pytest.raises(ValueError, match=message):
+            K.Chain(*args)
+    with pytest.raises(ValueError, match=r"marker_rotation has shape \(2,\), expected \(3,\)"):
+        K.Chain(axes, points, marker, np.zeros(2))
+    chain = K.Chain(axes, points, marker)
+    with pytest.raises(ValueError, match="no marker orientation"):
+        K.marker_orientation(chain, np.zeros(3))
+    with pytest.raises(ValueError, match=r"joint_frames takes one configuration of shape \(n,\)"):
+        K.joint_frames(chain, np.zeros((2, 3)))
+
+
+def test_canonicalising_wraps_the_marker_rotation_into_the_ball_of_radius_pi():
+    """A rotation vector of length 1.5π is the rotation of length 0.5π about the opposite direction."""
+    robot = robots.load("baltazar4")
+    u = np.array([1.0, 2.0, -2.0]) / 3.0
+    chain = robot.chain.with_marker_rotation(1.5 * math.pi * u)
+    canon = K.canonicalize(chain)
+    np.testing.assert_allclose(canon.marker_rotation, -0.5 * math.pi * u, atol=1e-12)
+    np.testing.assert_allclose(K.rotvec_to_matrix(canon.marker_rotation), K.rotvec_to_matrix(chain.marker_rotation),
+                               atol=1e-12)  # fmt: skip
+    small = robot.chain.with_marker_rotation(0.9 * math.pi * u)  # inside the ball: unchanged
+    np.testing.assert_array_equal(K.canonicalize(small).marker_rotation, small.marker_rotation)
+
+
+def test_orientation_jacobian_and_a_moved_frame_agree_with_the_pose():
+    rng = np.random.default_rng(4)
+    robot = robots.load("baltazar")
+    chain = robot.chain.with_marker_rotation(np.array([0.3, -0.2, 0.5]))
+    thetas = robot.sample(rng, 5)
+    R_all, J_all = K.orientation_and_jacobian(chain, thetas)
+    np.testing.assert_array_equal(K.orientation_jacobian(chain, thetas), J_all)
+    np.testing.assert_array_equal(K.marker_orientation(chain, thetas), R_all)
+    # the same chain seen from another frame: positions and orientations both move with it
+    rotation = K.rotvec_to_matrix(np.array([0.4, 0.1, -0.7]))
+    moved = K.transform_chain(chain, rotation, np.array([0.1, -0.2, 0.3]))
+    np.testing.assert_allclose(moved.forward(thetas), chain.forward(thetas) @ rotation.T + [0.1, -0.2, 0.3], atol=1e-12)
+    np.testing.assert_allclose(K.marker_orientation(moved, thetas), rotation @ R_all, atol=1e-12)

@@ -440,3 +440,41 @@ def test_quaternions_of_rotation_vectors_are_the_closed_form_with_w_positive():
     q = rotvec_to_quaternion(angles[:, None] * axes)
     np.testing.assert_allclose(q, expected, atol=1e-12)
     np.testing.assert_allclose(quaternion_to_rotvec(-q), angles[:, None] * axes, atol=1e-12)  # q and −q: one rotation
+
+
+def test_bad_sensor_settings_name_the_key():
+    cam = Pinhole(500, 500, 320, 240, 640, 480)
+    for kwargs, message in (({"fx": 0}, r"sensor.fx must be > 0, got 0"), ({"height_px": -1}, "sensor.height_px"),
+                            ({"distortion": (0.1, 0.0)}, r"distortion must hold 5 numbers .*got \[0.1, 0.0\]"),
+                            ({"margin_px": 240}, r"margin_px must be in \[0, half the image\), got 240")):  # fmt: skip
+        args = {"fx": 500, "fy": 500, "cx": 320, "cy": 240, "width_px": 640, "height_px": 480, **kwargs}
+        with pytest.raises(ValueError, match=message):
+            Pinhole(**args)
+    with pytest.raises(ValueError, match="needs at least one camera"):
+        CameraSensor([])
+    with pytest.raises(ValueError, match="sensor.pixel_sd_px must be > 0, got 0"):
+        CameraSensor([cam], pixel_sd_px=0)
+    with pytest.raises(ValueError, match="triangulate=true needs two cameras"):
+        CameraSensor([cam], triangulate=True)
+    with pytest.raises(ValueError, match="needs calibrated"):
+        CameraSensor([cam, cam], triangulate=True).sd(NOISE)
+    for kwargs, key in (({"position_sd_m": 0}, "position_sd_m"), ({"orientation_sd_deg": -1}, "orientation_sd_deg")):
+        with pytest.raises(ValueError, match=f"sensor.{key} must be > 0"):
+            PoseSensor(**kwargs)
+
+
+def test_each_sensor_describes_itself_for_the_diagnostics():
+    assert PoseSensor(0.002, 0.5).describe() == {"name": "pose", "dim": 6, "unit": "m, rad", "position_sd_m": 0.002,
+                                                 "orientation_sd_deg": 0.5}  # fmt: skip
+    robot = placed("baltazar4", "baltazar_stereo", triangulate=True)
+    stereo = robot.sensor
+    assert "triangulated_sd_m" not in stereo.describe()  # not calibrated yet
+    described = stereo.calibrated(robot.chain, robot.home).describe()
+    assert {k: described[k] for k in ("dim", "unit", "cameras", "pixel_sd_px", "triangulate")} == \
+        {"dim": 3, "unit": "m", "cameras": 2, "pixel_sd_px": 1.0, "triangulate": True}  # fmt: skip
+    # σ² = σ_px² tr((AᵀA)⁻¹)/3 at the marker at home, A (4, 3) here by central differences of the projection
+    p = robot.chain.forward(robot.home)
+    A = np.column_stack([(stereo.project(p + e)[0] - stereo.project(p - e)[0]) / 2e-7 for e in np.eye(3) * 1e-7])
+    expected = math.sqrt(np.trace(np.linalg.inv(A.T @ A)) / 3.0)
+    assert described["triangulated_sd_m"] == pytest.approx(expected, rel=1e-6)
+    np.testing.assert_allclose(stereo.sd(NOISE), np.full(3, described["triangulated_sd_m"]))
