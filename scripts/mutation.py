@@ -66,6 +66,8 @@ MODULES = {
 EQUIVALENT = [
     ("bodyschema/kinematics.py", "NumberReplacer", "_fk_jac_one(per_joint[:, :3], per_joint[:, 3:]",
      "a (n, 2) view of the (n, 6) row-major rows: the compiled kernel reads w[2] from the same memory"),
+    ("bodyschema/sensors.py", "NumberReplacer", "ok &= _project_one(cams[k], points[i], z[i, 2 * k : 2 * k + 2]",
+     "a shorter view of the same row: the compiled kernel (no bounds check) writes both pixels to the same memory"),
     ("bodyschema/diagnostics.py", "ReplaceComparisonOperator_Gt_NotEq", "if s_min > 0 else 0.0",
      "a singular value is never negative: > 0 and != 0 agree"),
     ("bodyschema/estimators/robust.py", "ReplaceComparisonOperator_GtE_Gt", "m >= max(self.checkpoints_, default=0)",

@@ -181,3 +181,20 @@ def test_orientation_jacobian_and_a_moved_frame_agree_with_the_pose():
     moved = K.transform_chain(chain, rotation, np.array([0.1, -0.2, 0.3]))
     np.testing.assert_allclose(moved.forward(thetas), chain.forward(thetas) @ rotation.T + [0.1, -0.2, 0.3], atol=1e-12)
     np.testing.assert_allclose(K.marker_orientation(moved, thetas), rotation @ R_all, atol=1e-12)
+
+
+def test_left_jacobian_is_continuous_across_its_small_angle_branch():
+    """J_l(ω) = I + (1 − cos φ)/φ² [ω]× + (φ − sin φ)/φ³ [ω]×², and its series I + [ω]×/2 + [ω]×²/6 below
+    φ = 1e-6: the two agree across the switch, and at a finite angle J_l ω = ω and it matches differences."""
+    u = np.array([2.0, -1.0, 2.0]) / 3.0
+    below, above = K.left_jacobian(0.999999e-6 * u), K.left_jacobian(1.000001e-6 * u)
+    # measured 3e-11: the closed form's 1 − cos φ cancels to a relative 1e-4 of its tiny [ω]× term there
+    np.testing.assert_allclose(below, above, rtol=0, atol=1e-10)
+    assert np.abs(below - np.eye(3)).max() > 1e-7  # the series' first-order term is there
+    w = 0.7 * u
+    np.testing.assert_allclose(K.left_jacobian(w) @ w, w, atol=1e-15)
+    # d exp(ω) δ = [J_l δ]× exp(ω): by central differences
+    R = K.rotvec_to_matrix(w)
+    for d in np.eye(3) * 1e-6:
+        dR = (K.rotvec_to_matrix(w + d) - K.rotvec_to_matrix(w - d)) / 2e-6
+        np.testing.assert_allclose(dR @ R.T, _hat(K.left_jacobian(w) @ (d / 1e-6)), atol=1e-8)

@@ -478,3 +478,29 @@ def test_each_sensor_describes_itself_for_the_diagnostics():
     expected = math.sqrt(np.trace(np.linalg.inv(A.T @ A)) / 3.0)
     assert described["triangulated_sd_m"] == pytest.approx(expected, rel=1e-6)
     np.testing.assert_allclose(stereo.sd(NOISE), np.full(3, described["triangulated_sd_m"]))
+
+
+def test_a_second_cameras_pose_moves_the_point_before_projection():
+    """Camera k sees R p + t (camera 1's frame to its own): a hand-computed case with a rotation of 90°
+    about z and a translation along all three axes, no distortion."""
+    R = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    t = np.array([0.05, -0.02, 0.1])
+    first = Pinhole(500, 500, 320, 240, 640, 480)
+    second = Pinhole(400, 450, 300, 200, 640, 480, rotation=R, translation=t)
+    p = np.array([0.1, 0.04, 0.5])
+    q = R @ p + t  # (0.01, 0.08, 0.6)
+    z, A, seen = CameraSensor([first, second]).project(p)
+    assert z == pytest.approx([320 + 500 * 0.2, 240 + 500 * 0.08, 300 + 400 * q[0] / q[2], 200 + 450 * q[1] / q[2]],
+                              abs=1e-9)  # fmt: skip
+    assert seen
+    num = np.column_stack([(CameraSensor([first, second]).project(p + e)[0]
+                            - CameraSensor([first, second]).project(p - e)[0]) / 2e-7 for e in np.eye(3) * 1e-7])  # fmt: skip
+    assert np.abs(A - num).max() < 1e-5 * np.abs(A).max()
+
+
+def test_undistorting_a_distorted_pixel_gives_back_the_normalised_point():
+    from bodyschema.sensors import _undistort
+
+    cam = Pinhole(500.0, 510.0, 320.0, 240.0, 640, 480, (0.1, 0.01, 0.001, -0.002, 0.0))
+    # the hand-computed case of the projection test: (x, y) = (0.2, −0.1) lands on (420.3525, 188.820225)
+    assert _undistort(cam, 420.3525, 188.820225) == pytest.approx((0.2, -0.1), abs=1e-9)
