@@ -61,22 +61,23 @@ MODULES = {
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
-#: reason: (module, operator pattern, text of the original line, why). They are reported apart and
+#: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
-    ("bodyschema/kinematics.py", "NumberReplacer", "_fk_jac_one(per_joint[:, :3], per_joint[:, 3:]",
-     "a (n, 2) view of the (n, 6) row-major rows: the compiled kernel reads w[2] from the same memory"),
-    ("bodyschema/sensors.py", "NumberReplacer", "ok &= _project_one(cams[k], points[i], z[i, 2 * k : 2 * k + 2]",
-     "a shorter view of the same row: the compiled kernel (no bounds check) writes both pixels to the same memory"),
-    ("bodyschema/diagnostics.py", "ReplaceComparisonOperator_Gt_NotEq", "if s_min > 0 else 0.0",
-     "a singular value is never negative: > 0 and != 0 agree"),
-    ("bodyschema/estimators/robust.py", "ReplaceComparisonOperator_GtE_Gt", "m >= max(self.checkpoints_, default=0)",
+    ("bodyschema/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
+     "a narrower or wider view of the (n, 6) row-major rows: the compiled kernel (no bounds check) reads w[2] "
+     "from the same memory"),
+    ("bodyschema/sensors.py", r"z\[i, 2 \* k : 2 \* k \+ [13]\], A\[i, 2 \* k : 2 \* k \+ 2\]",
+     "a shorter or longer view of the same row: the compiled kernel (no bounds check) writes both pixels to "
+     "the same memory"),
+    ("bodyschema/diagnostics.py", r"if s_min != 0 else 0\.0", "a singular value is never negative: > 0 and != 0 agree"),
+    ("bodyschema/estimators/robust.py", r"m > max\(self\.checkpoints_, default=0\)",
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),
-    ("bodyschema/selectors/direct.py", "ExceptionReplacer", "except (nlopt.ForcedStop, nlopt.RoundoffLimited)",
+    ("bodyschema/selectors/direct.py", r"except \(nlopt\.ForcedStop, CosmicRayTestingException\)",
      "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
-    ("bodyschema/criteria/__init__.py", "NumberReplacer", "self._buffers = (np.empty(3)",
+    ("bodyschema/criteria/__init__.py", r"self\._buffers = \(np\.empty\( 4\)",
      "a scratch buffer one larger than needed: only its first 3 entries are used"),
-    ("bodyschema/estimators/batch.py", "NumberReplacer", "max_nfev: int = 50, tol: float = 1e-10",
+    ("bodyschema/estimators/batch.py", r"max_nfev: int = (49|51), tol: float = 1e-10",
      "map_fit's default evaluation budget: every caller passes its own (the estimator's max_nfev)"),
 ]
 
@@ -85,18 +86,27 @@ EXCLUDED_OPERATORS = re.compile(r"BitAnd|BitOr|BitXor|LShift|RShift|FloorDiv|Mod
                                 r"|_Is$|_IsNot$|_Is_|_IsNot_|_In$|_NotIn$")  # fmt: skip
 
 
+def copy_tree(tree: Path) -> None:
+    """The project's tracked files (as they are in the working tree) copied to ``tree``."""
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    for rel in files.split():
+        target = tree / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (ROOT / rel).is_file():
+            shutil.copy2(ROOT / rel, target)
+
+
+def test_command(tests: list[str]) -> str:
+    return f"{PYTHON} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+
+
 def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:
     """One module's sampled mutation session in its own copy of the tree; its counts and survivors."""
     path, tests = MODULES[name]
     with tempfile.TemporaryDirectory(prefix=f"mutation-{name}-") as tmp:
         tree = Path(tmp) / "tree"
-        files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-        for rel in files.split():
-            target = tree / rel
-            target.parent.mkdir(parents=True, exist_ok=True)
-            if (ROOT / rel).is_file():
-                shutil.copy2(ROOT / rel, target)
-        command = f"{PYTHON} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+        copy_tree(tree)
+        command = test_command(tests)
         config = tree / "cosmic-ray.toml"
         config.write_text(f'[cosmic-ray]\nmodule-path = "{path}"\ntimeout = {timeout_s}\nexcluded-modules = []\n'
                           f'test-command = "{command}"\n\n[cosmic-ray.distributor]\nname = "local"\n')  # fmt: skip
@@ -137,9 +147,9 @@ def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:
 
 def equivalent_reason(path: str, operator: str, diff: str) -> str | None:
     """The reason a surviving mutant is accepted as equivalent, or None (a missing test)."""
-    removed = [line[1:] for line in diff.splitlines() if line.startswith("-") and not line.startswith("---")]
-    for module, pattern, text, why in EQUIVALENT:
-        if module == path and re.search(pattern, operator) and any(text in line for line in removed):
+    added = [line[1:] for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+    for module, pattern, why in EQUIVALENT:
+        if module == path and any(re.search(pattern, line) for line in added):
             return why
     return None
 
@@ -152,7 +162,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--out", type=Path, default=ROOT / "outputs" / "mutation")
+    parser.add_argument("--rescore", action="store_true",
+                        help="run nothing: judge OUT's survivors again against EQUIVALENT and rewrite its files")
+    parser.add_argument("--recheck", action="store_true",
+                        help="run OUT's survivors again against today's tests (the same mutants, before and after)")
     args = parser.parse_args(argv)
+    if args.rescore:
+        print(rescore(args.out).to_string(index=False))
+        return
+    if args.recheck:
+        table = recheck(args.out, args.jobs, args.timeout_s)
+        print(table.to_string(index=False))
+        print(f"{(table['outcome'] == 'killed').sum()} of {len(table)} earlier survivors killed now")
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     survivors_path = args.out / "survivors.txt"
     survivors_path.write_text("")
@@ -174,6 +196,82 @@ def main(argv: list[str] | None = None) -> None:
     table = write_summary([results[n]["counts"] for n in args.modules], args.out / "summary.csv")
     print(table.to_string(index=False))
     print(args.out / "summary.csv")
+
+
+def recheck_module(path: str, blocks: list[tuple[str, str]], timeout_s: float) -> list[dict]:
+    """Each surviving mutant (place, diff) of one module put back into a fresh copy of today's tree and
+    judged by today's tests: the same mutants before and after a change to the tests."""
+    tests = next(t for p, t in MODULES.values() if p == path)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="mutation-recheck-") as tmp:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "numba")}
+        control = Path(tmp) / "tree"
+        copy_tree(control)  # the unmutated tree must pass, or "killed" would mean nothing
+        if subprocess.run(test_command(tests).split(), cwd=control, env={**env, "PYTHONPATH": str(control)},
+                          capture_output=True).returncode != 0:  # fmt: skip
+            raise SystemExit(f"mutation: the tests of {path} fail without any mutant; fix them first")
+        for place, diff in blocks:
+            tree = Path(tmp) / "tree"
+            shutil.rmtree(tree, ignore_errors=True)
+            copy_tree(tree)
+            applied = subprocess.run(["patch", "-p1", "--quiet"], cwd=tree, input=diff + "\n", text=True,
+                                     capture_output=True)  # fmt: skip
+            if applied.returncode != 0:
+                rows.append({"mutant": place, "outcome": "does not apply"})
+                continue
+            try:
+                res = subprocess.run(test_command(tests).split(), cwd=tree, env={**env, "PYTHONPATH": str(tree)},
+                                     capture_output=True, timeout=timeout_s)  # fmt: skip
+                outcome = "survived" if res.returncode == 0 else "killed"
+            except subprocess.TimeoutExpired:
+                outcome = "timeout"
+            rows.append({"mutant": place, "outcome": outcome})
+    return rows
+
+
+def recheck(out: Path, jobs: int, timeout_s: float):
+    """Run OUT's surviving (not equivalent) mutants against the tests as they are now; writes recheck.csv."""
+    import pandas as pd
+
+    by_module: dict[str, list[tuple[str, str]]] = {}
+    for block in (out / "survivors.txt").read_text().split("### ")[1:]:
+        head, _, diff = block.partition("\n")
+        place, operator = head.split(" ", 2)[:2]
+        path = place.rsplit(":", 1)[0]
+        if equivalent_reason(path, operator, diff) is None:
+            body = diff[diff.index("--- a/"):] if "--- a/" in diff else diff
+            by_module.setdefault(path, []).append((f"{place} {operator}", body.rstrip()))
+    with ProcessPoolExecutor(jobs) as pool:
+        futures = [pool.submit(recheck_module, path, blocks, timeout_s) for path, blocks in by_module.items()]
+        rows = [row for future in futures for row in future.result()]
+    table = pd.DataFrame(rows, columns=["mutant", "outcome"])
+    table.to_csv(out / "recheck.csv", index=False)
+    return table
+
+
+def rescore(out: Path):
+    """Re-judge a finished run's survivors against the current ``EQUIVALENT`` (after a survivor was found
+    to be equivalent and its reason written down) and rewrite ``summary.csv`` and ``survivors.txt``."""
+    import pandas as pd
+
+    table = pd.read_csv(out / "summary.csv")
+    table = table[table["module"] != "all"].set_index("module")
+    blocks = []
+    for block in (out / "survivors.txt").read_text().split("### ")[1:]:
+        head, _, diff = block.partition("\n")
+        place, operator = head.split(" ", 2)[:2]
+        path = place.rsplit(":", 1)[0]
+        why = equivalent_reason(path, operator, diff)
+        blocks.append((path, f"### {place} {operator}{'' if why is None else f' (equivalent: {why})'}\n{diff.rstrip()}",
+                       why is not None))  # fmt: skip
+    for path in table.index:
+        judged = table.loc[path, "survived"] + table.loc[path, "equivalent"]
+        table.loc[path, "equivalent"] = sum(eq for p, _, eq in blocks if p == path)
+        table.loc[path, "survived"] = judged - table.loc[path, "equivalent"]
+        total = table.loc[path, "killed"] + table.loc[path, "survived"]
+        table.loc[path, "score"] = round(table.loc[path, "killed"] / total, 3) if total else None
+    (out / "survivors.txt").write_text("".join(f"{text}\n\n" for _, text, _ in blocks))
+    return write_summary(table.reset_index().to_dict("records"), out / "summary.csv")
 
 
 def write_summary(counts: list[dict], path: Path):
