@@ -242,6 +242,19 @@ def test_estimators_that_cannot_use_a_sensor_say_so():
     pose = placed("baltazar4", "pose")
     with pytest.raises(ValueError, match="needs the marker orientation"):
         RLS().start(robots.load("baltazar4").chain, np.ones(27), NOISE, pose.sensor)
+    # their steps are lengths in metres of a 3-D error: a planar or a millimetre sensor is refused too,
+    # and the triangulated stereo point (3-D, metres) is accepted
+    from bodyschema.sensors import PointSensor
+
+    planar = type("Planar", (PointSensor,), {"name": "planar", "dim": 2})()
+    millimetres = type("Millimetres", (PointSensor,), {"name": "mm", "unit": "mm"})()
+    chain = robots.load("baltazar4").chain
+    for sensor in (planar, millimetres):
+        for est in (Hersch(), SGD()):
+            with pytest.raises(ValueError, match=f"not from sensor '{sensor.name}'"):
+                est.start(chain, np.ones(27), NOISE, sensor)
+    triangulated = placed("baltazar4", "baltazar_stereo", triangulate=True)
+    Hersch().start(triangulated.chain, np.ones(27), NOISE, triangulated.sensor)
 
 
 def test_robust_learner_recovers_from_noisy_stereo():
