@@ -256,3 +256,42 @@ def test_a_link_bent_after_many_consistent_observations_raises_the_alarm():
     bent = truth.with_chain(robots.perturb(truth.chain, rng, math.radians(8.0), 0.04))
     _drive(est, bent, 100, rng, sigma)
     assert est.n_inconsistent_ > alarms_before and est.n_resolves_ >= 1
+
+
+def test_the_iterated_update_converges_to_the_one_observation_map():
+    """With `iterations` > 1 the update is Gauss–Newton on ½‖(y − h(x))/σ‖² + ½‖(x − x0)/sd‖² (Bell & Cathey
+    1993): from a prior 10° / 5 cm off, 30 iterations land on scipy's least-squares MAP of that one
+    observation, and one iteration (the EKF) does not."""
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(8)
+    prior = robots.perturb(truth.chain, rng, math.radians(10), 0.05)
+    prior_sd = np.full(truth.chain.n_params, 0.1)
+    theta = truth.sample(rng)
+    y = truth.chain.forward(theta)
+    sigma = 0.01
+    fit = map_fit(prior.params(), theta[None], y[None], sigma, prior.params(), prior_sd, max_nfev=200, tol=1e-14)
+
+    def one_update(iterations):
+        est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, iterations=iterations, canonical=False)
+        est.start(prior, prior_sd**2, NoiseModel(sigma**2, 0.0))
+        return est.update(theta, y).x
+
+    from bodyschema.estimators.batch import _unit_axes
+
+    # the fit reports unit axes (predictions depend only on their directions): compare the same way
+    assert np.abs(_unit_axes(one_update(30)) - fit.x).max() < 1e-8
+    assert np.abs(_unit_axes(one_update(1)) - fit.x).max() > 2e-5  # measured 6.9e-5: the EKF stops short
+
+
+def test_an_alarm_before_a_re_solve_is_possible_injects_the_noise_again():
+    """Inconsistent but with too few observations to re-solve: the stabilising noise restarts (its clock
+    goes back to 0) and the window is cleared, no re-solve."""
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(9)
+    prior = robots.perturb(truth.chain, rng, math.radians(20), 0.1)
+    est = RobustFilter(nis_window_obs=4, resolve_at=(), polish_until_obs=0, adapt_noise=False)
+    est.start(prior, np.full(truth.chain.n_params, 1e-6), NoiseModel(1e-6, 1e-4))  # overconfident prior
+    assert est.min_resolve_obs_ == math.ceil(2 * 19 / 3) == 13
+    _drive(est, truth, 8, rng, 1e-3)
+    assert est.n_inconsistent_ >= 1 and est.n_resolves_ == 0
+    assert est.clock_ < 8 and len(est.nis_) < 4
