@@ -71,6 +71,7 @@ EQUIVALENT = [
      "a shorter or longer view of the same row: the compiled kernel (no bounds check) writes both pixels to "
      "the same memory"),
     ("bodyschema/metrics.py", r"if above\.size <= 0:", "an array's size is never negative: == 0 and <= 0 agree"),
+    ("bodyschema/estimators/hersch.py", r"if norm_[la] != 0:", "a norm is never negative: > 0 and != 0 agree"),
     ("bodyschema/diagnostics.py", r"if s_min != 0 else 0\.0", "a singular value is never negative: > 0 and != 0 agree"),
     ("bodyschema/estimators/robust.py", r"m > max\(self\.checkpoints_, default=0\)",
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),

@@ -280,8 +280,10 @@ def test_sigma_weights_closed_form():
 
 
 def test_ukf_defaults_are_the_documented_spread():
+    # α = 1e-3, κ = 0: λ = α²(k + κ) − k exactly (κ = −1 would move it by 1e-6, inside a relative tolerance)
     est = UKF().start(robots.load("baltazar4").chain, np.full(27, 1e-4), NoiseModel(1e-4))
-    assert est.lam_ == pytest.approx(1e-6 * 27 - 27)
+    assert est.lam_ == pytest.approx(1e-6 * 27 - 27, rel=0, abs=1e-12)
+    assert (est.alpha, est.beta, est.kappa) == (1e-3, 2.0, 0.0)
 
 
 def test_ukf_update_in_a_subspace_equals_the_plain_update_when_h_lives_there():

@@ -132,7 +132,8 @@ def test_filter_started_in_a_local_solution_detects_it_and_recovers():
     lost = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, nis_alpha=1e-300, seed=0)
     lost.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
     _drive(lost, truth, 120, np.random.default_rng(11), sigma)
-    assert lost.n_resolves_ == 0 and metrics.relative_orientation_error_deg(truth.chain, lost.chain) > 4.0  # 5.15°
+    assert lost.n_resolves_ == 0 and lost.n_inconsistent_ == 0  # the count starts at zero
+    assert metrics.relative_orientation_error_deg(truth.chain, lost.chain) > 4.0  # 5.15°
 
 
 def _drive(est, truth, n, rng, sigma):

@@ -517,3 +517,27 @@ def test_undistorting_a_distorted_pixel_gives_back_the_normalised_point():
     cam = Pinhole(500.0, 510.0, 320.0, 240.0, 640, 480, (0.1, 0.01, 0.001, -0.002, 0.0))
     # the hand-computed case of the projection test: (x, y) = (0.2, −0.1) lands on (420.3525, 188.820225)
     assert _undistort(cam, 420.3525, 188.820225) == pytest.approx((0.2, -0.1), abs=1e-9)
+
+
+@pytest.mark.parametrize("learner", ["rls", "ukf", "robust"])
+def test_poses_near_a_half_turn_are_compared_as_rotations_not_vectors(learner):
+    """Near a rotation of π the measured rotation vector flips between ±(π − ε)u from one noisy sample to the
+    next: subtracted as vectors the innovation would be ~2π. Every learner compares rotations (log R_y R̂ᵀ)."""
+    from bodyschema import metrics
+    from bodyschema.estimators.ukf import UKF
+
+    robot = placed("baltazar4", "pose")
+    u = np.array([0.0, 0.6, 0.8])
+    truth = robot.chain.with_marker_rotation((math.pi - 0.002) * u)
+    est = {"rls": RLS(), "ukf": UKF(), "robust": RobustFilter()}[learner]
+    est.start(truth, np.full(truth.n_params, 1e-6), NoiseModel(1e-4, 1e-10), robot.sensor)
+    rng = np.random.default_rng(5)
+    flips = 0
+    for _ in range(30):
+        theta = 0.01 * rng.standard_normal(4)  # near home, where the marker's turn is the half-turn itself
+        y = robot.sensor.simulate(truth, theta, rng, NOISE)
+        flips += float(y[3:] @ u) < 0
+        est.update(theta, y)
+    assert 5 <= flips <= 25  # the measurements do flip
+    R_true = kinematics.rotvec_to_matrix(truth.marker_rotation)
+    assert metrics.orientation_error_deg(R_true, kinematics.rotvec_to_matrix(est.chain.marker_rotation)) < 0.5
