@@ -79,8 +79,8 @@ EQUIVALENT = [
      "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
     ("bodyschema/criteria/__init__.py", r"self\._buffers = \(np\.empty\( 4\)",
      "a scratch buffer one larger than needed: only its first 3 entries are used"),
-    ("bodyschema/estimators/batch.py", r"max_nfev: int = (49|51), tol: float = 1e-10",
-     "map_fit's default evaluation budget: every caller passes its own (the estimator's max_nfev)"),
+    ("bodyschema/estimators/batch.py", r"% self\.refit_every <= 0:",
+     "a remainder by a positive count is never negative: == 0 and <= 0 agree"),
 ]
 
 #: operators that are not plausible bugs in this code (bitwise and exotic arithmetic, decorators)

@@ -48,7 +48,7 @@ def _whitened(x, thetas, ys, sigma, x_prior, prior_sd, sensor=POINT):
 
 
 def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior: np.ndarray,
-            prior_sd: np.ndarray, max_nfev: int = 50, tol: float = 1e-10, covariance: bool = True,
+            prior_sd: np.ndarray, max_nfev: int, tol: float = 1e-10, covariance: bool = True,
             sensor: Sensor = POINT) -> MapFit:  # fmt: skip
     """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖².
 
