@@ -377,3 +377,26 @@ def test_each_learned_axis_point_is_the_point_of_its_line_nearest_the_priors(est
     assert np.abs(np.sum((chain.points - prior_points) * axes, axis=1)).max() < 1e-12
     assert np.abs(chain.points - prior_points).max() > 1e-4  # it did move
     assert np.abs(np.sum(chain.points * axes, axis=1)).max() > 1e-3  # so the origin is not the reference
+
+
+def test_one_sgd_step_is_the_gradient_step_of_the_documented_rate():
+    """x ← x + η Hᵀ(y − ŷ) with η = 0.5 (conf/estimator/sgd.yaml), H by central differences here; a sample
+    exactly at outlier_m is used (only those above it are skipped), as in Hersch's rule."""
+    from bodyschema.kinematics import chain_from_params
+
+    robot = robots.load("baltazar4")
+    rng = np.random.default_rng(6)
+    prior = robots.perturb(robot.chain, rng, 0.05, 0.01)
+    theta = robot.sample(rng)
+    y = robot.chain.forward(theta)
+    x = prior.params()
+    H = np.column_stack([(chain_from_params(x + d).forward(theta) - chain_from_params(x - d).forward(theta)) / 2e-7
+                         for d in np.eye(x.size) * 1e-7])  # fmt: skip
+    step = SGD().start(prior, np.ones(x.size), NoiseModel(1e-6)).update(theta, y)
+    expected = canonicalize(chain_from_params(x + 0.5 * H.T @ (y - prior.forward(theta))), prior.points)
+    np.testing.assert_allclose(step.chain.params(), expected.params(), atol=1e-8)
+    at_bound = float(np.linalg.norm(y - prior.forward(theta)))
+    for est in (SGD(outlier_m=at_bound), Hersch(outlier_m=at_bound)):
+        est.start(prior, np.ones(x.size), NoiseModel(1e-6)).update(theta, y)
+        assert not np.allclose(est.chain.params(), prior.params(), atol=1e-12), type(est).__name__
+    assert Hersch(outlier_m=at_bound).start(prior, np.ones(x.size), NoiseModel(1e-6)).update(theta, y).n_skipped_ == 0
