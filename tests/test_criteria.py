@@ -115,3 +115,12 @@ def test_the_cameras_depth_range_zeroes_the_compiled_gain_beyond_it():
     assert np.all(gains[~seen] == 0) and np.all(gains[seen] > 0)
     far_only = Camera(position, [0.3, 0, -0.6], 170.0, 0.0, far)  # the near limit alone moves the answer
     assert (criteria.get("a_opt").prepare(chain, P, R, robot.with_camera(far_only), rng).gains(thetas) > 0).sum() > seen.sum()
+
+
+def test_a_parameter_the_criterion_does_not_take_is_named():
+    with pytest.raises(ValueError, match=r"selector.criterion_params.length_scale_m=0.1: criterion 'a_opt' takes no "
+                                         r"parameters"):  # fmt: skip
+        criteria.get("a_opt", length_scale_m=0.1)
+    with pytest.raises(ValueError, match=r"criterion_params.n_ref=5: criterion 'v_opt' takes .*n_reference"):
+        criteria.get("v_opt", n_ref=5)
+    assert criteria.get("v_opt", n_reference=None) is not None  # an unset (None) key is no key

@@ -173,17 +173,29 @@ def test_compiled_pixel_gain_agrees_with_the_oracle():
             assert gains[~robot.sees(chain, thetas)].tolist() == [0.0] * int((~robot.sees(chain, thetas)).sum())
 
 
-def test_pose_gain_agrees_with_the_oracle():
+@pytest.mark.parametrize("criterion", ["a_opt", "d_opt"])
+@pytest.mark.parametrize("coned", [False, True], ids=["open", "cone"])
+def test_pose_gain_agrees_with_the_oracle(criterion, coned):
+    """The pose criteria (numpy path): batch and single calls against the oracle, trace and log-det
+    kinds, and a cone camera zeroing what it cannot see."""
+    from bodyschema.camera import Camera
+
     robot = placed("baltazar", "pose")
+    camera = Camera([0.05, 0, 0.35], [0.3, 0, -0.6], 30.0) if coned else None
+    robot = robot.with_camera(camera)
     rng = np.random.default_rng(4)
     chain = robot.chain
     A = rng.standard_normal((chain.n_params, chain.n_params))
     P = A @ A.T * 1e-3
     R = np.diag(robot.sensor.sd(NOISE) ** 2)
-    prepared = criteria.get("a_opt").prepare(chain, P, R, robot, rng)
-    thetas = robot.sample(rng, 10)
-    oracle = [reference_gain(chain, P, R, prepared.G, t, None, robot.sensor) for t in thetas]
+    prepared = criteria.get(criterion).prepare(chain, P, R, robot, rng)
+    thetas = robot.sample(rng, 30)
+    oracle = [reference_gain(chain, P, R, prepared.G, t, camera, robot.sensor) for t in thetas]
     assert prepared.gains(thetas) == pytest.approx(oracle, rel=1e-9)
+    assert [prepared.gain(t) for t in thetas[:5]] == pytest.approx(oracle[:5], rel=1e-9)
+    if coned:
+        seen = camera.visible(chain.forward(thetas))
+        assert 0 < seen.sum() < len(thetas) and np.all(np.array(oracle)[~seen] == 0.0)
 
 
 def test_the_simulated_camera_sees_only_inside_its_image():
