@@ -161,3 +161,46 @@ def test_final_message_names_the_final_errors_and_the_files(tmp_path):
 def test_a_bad_camera_cone_is_a_config_error_naming_the_key(override, message):
     with pytest.raises(ConfigError, match=message):
         RunConfig.from_dictconfig(_compose("camera=baltazar_head", override))
+
+
+@pytest.mark.parametrize("mode", ["exact", "uniform"])
+def test_the_marker_orientations_initial_error_is_the_configured_turn(mode):
+    """sensor=pose: the learner starts from the true marker orientation turned by a rotation vector whose
+    components are exactly ±sd (init.mode=exact: a turn of √3 sd) or uniform in ±√3 sd (uniform)."""
+    import math
+
+    from bodyschema import kinematics
+    from bodyschema.runner import RunStreams, build_world
+
+    angles = []
+    for seed in range(40 if mode == "uniform" else 5):
+        cfg = RunConfig.from_dictconfig(_compose("sensor=pose", "robot=baltazar4", f"init.mode={mode}",
+                                                 "init.orientation_sd_deg=4", f"seed={seed}"))  # fmt: skip
+        world, learner = build_world(cfg, cfg.noise.model(), RunStreams.from_seed(seed))
+        turn = kinematics.matrix_to_rotvec(kinematics.rotvec_to_matrix(learner.chain.marker_rotation)
+                                           @ kinematics.rotvec_to_matrix(world.robot.chain.marker_rotation).T)  # fmt: skip
+        angles.append(np.degrees(np.abs(turn)))
+    angles = np.array(angles)
+    if mode == "exact":
+        np.testing.assert_allclose(angles, 4.0, rtol=1e-9)
+    else:
+        assert angles.max() <= 4.0 * math.sqrt(3) + 1e-9 and angles.max() > 0.9 * 4.0 * math.sqrt(3)
+        assert np.mean(angles**2) == pytest.approx(16.0, rel=0.25)  # variance sd² per component
+
+
+@pytest.mark.parametrize("group, option", [(g, o) for g, o in OPTIONS if g in ("init", "noise")])
+def test_every_key_of_the_group_can_be_set_on_any_of_its_options(group, option):
+    """`init.orientation_sd_deg=4` must work with init=sim as with init=nominal: each option's YAML holds
+    every field of the group's typed config (an absent key is a Hydra struct error, not a default)."""
+    import dataclasses
+
+    from bodyschema.config import InitConfig, NoiseConfig
+
+    schema = {"init": InitConfig, "noise": NoiseConfig}[group]
+    for field in dataclasses.fields(schema):
+        value = 0.5 if field.name in ("axis_sd", "point_sd_m", "orientation_sd_deg", "state_noise_var",
+                                      "measurement_var_m2", "sensor_var_m2") else None  # fmt: skip
+        if value is None:
+            continue
+        cfg = RunConfig.from_dictconfig(_compose(f"{group}={option}", f"{group}.{field.name}={value}"))
+        assert getattr(getattr(cfg, group), field.name) == value, field.name
