@@ -77,6 +77,9 @@ EQUIVALENT = [
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),
     ("bodyschema/selectors/direct.py", r"except \(nlopt\.ForcedStop, CosmicRayTestingException\)",
      "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
+    ("bodyschema/criteria/__init__.py", r"^ {16}for c in range\( 3\):$",
+     "_reduce's third column lands on the next block's first, which the next block (or the marker's) "
+     "then overwrites"),
     ("bodyschema/criteria/__init__.py", r"self\._buffers = \(np\.empty\( 4\)",
      "a scratch buffer one larger than needed: only its first 3 entries are used"),
     ("bodyschema/estimators/batch.py", r"% self\.refit_every <= 0:",

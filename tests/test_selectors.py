@@ -184,3 +184,22 @@ def test_bayesopt_refits_the_hyperparameters_every_refit_every_points(monkeypatc
     # 22 EI steps on 5, 6, …, 26 points; hyperparameters optimised at the 1st, 11th and 21st, warm-started between
     assert [n for n, _ in calls] == list(range(5, 27))
     assert [k for k, (_, optimise) in enumerate(calls) if optimise] == [0, 10, 20]
+
+
+def test_which_selectors_need_a_covariance_and_which_can_choose_recorded_rows():
+    """random: neither needs a covariance nor refuses rows; pool: needs one and chooses rows; direct and
+    bayesopt: need one and search the box only (the runner refuses them on recorded data)."""
+    flags = {cls.__name__: (cls.needs_covariance, cls.can_choose)
+             for cls in (RandomSelector, PoolSelector, DirectSelector, BayesOptSelector)}  # fmt: skip
+    assert flags == {"RandomSelector": (False, True), "PoolSelector": (True, True), "DirectSelector": (True, False),
+                     "BayesOptSelector": (True, False)}  # fmt: skip
+    from bodyschema.estimators.hersch import Hersch
+
+    robot = robots.load("baltazar4")
+    hersch = Hersch().start(robot.chain, np.ones(27), NOISE)
+    rows = robot.sample(np.random.default_rng(0), 7)
+    assert 0 <= RandomSelector().choose(hersch, robot, rows, np.random.default_rng(1)) < 7
+    with pytest.raises(ValueError, match="cannot choose among recorded rows"):
+        DirectSelector().choose(_estimator(robot), robot, rows, np.random.default_rng(1))
+    with pytest.raises(ValueError, match="needs an estimator with a covariance"):
+        PoolSelector().propose(hersch, robot, np.random.default_rng(1))
