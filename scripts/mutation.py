@@ -77,6 +77,10 @@ EQUIVALENT = [
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),
     ("bodyschema/selectors/direct.py", r"except \(nlopt\.ForcedStop, CosmicRayTestingException\)",
      "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
+    ("bodyschema/selectors/direct.py", r"seed = int\(rng\.integers\(",
+     "the bound of the randomised variants' seed draw: any bound gives a deterministic, stream-dependent seed"),
+    ("bodyschema/selectors/bayesopt.py", r"optimise=\(k % self\.refit_every <= 0\)",
+     "a remainder by a positive count is never negative: == 0 and <= 0 agree"),
     ("bodyschema/criteria/__init__.py", r"^ {16}for c in range\( 3\):$",
      "_reduce's third column lands on the next block's first, which the next block (or the marker's) "
      "then overwrites"),

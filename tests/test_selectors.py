@@ -15,7 +15,7 @@ from bodyschema.estimators.rls import RLS
 from bodyschema.observations import NoiseModel
 from bodyschema.runner import run
 from bodyschema.selectors.bayesopt import BayesOptSelector
-from bodyschema.selectors.direct import DirectSelector
+from bodyschema.selectors.direct import ALGORITHMS, DirectSelector
 from bodyschema.selectors.pool import PoolSelector
 from bodyschema.selectors.random import RandomSelector
 
@@ -28,7 +28,7 @@ def _estimator(robot, seed=0, angle=0.3, length=0.1):
     return RLS().start(prior, robots.prior_variance(robot.n_joints, angle, length, "uniform"), NOISE)
 
 
-@pytest.mark.parametrize("algorithm", ["GN_DIRECT_L", "GN_DIRECT", "GN_DIRECT_L_RAND"])
+@pytest.mark.parametrize("algorithm", ALGORITHMS)  # the ORIG variants overrun nlopt's maxeval: stopped by hand
 def test_direct_stays_in_limits_spends_exact_budget_and_is_deterministic(algorithm):
     robot = robots.load("baltazar")
     est = _estimator(robot)
@@ -203,3 +203,24 @@ def test_which_selectors_need_a_covariance_and_which_can_choose_recorded_rows():
         DirectSelector().choose(_estimator(robot), robot, rows, np.random.default_rng(1))
     with pytest.raises(ValueError, match="needs an estimator with a covariance"):
         PoolSelector().propose(hersch, robot, np.random.default_rng(1))
+
+
+def test_bayesopt_budget_rules_and_an_unseeable_region_counts_as_no_gain(monkeypatch):
+    """n_initial may equal max_evals (Latin hypercube only) but not exceed it; a candidate whose gain is not
+    finite counts as 0, so the choice falls where the gain is real."""
+    robot = robots.load("baltazar4")
+    est = _estimator(robot)
+    theta = BayesOptSelector(max_evals=8, n_initial=8).propose(est, robot, np.random.default_rng(0))
+    assert np.all((robot.lower <= theta) & (theta <= robot.upper))
+    with pytest.raises(ValueError, match=r"selector.n_initial \(9\) must not exceed selector.max_evals \(8\)"):
+        BayesOptSelector(max_evals=8, n_initial=9)
+    selector = BayesOptSelector(max_evals=14, n_initial=10, ei_max_evals=40)
+    real = selector.prepared(est, robot, np.random.default_rng(0))
+    middle = 0.5 * (robot.lower[0] + robot.upper[0])
+
+    class HalfNaN:
+        def gain(self, t):  # NaN over the upper half of joint 1's range, the real gain below
+            return float("nan") if t[0] > middle else real.gain(t)
+
+    monkeypatch.setattr(selector, "prepared", lambda *args: HalfNaN())
+    assert selector.propose(est, robot, np.random.default_rng(1))[0] <= middle
