@@ -14,6 +14,7 @@ from bodyschema.config import RunConfig
 from bodyschema.estimators.rls import RLS
 from bodyschema.observations import NoiseModel
 from bodyschema.runner import run
+from bodyschema.selectors import NoVisibleConfiguration
 from bodyschema.selectors.bayesopt import BayesOptSelector
 from bodyschema.selectors.direct import ALGORITHMS, DirectSelector
 from bodyschema.selectors.pool import PoolSelector
@@ -224,3 +225,31 @@ def test_bayesopt_budget_rules_and_an_unseeable_region_counts_as_no_gain(monkeyp
 
     monkeypatch.setattr(selector, "prepared", lambda *args: HalfNaN())
     assert selector.propose(est, robot, np.random.default_rng(1))[0] <= middle
+
+
+def test_pool_never_takes_an_invisible_or_failed_candidate_even_over_no_gain(monkeypatch):
+    """Every real gain 0 (nothing to learn) is still better than a candidate the camera cannot see or whose
+    gain is not finite; none visible at all is an error."""
+    robot = robots.load("baltazar4").with_camera(Camera([0.05, 0, 0.35], [0.3, 0, -0.6], 17.5))
+    est = _estimator(robot)
+    candidates = robot.sample(np.random.default_rng(0), 40)
+    visible = robot.sees(est.chain, candidates)
+    first_visible, first_hidden = int(np.flatnonzero(visible)[0]), int(np.flatnonzero(~visible)[0])
+    selector = PoolSelector()
+
+    def with_gains(gains):
+        monkeypatch.setattr(selector, "prepared", lambda *args: type("G", (), {"gains": lambda self, t: gains})())
+        return selector.choose(est, robot, candidates, np.random.default_rng(1))
+
+    hidden_best = np.zeros(40)
+    hidden_best[first_hidden] = 1.0
+    assert with_gains(hidden_best) == first_visible  # the largest gain, but unseen
+    failed = np.zeros(40)
+    failed[: first_visible + 1] = np.nan  # the first visible one failed: the next visible one, at gain 0
+    assert with_gains(failed) == int(np.flatnonzero(visible)[1])
+    open_robot = robots.load("baltazar4")
+    nan_first = np.r_[np.nan, np.zeros(39)]
+    monkeypatch.setattr(selector, "prepared", lambda *args: type("G", (), {"gains": lambda self, t: nan_first})())
+    assert selector.choose(est, open_robot, candidates, np.random.default_rng(1)) == 1
+    with pytest.raises(NoVisibleConfiguration, match="no candidate is visible"):
+        selector.choose(est, robot, candidates[~visible], np.random.default_rng(1))

@@ -27,13 +27,13 @@ class PoolSelector(ActiveSelector):
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """Index of the best of ``candidates`` (m, n); invisible candidates are never chosen."""
         gains = self.prepared(estimator, robot, rng).gains(candidates)
+        usable = np.isfinite(gains)  # a failed evaluation is never chosen, not even over no gain at all
         if robot.view_limited:
             visible = robot.sees(estimator.chain, candidates)
             if not visible.any():
                 raise NoVisibleConfiguration("pool selector: no candidate is visible to the camera")
-            gains = np.where(visible, gains, -np.inf)
-        gains = np.where(np.isfinite(gains), gains, -np.inf)
-        return int(np.argmax(gains))
+            usable &= visible
+        return int(np.argmax(np.where(usable, gains, -np.inf)))
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         candidates = robot.sample(rng, self.n_candidates)
