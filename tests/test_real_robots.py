@@ -3,6 +3,7 @@ the Learner API against the runner, bad data files, and diagnostics."""
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -52,6 +53,16 @@ def test_from_urdf_matches_pinocchio(relpath, base, tip, n):
     for theta in robot.sample(rng, 100):
         expected = _pinocchio_marker(path, base, tip, marker, robot.joint_names, theta)
         np.testing.assert_allclose(robot.chain.forward(theta), expected, rtol=0, atol=1e-9)
+    # limits as Pinocchio reads them; home is 0 where the limits allow it, else the nearer limit
+    model = pin.buildModelFromUrdf(str(path))
+    for j, name in enumerate(robot.joint_names):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 1:
+            assert (robot.lower[j], robot.upper[j]) == pytest.approx(
+                (model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]))
+    np.testing.assert_array_equal(robot.home, np.clip(0.0, robot.lower, robot.upper))
+    if relpath.startswith("panda"):
+        assert robot.home[3] == robot.upper[3] < 0  # panda_joint4 cannot reach 0: home at its upper limit
 
 
 def _urdf(tmp_path, joints_xml):
@@ -93,6 +104,10 @@ def test_urdf_export_round_trip_reproduces_the_learned_kinematics(tmp_path):
     truth = robots.load("arm12")
     learned = truth.with_chain(robots.perturb(truth.chain, rng, 0.5, 0.2))
     robots.to_urdf(learned, tmp_path / "learned.urdf")
+    # the export claims no effort or velocity limit it does not know: URDF's required attributes, zero
+    text = (tmp_path / "learned.urdf").read_text()
+    limits = re.findall(r'<limit effort="([^"]+)" lower="([^"]+)" upper="([^"]+)" velocity="([^"]+)"/>', text)
+    assert [(e, v) for e, _, _, v in limits] == [("0.0", "0.0")] * learned.n_joints
     back = robots.from_urdf(tmp_path / "learned.urdf", "base_link", "marker")
     thetas = learned.sample(rng, 200)
     np.testing.assert_allclose(back.chain.forward(thetas), learned.chain.forward(thetas), rtol=0, atol=1e-9)
