@@ -109,9 +109,6 @@ def test_bodyschema_dataset_writes_rows_of_the_robot_it_names(tmp_path, capsys):
     assert len(data) == 40 and 0.5e-3 < np.sqrt(np.mean(residual**2) / 3) < 1.5e-3 and residual.max() < 5e-3
     prior = robots.from_yaml(tmp_path / "prior.yaml").chain
     assert 1e-3 < np.abs(prior.params() - truth.chain.params()).max() < 0.2
-    with pytest.raises(SystemExit) as code:
-        main(["--robot", "baltazar", "--rows", "0", "--out", str(tmp_path / "x.csv")])
-    assert code.value.code == 2 and capsys.readouterr().err.strip() == "bodyschema-dataset: error: --rows must be >= 1, got 0"
 
 
 def test_a_recorded_world_judges_on_held_out_rows_and_reports_the_used_rows_residual():
@@ -137,3 +134,60 @@ def test_a_recorded_world_judges_on_held_out_rows_and_reports_the_used_rows_resi
     assert out["pred_err_m"] == pytest.approx(0.03, abs=1e-12)
     assert out["pred_median_m"] == pytest.approx(0.02, abs=1e-12) and out["pred_max_m"] == pytest.approx(0.06, abs=1e-12)
     np.testing.assert_array_equal(world.candidates(), theta[[2]])
+
+
+def test_the_held_out_split_is_disjoint_covering_sorted_and_seeded():
+    from bodyschema.datasets import Dataset
+
+    n = 50
+    data = Dataset(np.arange(n, dtype=float)[:, None], np.zeros((n, 3)), np.arange(n) + 2, "d.csv")
+    train, test = data.split(0.2, np.random.default_rng(3))
+    assert (len(train), len(test)) == (40, 10)
+    lines = np.r_[train.lines, test.lines]
+    assert sorted(lines) == list(range(2, n + 2)) and len(set(lines)) == n  # every row once
+    assert np.all(np.diff(train.lines) > 0) and np.all(np.diff(test.lines) > 0)  # file order kept
+    np.testing.assert_array_equal(train.theta[:, 0], train.lines - 2)  # rows travel with their lines
+    again = data.split(0.2, np.random.default_rng(3))[1]
+    np.testing.assert_array_equal(again.lines, test.lines)
+    assert not np.array_equal(data.split(0.2, np.random.default_rng(4))[1].lines, test.lines)
+    assert len(Dataset(data.theta[:3], data.y[:3], data.lines[:3], "d.csv").split(0.01, np.random.default_rng(0))[1]) == 1
+    for fraction in (0.0, 1.0):
+        with pytest.raises(ValueError, match=rf"world.test_fraction must be in \(0, 1\), got {fraction}"):
+            data.split(fraction, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="d.csv: 2 rows leave none for training at test_fraction 0.9"):
+        Dataset(data.theta[:2], data.y[:2], data.lines[:2], "d.csv").split(0.9, np.random.default_rng(0))
+
+
+def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tmp_path):
+    """--gravity-deflection-deg: the file holds the commanded θ, the marker is where the deflected θ puts it;
+    each joint sags by at most about the deflection asked for (torque scaled by its largest in 200 draws)."""
+    from bodyschema.datasets import deflected, write_dataset
+    from bodyschema.observations import NoiseModel
+
+    robot = robots.load("baltazar4")
+    sag = np.radians(0.5)
+    data = write_dataset(tmp_path / "d.csv", robot, NoiseModel(1e-16), 200, np.random.default_rng(0), sag)
+    sample = robot.sample(np.random.default_rng(0), 200)
+    scale = np.abs([gravity_torque(robot.chain, t) for t in sample]).max(axis=0)
+    reached = deflected(robot.chain, data.theta, sag, scale)
+    np.testing.assert_allclose(data.y, robot.chain.forward(reached), atol=1e-6)  # σ = 1e-8 m
+    offset = np.abs(reached - data.theta)
+    assert offset.max() <= 1.2 * sag and offset.max() > 0.5 * sag
+    assert np.linalg.norm(data.y - robot.chain.forward(data.theta), axis=1).mean() > 1e-3  # it does move
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--rows", "0"], "--rows must be >= 1, got 0"),
+    (["--build-error-deg", "-1"], "--build-error-deg and --build-error-m must be >= 0"),
+    (["--gravity-deflection-deg", "-0.5"], "--gravity-deflection-deg must be >= 0"),
+    (["--sensor", "stereo", "--robot", "baltazar4"], None),  # fine: stereo pixels are recorded
+])  # fmt: skip
+def test_bodyschema_dataset_refuses_bad_arguments_in_one_line(tmp_path, capsys, args, message):
+    argv = ["--robot", "baltazar", "--rows", "5", *args, "--out", str(tmp_path / "x.csv")]
+    if message is None:
+        main(argv)
+        assert list(pd.read_csv(tmp_path / "x.csv").columns)[-4:] == ["u1", "v1", "u2", "v2"]
+        return
+    with pytest.raises(SystemExit) as code:
+        main(argv)
+    assert code.value.code == 2 and capsys.readouterr().err.strip() == f"bodyschema-dataset: error: {message}"
