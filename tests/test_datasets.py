@@ -28,6 +28,14 @@ def _rows(n: int = 5) -> dict:
             "q1": np.linspace(0.1, 0.5, n), "q2": np.linspace(-0.5, -0.1, n)}  # fmt: skip
 
 
+def test_joint_angles_beyond_4_pi_are_refused_as_wrong_units(tmp_path):
+    rows = _rows(2)
+    np.testing.assert_allclose(read_dataset(_table(tmp_path / "ok.csv", dict(rows, q1=[12.5, -12.5])), 2).theta[:, 0],
+                               [12.5, -12.5])  # fmt: skip  # just inside 4π = 12.566
+    with pytest.raises(ValueError, match=r"line 3, column 'q1': value '-12.6' is out of range in rad \(\|q\| must be <= 4π\)"):
+        read_dataset(_table(tmp_path / "far.csv", dict(rows, q1=[0.0, -12.6])), 2)
+
+
 def test_joint_columns_are_q1_to_qn_in_number_order_wherever_they_stand(tmp_path):
     rows = _rows()
     # q2 before q1 and after the measurements: the chain order is the number, not the column order
@@ -174,6 +182,11 @@ def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tm
     offset = np.abs(reached - data.theta)
     assert offset.max() <= 1.2 * sag and offset.max() > 0.5 * sag
     assert np.linalg.norm(data.y - robot.chain.forward(data.theta), axis=1).mean() > 1e-3  # it does move
+    # and it sags: with gravity along −z a horizontal link about +y turns its tip down, and the arm's
+    # marker ends lower on average
+    link = Chain(np.array([[0.0, 1.0, 0.0]]), np.zeros((1, 3)), np.array([1.0, 0.0, 0.0]))
+    assert link.forward(deflected(link, np.zeros((1, 1)), 0.01, np.ones(1)))[0, 2] == pytest.approx(-np.sin(0.01))
+    assert np.mean(data.y[:, 2] - robot.chain.forward(data.theta)[:, 2]) < 0
 
 
 @pytest.mark.parametrize("args, message", [
@@ -181,12 +194,21 @@ def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tm
     (["--build-error-deg", "-1"], "--build-error-deg and --build-error-m must be >= 0"),
     (["--gravity-deflection-deg", "-0.5"], "--gravity-deflection-deg must be >= 0"),
     (["--sensor", "stereo", "--robot", "baltazar4"], None),  # fine: stereo pixels are recorded
+    (["--build-error-deg", "2", "--build-error-m", "0.01"], None),  # fine: an arm built off its drawing
 ])  # fmt: skip
 def test_bodyschema_dataset_refuses_bad_arguments_in_one_line(tmp_path, capsys, args, message):
     argv = ["--robot", "baltazar", "--rows", "5", *args, "--out", str(tmp_path / "x.csv")]
     if message is None:
-        main(argv)
-        assert list(pd.read_csv(tmp_path / "x.csv").columns)[-4:] == ["u1", "v1", "u2", "v2"]
+        main([*argv, "--truth-out", str(tmp_path / "truth.yaml")])
+        columns = list(pd.read_csv(tmp_path / "x.csv").columns)
+        drawn = robots.load("baltazar4" if "stereo" in args else "baltazar")
+        thetas = drawn.sample(np.random.default_rng(0), 50)
+        moved = np.linalg.norm(robots.from_yaml(tmp_path / "truth.yaml").chain.forward(thetas)
+                               - drawn.chain.forward(thetas), axis=1).max()  # fmt: skip
+        if "stereo" in args:
+            assert columns[-4:] == ["u1", "v1", "u2", "v2"] and moved < 1e-12
+        else:  # 2° and 1 cm per coordinate, over six joints: millimetres to centimetres at the hand
+            assert columns[-3:] == ["x", "y", "z"] and 2e-3 < moved < 0.1
         return
     with pytest.raises(SystemExit) as code:
         main(argv)

@@ -122,6 +122,17 @@ def test_a_diverging_learner_is_one_line_and_exit_3(tmp_path, args, name):
     assert metrics["step"].iloc[0] == 0 and metrics["pred_err_m"].notna().all()
 
 
+def test_a_finished_run_is_skipped_when_run_again_and_rerun_with_resume_false(tmp_path):
+    first = _cli(tmp_path, "steps=3", "eval_every=3", "n_heldout=10", "hydra.run.dir=out")
+    assert first.returncode == 0, first.stderr
+    written = (tmp_path / "out" / "metrics.csv").stat().st_mtime_ns
+    again = _cli(tmp_path, "steps=3", "eval_every=3", "n_heldout=10", "hydra.run.dir=out")
+    assert again.returncode == 0 and again.stdout.strip() == f"{tmp_path / 'out' / 'metrics.csv'} (complete, skipped)"
+    assert (tmp_path / "out" / "metrics.csv").stat().st_mtime_ns == written
+    forced = _cli(tmp_path, "steps=3", "eval_every=3", "n_heldout=10", "resume=false", "hydra.run.dir=out")
+    assert forced.returncode == 0 and "skipped" not in forced.stdout
+
+
 def test_a_run_is_complete_only_for_exactly_its_own_config(tmp_path):
     from bodyschema.runner import is_complete
 
