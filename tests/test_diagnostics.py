@@ -76,3 +76,19 @@ def test_too_few_measurements_are_rank_deficient_with_zero_indices():
     assert report["observability"] == {"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0}
     assert any("determine only 9 of the 27" in w for w in report["warnings"])
     assert all(j["axis_sd_deg"] is None for j in report["joints"])  # no covariance from a singular information
+
+
+def test_no_measurements_identify_nothing_and_the_prior_covariance_still_gives_deviations():
+    robot = robots.load("baltazar4")
+    report = diagnose(robot.chain, robot.joint_names, np.zeros((0, 4)), None, 1e-6)
+    assert report["rank"] == 0 and report["condition_number"] is None and report["n_measurements"] == 0
+    assert report["observability"] == {"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0}
+    assert "no measurements: nothing is identified beyond the prior" in report["warnings"]
+    assert all(j["axis_sd_deg"] is None and j["location_sd_m"] is None for j in report["joints"])
+    # with the learner's (here the prior's) covariance: its deviations, 0.01 rad → 0.573° per axis
+    P = np.diag(np.full(robot.chain.n_params, 0.01**2))
+    P[:3, :3] = -1e-30 * np.eye(3)  # round-off below zero in one block: a deviation of 0, not an error
+    joints = diagnose(robot.chain, robot.joint_names, np.zeros((0, 4)), P, 1e-6)["joints"]
+    assert joints[0]["axis_sd_deg"] == 0.0
+    assert [j["axis_sd_deg"] for j in joints[1:]] == pytest.approx([math.degrees(0.01)] * 3)
+    assert [j["location_sd_m"] for j in joints] == pytest.approx([0.01] * 4)
