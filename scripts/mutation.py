@@ -34,30 +34,25 @@ PYTHON = sys.executable
 
 #: module -> the tests that hold it (run with -x: the first failure kills the mutant)
 MODULES = {
-    "kinematics": ("bodyschema/kinematics.py", ["tests/test_kinematics.py", "tests/test_sensors.py"]),
-    "sensors": ("bodyschema/sensors.py", ["tests/test_sensors.py", "tests/test_datasets.py"]),
-    "metrics": ("bodyschema/metrics.py", ["tests/test_metrics.py", "tests/test_sensors.py"]),
-    "estimators": ("bodyschema/estimators/__init__.py", ["tests/test_estimators.py", "tests/test_rls.py",
-                                                         "tests/test_runner.py"]),
-    "rls": ("bodyschema/estimators/rls.py", ["tests/test_rls.py", "tests/test_estimators.py"]),
-    "robust": ("bodyschema/estimators/robust.py", ["tests/test_robust.py", "tests/test_sensors.py"]),
-    "ukf": ("bodyschema/estimators/ukf.py", ["tests/test_estimators.py", "tests/test_sensors.py"]),
-    "batch": ("bodyschema/estimators/batch.py", ["tests/test_estimators.py", "tests/test_sensors.py",
-                                                 "tests/test_robust.py"]),
-    "hersch": ("bodyschema/estimators/hersch.py", ["tests/test_estimators.py"]),
-    "sgd": ("bodyschema/estimators/sgd.py", ["tests/test_estimators.py", "tests/test_runner.py"]),
-    "criteria": ("bodyschema/criteria/__init__.py", ["tests/test_criteria.py", "tests/test_sensors.py"]),
-    "selectors": ("bodyschema/selectors/__init__.py", ["tests/test_selectors.py", "tests/test_sensors.py"]),
-    "direct": ("bodyschema/selectors/direct.py", ["tests/test_selectors.py"]),
-    "bayesopt": ("bodyschema/selectors/bayesopt.py", ["tests/test_selectors.py", "tests/test_surrogate.py"]),
-    "pool": ("bodyschema/selectors/pool.py", ["tests/test_selectors.py", "tests/test_real_robots.py"]),
-    "runner": ("bodyschema/runner.py", ["tests/test_runner.py", "tests/test_usability.py",
-                                        "tests/test_reliability.py"]),
-    "urdf": ("bodyschema/urdf.py", ["tests/test_real_robots.py", "tests/test_robots.py"]),
-    "datasets": ("bodyschema/datasets.py", ["tests/test_datasets.py", "tests/test_real_robots.py",
-                                            "tests/test_sensors.py"]),
-    "diagnostics": ("bodyschema/diagnostics.py", ["tests/test_diagnostics.py", "tests/test_sensors.py",
-                                                  "tests/test_real_robots.py"]),
+    "kinematics": ("bodyschema/kinematics.py", ["test_kinematics", "test_sensors"]),
+    "sensors": ("bodyschema/sensors.py", ["test_sensors", "test_datasets"]),
+    "metrics": ("bodyschema/metrics.py", ["test_metrics", "test_sensors"]),
+    "estimators": ("bodyschema/estimators/__init__.py", ["test_estimators", "test_rls", "test_sensors", "test_runner"]),
+    "rls": ("bodyschema/estimators/rls.py", ["test_components", "test_rls", "test_estimators"]),
+    "robust": ("bodyschema/estimators/robust.py", ["test_components", "test_robust", "test_sensors"]),
+    "ukf": ("bodyschema/estimators/ukf.py", ["test_components", "test_estimators", "test_sensors"]),
+    "batch": ("bodyschema/estimators/batch.py", ["test_components", "test_estimators", "test_sensors", "test_robust"]),
+    "hersch": ("bodyschema/estimators/hersch.py", ["test_components", "test_estimators"]),
+    "sgd": ("bodyschema/estimators/sgd.py", ["test_components", "test_estimators", "test_runner"]),
+    "criteria": ("bodyschema/criteria/__init__.py", ["test_criteria", "test_sensors"]),
+    "selectors": ("bodyschema/selectors/__init__.py", ["test_selectors", "test_sensors"]),
+    "direct": ("bodyschema/selectors/direct.py", ["test_components", "test_selectors"]),
+    "bayesopt": ("bodyschema/selectors/bayesopt.py", ["test_components", "test_selectors", "test_surrogate"]),
+    "pool": ("bodyschema/selectors/pool.py", ["test_components", "test_selectors", "test_real_robots"]),
+    "runner": ("bodyschema/runner.py", ["test_runner", "test_usability", "test_reliability"]),
+    "urdf": ("bodyschema/urdf.py", ["test_real_robots", "test_robots"]),
+    "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_real_robots", "test_sensors"]),
+    "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
@@ -108,7 +103,8 @@ def copy_tree(tree: Path) -> None:
 
 
 def test_command(tests: list[str]) -> str:
-    return f"{PYTHON} -m pytest -x -q -p no:cacheprovider {' '.join(tests)}"
+    """pytest on ``tests`` (file stems under tests/), stopping at the first failure."""
+    return f"{PYTHON} -m pytest -x -q -p no:cacheprovider {' '.join(f'tests/{t}.py' for t in tests)}"
 
 
 def run_module(name: str, per_module: int, timeout_s: float, seed: int) -> dict:

@@ -215,29 +215,3 @@ def test_every_key_of_the_group_can_be_set_on_any_of_its_options(group, option):
             continue
         cfg = RunConfig.from_dictconfig(_compose(f"{group}={option}", f"{group}.{field.name}={value}"))
         assert getattr(getattr(cfg, group), field.name) == value, field.name
-
-
-@pytest.mark.parametrize("group, option", [(g, o) for g, o in OPTIONS if g in ("estimator", "selector")])
-def test_a_components_defaults_are_its_config_files(group, option):
-    """The Learner builds components from their class defaults, the runner from conf/: the two must agree,
-    so that the API and the command line learn the same way (a changed default in either is caught)."""
-    import importlib
-    import inspect
-
-    from omegaconf import OmegaConf
-
-    doc = OmegaConf.to_container(OmegaConf.load(CONF / group / f"{option}.yaml"), resolve=False)
-    module, _, name = doc.pop("_target_").rpartition(".")
-    parameters = inspect.signature(getattr(importlib.import_module(module), name)).parameters
-    doc.pop("name")
-    checked = 0
-    for key, value in doc.items():
-        if isinstance(value, str) and value.startswith("${"):
-            continue  # interpolated from the run (the seed)
-        default = parameters[key].default
-        if key == "criterion_params":  # every key null: the criterion's own defaults, as with None
-            assert default is None and all(v is None for v in value.values()), key
-        else:
-            assert (list(default) if isinstance(default, tuple) else default) == value, key
-        checked += 1
-    assert checked == len([k for k, v in doc.items() if not (isinstance(v, str) and v.startswith("${"))])
