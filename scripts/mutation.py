@@ -62,9 +62,16 @@ EQUIVALENT = [
     ("bodyschema/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
      "a narrower or wider view of the (n, 6) row-major rows: the compiled kernel (no bounds check) reads w[2] "
      "from the same memory"),
-    ("bodyschema/sensors.py", r"z\[i, 2 \* k : 2 \* k \+ [13]\], A\[i, 2 \* k : 2 \* k \+ 2\]",
-     "a shorter or longer view of the same row: the compiled kernel (no bounds check) writes both pixels to "
-     "the same memory"),
+    ("bodyschema/sensors.py", r"_project_one\(cams\[k\], points\[i\], z\[i, 2 \* k : [^\]]+\], A\[i, 2 \* k : [^\]]+\]\)",
+     "a shorter or longer view starting at the same place: the compiled kernel (no bounds check) writes "
+     "both pixels and their Jacobian rows to the same memory"),
+    ("bodyschema/sensors.py", r"def look_at\(position_m, target_m, up=",
+     "up is a direction: the camera frame uses the normalised cross product (a longer up only makes the "
+     "straight-up check stricter)"),
+    ("bodyschema/sensors.py", r"^ {20}continue$",
+     "Gauss-Newton after convergence: the further steps are below 1e-12 m"),
+    ("bodyschema/metrics.py", r"return None if last >= steps\.size - 1",
+     "an index is never beyond the last: == and >= agree"),
     ("bodyschema/metrics.py", r"if above\.size <= 0:", "an array's size is never negative: == 0 and <= 0 agree"),
     ("bodyschema/estimators/hersch.py", r"if norm_[la] != 0:", "a norm is never negative: > 0 and != 0 agree"),
     ("bodyschema/diagnostics.py", r"if s_min != 0 else 0\.0", "a singular value is never negative: > 0 and != 0 agree"),

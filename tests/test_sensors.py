@@ -553,3 +553,16 @@ def test_poses_near_a_half_turn_are_compared_as_rotations_not_vectors(learner):
     assert 5 <= flips <= 25  # the measurements do flip
     R_true = kinematics.rotvec_to_matrix(truth.marker_rotation)
     assert metrics.orientation_error_deg(R_true, kinematics.rotvec_to_matrix(est.chain.marker_rotation)) < 0.5
+
+
+def test_the_simulated_point_is_the_marker_plus_the_simulated_noise():
+    """σ from noise.sensor_var_m2 (the simulated sensor), not from what the learner assumes."""
+    from bodyschema.sensors import POINT
+
+    robot = robots.load("baltazar4")
+    noise = NoiseModel(1e-4, 0.0, sensor_var_m2=4e-6)
+    thetas = robot.sample(np.random.default_rng(0), 5)
+    rng, draws = np.random.default_rng(3), np.random.default_rng(3).standard_normal((5, 3))
+    for theta, draw in zip(thetas, draws):
+        np.testing.assert_allclose(POINT.simulate(robot.chain, theta, rng, noise), robot.chain.forward(theta) + 2e-3 * draw,
+                                   rtol=0, atol=1e-15)  # fmt: skip
