@@ -286,6 +286,24 @@ def test_ukf_defaults_are_the_documented_spread():
     assert (est.alpha, est.beta, est.kappa) == (1e-3, 2.0, 0.0)
 
 
+def test_ukf_in_the_observable_subspace_spreads_over_its_4n_plus_3_directions():
+    """sigma_space=observable: 2 (4n + 3) + 1 sigma points, λ = α²(r + κ) − r with r = 19 on baltazar4, and it
+    learns; a spread with k + λ <= 0 (κ < −k) is refused."""
+    robot = robots.load("baltazar4")
+    est, world, rng = _start(UKF(sigma_space="observable"), robot, 2, 10.0, 0.03, NoiseModel(1e-6, 1e-10))
+    assert est.lam_ == pytest.approx(1e-6 * 19 - 19, rel=0, abs=1e-12) and len(est.wm_) == 2 * 19 + 1
+    T = robot.sample(rng, 100)
+    before = _errors(robot, est, T, robot.chain.forward(T))
+    for _ in range(60):
+        theta = robot.sample(rng)
+        est.update(theta, world.observe(theta))
+    assert _errors(robot, est, T, robot.chain.forward(T)) < 0.1 * before
+    with pytest.raises(ValueError, match="k \\+ lambda must be > 0"):
+        UKF(kappa=-30.0).start(robot.chain, np.full(27, 1e-4), NoiseModel(1e-4))
+    with pytest.raises(ValueError, match="sigma_space must be 'full' or 'observable', got 'half'"):
+        UKF(sigma_space="half")
+
+
 def test_ukf_update_in_a_subspace_equals_the_plain_update_when_h_lives_there():
     """A linear h of the first k coordinates and a block-diagonal P: the sigma points in span(U) (k of
     them, with k's weights) give exactly the plain update, which for a linear h is the Kalman update."""

@@ -152,7 +152,7 @@ def test_noise_free_data_recover_the_true_robot():
     # measured: 2.7e-9° and 9e-12 m (the re-solves are exact on exact data); R falls to its 1 µm floor
     assert metrics.relative_orientation_error_deg(truth.chain, est.chain) < 1e-6
     assert metrics.location_error_m(truth.chain, est.chain) < 1e-9
-    assert est.measurement_var_m2 == pytest.approx(1e-12)
+    assert est.measurement_var_m2 == pytest.approx(1e-12, rel=1e-9, abs=0)  # approx's default abs is 1e-12
 
 
 @pytest.mark.parametrize("sigma_m", [0.003, 0.03])

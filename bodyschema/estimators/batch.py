@@ -76,7 +76,7 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior
     res = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], method="lm", xtol=tol, ftol=tol,
                         gtol=tol, max_nfev=max_nfev)  # fmt: skip
     m, d = len(ys), np.shape(ys)[1]
-    scale = sigma_m if np.ndim(sigma_m) == 0 else float(np.ravel(sigma_m)[0])
+    scale = float(np.ravel(sigma_m)[0])  # the first coordinate's σ, whether one number or one per coordinate
     residual_ss = float(np.sum((res.fun[: d * m] * scale) ** 2))
     # Predictions depend only on each axis's direction, and LM is free to shrink an axis, where the
     # Jacobian's 1/‖w‖ swamps the prior rows in floating point: normalise the axes, then take the
