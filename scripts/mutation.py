@@ -93,6 +93,9 @@ EQUIVALENT = [
      "the bound of the randomised variants' seed draw: any bound gives a deterministic, stream-dependent seed"),
     ("bodyschema/selectors/bayesopt.py", r"optimise=\(k % self\.refit_every <= 0\)",
      "a remainder by a positive count is never negative: == 0 and <= 0 agree"),
+    ("bodyschema/criteria/__init__.py", r"sensor\.linear and  chain\.oriented\)",
+     "a 3-D point sensor never meets an oriented chain (check_sensor refuses the pair); the numpy path would "
+     "give the same gains"),
     ("bodyschema/criteria/__init__.py", r"^ {16}for c in range\( 3\):$",
      "_reduce's third column lands on the next block's first, which the next block (or the marker's) "
      "then overwrites"),

@@ -171,6 +171,18 @@ def test_compiled_pixel_gain_agrees_with_the_oracle():
             assert np.abs(gains - oracle).max() < 1e-9 * max(1.0, np.abs(oracle).max()), (preset, name)
             assert (gains == 0).any() or robot.sees(chain, thetas).all()
             assert gains[~robot.sees(chain, thetas)].tolist() == [0.0] * int((~robot.sees(chain, thetas)).sum())
+    # through the API a cone can sit on top of the cameras (the runner refuses that pair): its unseen
+    # configurations are worth 0 too, single calls as batches
+    from bodyschema.camera import Camera
+
+    # (the chain lives in camera 1's frame: a cone at its centre, along its view)
+    robot = placed("baltazar4", "baltazar_stereo").with_camera(Camera([0, 0, 0], [0, 0, 1], 15.0))
+    prepared = criteria.get("a_opt").prepare(robot.chain, P[:27, :27], np.eye(4), robot, rng)
+    thetas = robot.sample(rng, 40)
+    coned = robot.camera.visible(robot.chain.forward(thetas))
+    assert 0 < coned.sum() < 40
+    single = np.array([prepared.gain(t) for t in thetas])
+    assert np.all(single[~coned] == 0.0) and np.allclose(prepared.gains(thetas), single, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("criterion", ["a_opt", "d_opt"])
