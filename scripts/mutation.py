@@ -93,6 +93,12 @@ EQUIVALENT = [
      "the bound of the randomised variants' seed draw: any bound gives a deterministic, stream-dependent seed"),
     ("bodyschema/selectors/bayesopt.py", r"optimise=\(k % self\.refit_every <= 0\)",
      "a remainder by a positive count is never negative: == 0 and <= 0 agree"),
+    ("bodyschema/selectors/__init__.py", r"repeat = streak != 0 and",
+     "an unseen streak is never negative: > 0 and != 0 agree"),
+    ("bodyschema/selectors/direct.py", r'if best\["evals"\] == max_evals:',
+     "the count rises by one per call: it reaches max_evals before it could pass it"),
+    ("bodyschema/selectors/bayesopt.py", r'self\.ei_max_evals, "GN_DIRECT_L", -?[0-9]+,',
+     "GN_DIRECT_L draws no random numbers: the seed is not used"),
     ("bodyschema/criteria/__init__.py", r"sensor\.linear and  chain\.oriented\)",
      "a 3-D point sensor never meets an oriented chain (check_sensor refuses the pair); the numpy path would "
      "give the same gains"),

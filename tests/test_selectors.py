@@ -224,7 +224,13 @@ def test_bayesopt_budget_rules_and_an_unseeable_region_counts_as_no_gain(monkeyp
             return float("nan") if t[0] > middle else real.gain(t)
 
     monkeypatch.setattr(selector, "prepared", lambda *args: HalfNaN())
+    seen = []
+    fit = selector.gp_.fit
+    monkeypatch.setattr(selector.gp_, "fit", lambda X, y, optimise: seen.append((X.copy(), y.copy())) or fit(X, y, optimise))
     assert selector.propose(est, robot, np.random.default_rng(1))[0] <= middle
+    X, y = seen[-1]
+    unseeable = robot.lower[0] + X[:, 0] * (robot.upper[0] - robot.lower[0]) > middle
+    assert unseeable.any() and np.all(y[unseeable] == 0.0) and np.all(y[~unseeable] > 0)  # the surrogate sees 0
 
 
 def test_pool_never_takes_an_invisible_or_failed_candidate_even_over_no_gain(monkeypatch):

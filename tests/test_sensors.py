@@ -356,7 +356,9 @@ def test_a_lost_estimate_explores_the_whole_box():
     direct = DirectSelector(max_evals=60)
     proposals = [direct.propose(good, robot, np.random.default_rng(2)) for _ in range(5)]
     # streaks 0, 1, 2, 3, 4: the second repeats the first (replaced), the 4th and 5th are uniform
-    assert direct.n_lost_ == 2 and direct.n_fallbacks_ >= 1 and robot.sees(robot.chain, proposals[0])
+    assert direct.n_lost_ == 2 and direct.n_fallbacks_ == 1 and robot.sees(robot.chain, proposals[0])
+    assert not np.array_equal(proposals[1], proposals[0])  # the first repeat is already replaced
+    np.testing.assert_array_equal(proposals[2], proposals[0])  # then DIRECT's answer again (not a repeat of #2)
     good.update(proposals[0], robot.sensor.predict(robot.chain, proposals[0]))  # seen: the streak ends
     direct.propose(good, robot, np.random.default_rng(2))
     assert direct.unseen_streak_ == 0
