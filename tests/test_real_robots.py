@@ -97,6 +97,12 @@ def test_from_urdf_errors_name_the_joint_or_link(tmp_path):
         robots.from_urdf(_urdf(tmp_path, good), "tip", "base")
     with pytest.raises(ValueError, match="cannot read URDF file"):
         robots.from_urdf(tmp_path / "nope.urdf", "base", "tip")
+    (tmp_path / "broken.urdf").write_text("<robot name='toy'><link name='base'>")
+    with pytest.raises(ValueError, match=r"broken.urdf: not valid XML \("):
+        robots.from_urdf(tmp_path / "broken.urdf", "base", "tip")
+    for marker in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [0.0, float("nan"), 0.0]):
+        with pytest.raises(ValueError, match="marker must be 3 finite numbers in the 'tip' frame"):
+            robots.from_urdf(_urdf(tmp_path, good), "base", "tip", marker)
 
 
 def test_urdf_export_round_trip_reproduces_the_learned_kinematics(tmp_path):
