@@ -175,6 +175,10 @@ def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tm
     robot = robots.load("baltazar4")
     sag = np.radians(0.5)
     data = write_dataset(tmp_path / "d.csv", robot, NoiseModel(1e-16), 200, np.random.default_rng(0), sag)
+    back = read_dataset(tmp_path / "d.csv", 4)  # what was returned is what the file holds, line for line
+    np.testing.assert_array_equal(back.lines, data.lines)
+    np.testing.assert_array_equal(back.theta, data.theta)
+    np.testing.assert_array_equal(back.y, data.y)
     sample = robot.sample(np.random.default_rng(0), 200)
     scale = np.abs([gravity_torque(robot.chain, t) for t in sample]).max(axis=0)
     reached = deflected(robot.chain, data.theta, sag, scale)

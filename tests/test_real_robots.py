@@ -83,7 +83,8 @@ def test_from_urdf_errors_name_the_joint_or_link(tmp_path):
         <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"""
     robot = robots.from_urdf(_urdf(tmp_path, good), "base", "tip")
     assert robot.joint_names == ("j1", "j3")  # the fixed joint is folded in
-    np.testing.assert_allclose(robot.lower, [-math.pi, -1]) and np.testing.assert_allclose(robot.upper, [math.pi, 1])
+    np.testing.assert_allclose(robot.lower, [-math.pi, -1])
+    np.testing.assert_allclose(robot.upper, [math.pi, 1])
     np.testing.assert_allclose(robot.chain.axes[1], [0, 1, 0], atol=1e-5)  # x rotated by the fixed joint's yaw
     np.testing.assert_allclose(robot.chain.points[1], [0.3, 0, 0])
     prismatic = good.replace('name="j3" type="revolute"', 'name="j3" type="prismatic"')
