@@ -67,7 +67,6 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
     if thetas.shape[0] == 0:
         out.update(rank=0, condition_number=None, observability={"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0})
         warnings.append("no measurements: nothing is identified beyond the prior")
-        J = np.zeros((0, U.shape[1]))
     else:
         J = _stacked_jacobian(chain, thetas, sensor) @ U
         sv = np.linalg.svd(J, compute_uv=False)
@@ -83,9 +82,10 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
                             "(rank-deficient Jacobian): more varied configurations are needed")  # fmt: skip
     if covariance is not None:
         P = np.asarray(covariance)
+    elif out["rank"] == U.shape[1]:  # the data's Fisher information determines every observable parameter
+        P = U @ np.linalg.pinv(J.T @ J / measurement_var_m2) @ U.T
     else:
-        info = J.T @ J / measurement_var_m2
-        P = U @ np.linalg.pinv(info) @ U.T if J.size and out.get("rank") == U.shape[1] else None
+        P = None
     joints = []
     for i, name in enumerate(joint_names):
         entry = {"joint": name, "axis_sd_deg": None, "location_sd_m": None}

@@ -74,6 +74,8 @@ EQUIVALENT = [
      "an index is never beyond the last: == and >= agree"),
     ("bodyschema/metrics.py", r"if above\.size <= 0:", "an array's size is never negative: == 0 and <= 0 agree"),
     ("bodyschema/estimators/hersch.py", r"if norm_[la] != 0:", "a norm is never negative: > 0 and != 0 agree"),
+    ("bodyschema/diagnostics.py", r"POINT_SD_WARN_M \* (1001\.0|999\.0):\.0f",
+     "50 mm written as 50.05 or 49.95 mm: the message rounds it to 50 either way"),
     ("bodyschema/diagnostics.py", r"if s_min != 0 else 0\.0", "a singular value is never negative: > 0 and != 0 agree"),
     ("bodyschema/estimators/robust.py", r"m > max\(self\.checkpoints_, default=0\)",
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),

@@ -64,6 +64,9 @@ def test_deviations_above_the_bounds_are_warned_joint_by_joint():
     noisy = diagnose(robot.chain, robot.joint_names, thetas, None, 1e-6 * (1.01 * POINT_SD_WARN_M / min(sds)) ** 2)
     located = [w for w in noisy["warnings"] if "axis location poorly identified" in w]
     assert len(located) == robot.n_joints and all(f"'{name}'" in w for name, w in zip(robot.joint_names, located))
+    sd = noisy["joints"][0]["location_sd_m"]
+    assert located[0] == (f"joint '{robot.joint_names[0]}': axis location poorly identified (posterior sd "
+                          f"{sd * 1e3:.0f} mm > 50 mm)")  # fmt: skip
     calm = diagnose(robot.chain, robot.joint_names, thetas, None, 1e-6 * (0.99 * POINT_SD_WARN_M / max(sds)) ** 2)
     assert not any("axis location" in w for w in calm["warnings"])
 
