@@ -81,6 +81,8 @@ EQUIVALENT = [
      "m equal to the last checkpoint is re-solved by the checkpoint branch before this one is reached"),
     ("bodyschema/selectors/direct.py", r"except \(nlopt\.ForcedStop, CosmicRayTestingException\)",
      "nlopt raises RoundoffLimited only when round-off stops DIRECT; no test can provoke it"),
+    ("bodyschema/runner.py", r'if str\(HydraConfig\.get\(\)\.mode\) (>|>=) "RunMode\.MULTIRUN":',
+     "Hydra's mode is RUN or MULTIRUN, and 'RunMode.RUN' sorts after 'RunMode.MULTIRUN': != and > agree"),
     ("bodyschema/runner.py", r'if __name__ (<=|<) "__main__":',
      "imported, the module's name 'bodyschema.runner' sorts after '__main__'; run, the two are equal"),
     ("bodyschema/estimators/ukf.py", r'if self\.sigma_space >= "observable"',

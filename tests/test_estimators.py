@@ -210,6 +210,8 @@ def test_every_estimator_runs_through_the_runner(tmp_path, estimator):
     covariance_free = estimator in ("hersch", "sgd")
     assert (m["trace_p"] == "").all() == covariance_free
     assert (m["measurement_var_m2"] == "").all() == covariance_free  # the filters and batch report R
+    if not covariance_free:  # the R they assume: noise=sim's σ_R² = 1e-4 (only the robust learner adapts it)
+        assert m["measurement_var_m2"].astype(float).tolist() == [1e-4] * 3
 
 
 # --- the shared filter machinery, value by value (each test named after the bug it catches) ------------
