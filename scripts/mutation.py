@@ -49,7 +49,7 @@ MODULES = {
     "direct": ("bodyschema/selectors/direct.py", ["test_components", "test_selectors"]),
     "bayesopt": ("bodyschema/selectors/bayesopt.py", ["test_components", "test_selectors", "test_surrogate"]),
     "pool": ("bodyschema/selectors/pool.py", ["test_components", "test_selectors", "test_real_robots"]),
-    "runner": ("bodyschema/runner.py", ["test_runner", "test_usability", "test_reliability"]),
+    "runner": ("bodyschema/runner.py", ["test_runner", "test_estimators", "test_usability", "test_reliability"]),
     "urdf": ("bodyschema/urdf.py", ["test_real_robots", "test_robots"]),
     "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_real_robots", "test_sensors"]),
     "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots"]),
