@@ -54,6 +54,16 @@ def _errors(robot, est, T, Y):
     return metrics.prediction_error_m(est.chain, T, Y).mean()
 
 
+def _learned_fraction(est, world, robot, rng, n):
+    """The held-out prediction error after ``n`` random observations, as a fraction of the error before."""
+    T = robot.sample(rng, 100)
+    before = _errors(robot, est, T, robot.chain.forward(T))
+    for _ in range(n):
+        theta = robot.sample(rng)
+        est.update(theta, world.observe(theta))
+    return _errors(robot, est, T, robot.chain.forward(T)) / before
+
+
 def test_hersch_converges_but_needs_more_observations_than_rls():
     robot = robots.load("baltazar")
     noise = NoiseModel(1e-10, 0.0)
@@ -91,12 +101,7 @@ def test_hersch_converges_but_needs_more_observations_than_rls():
 def test_sgd_learns_and_renormalises_axes():
     robot = robots.load("baltazar4")
     est, world, rng = _start(SGD(learning_rate=0.5), robot, 0, 10.0, 0.05, NoiseModel(1e-6))
-    T = robot.sample(rng, 100)
-    before = _errors(robot, est, T, robot.chain.forward(T))
-    for _ in range(300):
-        theta = robot.sample(rng)
-        est.update(theta, world.observe(theta))
-    assert _errors(robot, est, T, robot.chain.forward(T)) < 0.5 * before
+    assert _learned_fraction(est, world, robot, rng, 300) < 0.5
     np.testing.assert_allclose(np.linalg.norm(est.chain.axes, axis=1), 1.0)
     with pytest.raises(ValueError, match="learning_rate"):
         SGD(learning_rate=0)
@@ -294,12 +299,7 @@ def test_ukf_in_the_observable_subspace_spreads_over_its_4n_plus_3_directions():
     robot = robots.load("baltazar4")
     est, world, rng = _start(UKF(sigma_space="observable"), robot, 2, 10.0, 0.03, NoiseModel(1e-6, 1e-10))
     assert est.lam_ == pytest.approx(1e-6 * 19 - 19, rel=0, abs=1e-12) and len(est.wm_) == 2 * 19 + 1
-    T = robot.sample(rng, 100)
-    before = _errors(robot, est, T, robot.chain.forward(T))
-    for _ in range(60):
-        theta = robot.sample(rng)
-        est.update(theta, world.observe(theta))
-    assert _errors(robot, est, T, robot.chain.forward(T)) < 0.1 * before
+    assert _learned_fraction(est, world, robot, rng, 60) < 0.1
     with pytest.raises(ValueError, match="k \\+ lambda must be > 0"):
         UKF(kappa=-30.0).start(robot.chain, np.full(27, 1e-4), NoiseModel(1e-4))
     with pytest.raises(ValueError, match="sigma_space must be 'full' or 'observable', got 'half'"):

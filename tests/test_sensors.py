@@ -29,6 +29,12 @@ def placed(robot_name: str, preset: str, **overrides):
     return robot.with_sensor(cfg.build(robot.chain, robot))
 
 
+def _perturbed(robot, rng, angle_deg: float, length_m: float):
+    """The robot's chain with an initial error, its marker orientation (if any) turned by 0.05 rad per axis."""
+    prior = robots.perturb(robot.chain, rng, math.radians(angle_deg), length_m)
+    return prior.with_marker_rotation(robot.chain.marker_rotation + 0.05) if robot.chain.oriented else prior
+
+
 def test_projection_matches_a_hand_computed_distorted_pinhole():
     # p = (0.1, -0.05, 0.5): x = 0.2, y = -0.1, r² = 0.05; k1 = 0.1, k2 = 0.01, p1 = 0.001, p2 = -0.002, k3 = 0
     cam = Pinhole(500.0, 510.0, 320.0, 240.0, 640, 480, (0.1, 0.01, 0.001, -0.002, 0.0))
@@ -113,9 +119,7 @@ def test_noise_free_measurements_recover_the_robot(preset):
     """Batch MAP from a 5°/2 cm prior on 60 noise-free measurements recovers baltazar to round-off."""
     robot = placed("baltazar", preset)
     rng = np.random.default_rng(1)
-    prior = robots.perturb(robot.chain, rng, math.radians(5), 0.02)
-    if robot.chain.oriented:
-        prior = prior.with_marker_rotation(robot.chain.marker_rotation + 0.05)
+    prior = _perturbed(robot, rng, 5.0, 0.02)
     thetas = robot.sample(rng, 60)
     thetas = thetas[robot.sees(robot.chain, thetas)]
     ys = robot.sensor.predict(robot.chain, thetas)
@@ -404,9 +408,7 @@ def test_the_ukf_learns_from_every_sensor(preset):
 
     robot = placed("baltazar4", preset)
     rng = np.random.default_rng(21)
-    prior = robots.perturb(robot.chain, rng, math.radians(10), 0.03)
-    if robot.chain.oriented:
-        prior = prior.with_marker_rotation(robot.chain.marker_rotation + 0.05)
+    prior = _perturbed(robot, rng, 10.0, 0.03)
     var = np.r_[robots.prior_variance(4, math.radians(10), 0.03, "uniform"), [0.01] * (3 * robot.chain.oriented)]
     est = UKF().start(prior, var, NoiseModel(1e-4, 1e-8), robot.sensor)
     noise_rng = np.random.default_rng(22)
