@@ -15,6 +15,11 @@ defaults:
   - override hydra/help: bodyschema   # bodyschema-run --help: groups, keys, usage
   - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster
 
+init:            # keys every init option takes (init=sim, real, doubled, nominal set the rest)
+  axis_sd: null             # override the prior standard deviation of each axis component
+  point_sd_m: null          # override the prior standard deviation of each point coordinate (m)
+  orientation_sd_deg: 10.0  # the marker orientation's initial error and prior sd (sensor=pose), degrees
+
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
 steps: 200       # observations to learn from
 eval_every: 10   # evaluate metrics every this many steps (step 0 and the last are always evaluated)
