@@ -28,7 +28,7 @@ $(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
 
 ## run: the smoke sweep (every selector, 2 seeds, seconds) on all cores, collected; prints the CSV paths
 run: $(VENV)/.installed-run
-	$(BIN)/bodyschema-run -m experiment=smoke hydra.sweep.dir=outputs/smoke resume=false > outputs-smoke.log 2>&1 \
+	$(BIN)/bodyschema-run -m experiment=smoke hydra.sweep.dir=outputs/smoke resume=false overwrite=true > outputs-smoke.log 2>&1 \
 	  || { cat outputs-smoke.log; exit 1; }
 	@rm -f outputs-smoke.log
 	$(BIN)/bodyschema-collect outputs/smoke --out outputs/smoke-collected

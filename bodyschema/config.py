@@ -20,7 +20,9 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from bodyschema import robots, sensors
+from bodyschema.alignment import ALIGN_MODES
 from bodyschema.camera import Camera
+from bodyschema.datasets import UNITS
 from bodyschema.observations import NoiseModel
 
 __all__ = [
@@ -30,7 +32,7 @@ __all__ = [
 
 
 #: Keys that control how a run is carried out, not what it computes: left out of the config digest.
-RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:")
+RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:", "strict:", "checkpoint_every:", "overwrite:")
 
 
 #: Launchers that come with an optional extra of the package:
@@ -294,6 +296,14 @@ class WorldConfig:
     path: str | None = None
     test_fraction: float = 0.2
     skip_bad_rows: bool = False
+    align: Any = "auto"  # recorded positions: auto | true | false (the tracker frame, docs/howto.md)
+    units: str = "m"  # the unit of recorded positions: m or mm
+
+    @property
+    def align_mode(self) -> str:
+        """``align`` as one of alignment.ALIGN_MODES (the command line's true/false arrive as booleans)."""
+        return {True: "true", False: "false"}.get(self.align, self.align) if isinstance(self.align, bool) \
+            else str(self.align)
 
 
 @dataclass
@@ -325,6 +335,9 @@ class RunConfig:
     resume: bool = True  # run control, not part of the experiment: excluded from config_digest
     progress: bool = True
     progress_every_s: float = 10.0  # off a terminal, a progress line every this many seconds
+    strict: bool = False  # a finished run with warnings exits with code 4
+    checkpoint_every: int = 50  # steps between checkpoints of the run's state (resume continues from the last)
+    overwrite: bool = False  # replace a finished run of another config in the same folder
 
     def config_digest(self) -> str:
         """SHA-256 of everything that determines the results (not resume/progress)."""
@@ -338,7 +351,7 @@ class RunConfig:
                 raise ConfigError("steps=all means every row of a recorded data set; it needs world=dataset")
         elif isinstance(self.steps, bool) or not isinstance(self.steps, int):
             raise ConfigError(f"steps must be a positive integer or 'all', got {self.steps!r}")
-        for key in ("steps", "eval_every", "n_heldout"):
+        for key in ("steps", "eval_every", "n_heldout", "checkpoint_every"):
             value = getattr(self, key)
             if value != "all" and value <= 0:
                 raise ConfigError(f"{key} must be a positive integer, got {value}")
@@ -370,6 +383,10 @@ class RunConfig:
                 raise ConfigError("world.path must name a data CSV when world=dataset")
             if not 0.0 < self.world.test_fraction < 1.0:
                 raise ConfigError(f"world.test_fraction must be in (0, 1), got {self.world.test_fraction}")
+        if self.world.align_mode not in ALIGN_MODES:
+            raise ConfigError(f"world.align must be one of {', '.join(ALIGN_MODES)}, got {self.world.align!r}")
+        if self.world.units not in UNITS:
+            raise ConfigError(f"world.units must be one of {', '.join(UNITS)}, got {self.world.units!r}")
         self.noise.model()  # validates the variances
         self.camera.build()
         if self.camera.enabled and self.sensor.kind in ("pixel", "stereo"):

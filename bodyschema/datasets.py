@@ -32,13 +32,19 @@ MAX_ABS_POSITION_M = 100.0
 MAX_ABS_PIXEL = 1e5
 
 
-def _column_rule(column: str) -> tuple[float, str]:
+#: world.units: the unit of a recorded data set's position columns, and its factor to metres
+UNITS = {"m": 1.0, "mm": 1e-3}
+
+
+def _column_rule(column: str, units: str = "m") -> tuple[float, str]:
     """(largest |value|, what the unit is) of a measurement column."""
     if column.startswith(("u", "v")):
         return MAX_ABS_PIXEL, "px (|u|,|v| must be <= 1e5)"
     if column.startswith("q"):
         return 1.0 + QUATERNION_TOLERANCE, "(a unit quaternion's components are within ±1)"
-    return MAX_ABS_POSITION_M, "m (|x|,|y|,|z| must be <= 100 m)"
+    if units == "mm":
+        return MAX_ABS_POSITION_M, "mm (|x|,|y|,|z| must be <= 100 m)"
+    return MAX_ABS_POSITION_M, "m (|x|,|y|,|z| must be <= 100 m; did you mean millimetres? set world.units=mm)"
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,12 +92,16 @@ def _check_field_counts(path: Path, n_fields: int) -> None:
 
 
 def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
-                 joint_names: list[str] | tuple[str, ...] | None = None, sensor: Sensor = POINT) -> Dataset:  # fmt: skip
+                 joint_names: list[str] | tuple[str, ...] | None = None, sensor: Sensor = POINT,
+                 units: str = "m") -> Dataset:  # fmt: skip
     """Read and validate a recorded data set for a robot of ``n_joints`` joints measured by ``sensor``.
 
     The joint columns are ``q1 … qn`` or, if those are absent, the robot's ``joint_names``
-    (in any column order; the chain order is the names' order).
+    (in any column order; the chain order is the names' order). ``units`` (``m`` or ``mm``) is the
+    unit of the sensor's position columns; they are returned in metres.
     """
+    if units not in UNITS:
+        raise ValueError(f"world.units must be one of {', '.join(UNITS)}, got {units!r}")
     measured = list(sensor.columns)
     path = Path(path)
     try:
@@ -125,8 +135,10 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     first_problem = None
     for column in expected + measured:
         numbers = pd.to_numeric(table[column].str.strip(), errors="coerce").to_numpy(dtype=float)
+        if column in sensor.position_columns:
+            numbers = numbers * UNITS[units]
         is_joint = column not in measured
-        limit, unit = (MAX_ABS_ANGLE_RAD, "rad (|q| must be <= 4π)") if is_joint else _column_rule(column)
+        limit, unit = (MAX_ABS_ANGLE_RAD, "rad (|q| must be <= 4π)") if is_joint else _column_rule(column, units)
         problem = ~np.isfinite(numbers) | (np.abs(numbers) > limit)
         if problem.any() and first_problem is None:
             row = int(np.flatnonzero(problem)[0])

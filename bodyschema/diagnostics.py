@@ -23,10 +23,15 @@ from bodyschema.criteria import normal_plane_basis, observable_basis
 from bodyschema.kinematics import Chain
 from bodyschema.sensors import POINT, Sensor
 
-__all__ = ["diagnose", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M"]
+__all__ = ["diagnose", "batch_comparison", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M", "MARKER_ON_AXIS_M",
+           "FAR_WORSE_RATIO"]
 
 AXIS_SD_WARN_DEG = 5.0
 POINT_SD_WARN_M = 0.05
+#: a marker closer than this to the last joint's axis hardly moves when that joint turns
+MARKER_ON_AXIS_M = 0.005
+#: an estimate whose RMS whitened training residual is more than this × a batch fit's is far worse
+FAR_WORSE_RATIO = 1.5
 
 
 def _normal_plane_sd(block: np.ndarray, basis: np.ndarray) -> float:
@@ -64,6 +69,15 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
         out["unobservable"] = ["global scale"]
         warnings.append(f"sensor '{sensor.name}' cannot identify the global scale (rank {identifiable} of "
                         f"{U.shape[1]}): one camera sees directions only; set sensor.known_distance_m")  # fmt: skip
+    if not sensor.oriented:  # a pose sees the last joint turn the marker frame, wherever the marker sits
+        w = chain.axes[-1] / np.linalg.norm(chain.axes[-1])
+        arm = chain.marker - chain.points[-1]
+        off_axis = float(np.linalg.norm(arm - w * (arm @ w)))
+        out["marker_off_last_axis_m"] = off_axis
+        if off_axis < MARKER_ON_AXIS_M:
+            warnings.append(f"the marker is {off_axis * 1e3:.1f} mm from the axis of the last joint "
+                            f"'{joint_names[-1]}': turning that joint hardly moves it, so its axis cannot be "
+                            "learned; move the marker off the axis (robot.marker)")  # fmt: skip
     if thetas.shape[0] == 0:
         out.update(rank=0, condition_number=None, observability={"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0})
         warnings.append("no measurements: nothing is identified beyond the prior")
@@ -78,8 +92,8 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
         o1 = float(np.exp(np.mean(np.log(sv[: U.shape[1]]))) / math.sqrt(thetas.shape[0])) if s_min > 0 else 0.0
         out["observability"] = {"O1": o1, "O2": s_min / s_max, "O3": s_min, "O4": s_min**2 / s_max}
         if rank < identifiable:
-            warnings.append(f"the data determine only {rank} of the {U.shape[1]} observable parameters "
-                            "(rank-deficient Jacobian): more varied configurations are needed")  # fmt: skip
+            warnings.append(f"the data determine {rank} of {identifiable} parameters (rank-deficient "
+                            "Jacobian): collect more, and more varied, configurations")  # fmt: skip
     if covariance is not None:
         P = np.asarray(covariance)
     elif out["rank"] == U.shape[1]:  # the data's Fisher information determines every observable parameter
@@ -94,11 +108,47 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
             entry["location_sd_m"] = _normal_plane_sd(P[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6], basis[i])
             if entry["axis_sd_deg"] > AXIS_SD_WARN_DEG:
                 warnings.append(f"joint '{name}': axis not identifiable from the data collected "
-                                f"(posterior sd {entry['axis_sd_deg']:.1f} deg > {AXIS_SD_WARN_DEG} deg)")  # fmt: skip
+                                f"(posterior sd {entry['axis_sd_deg']:.1f} deg > {AXIS_SD_WARN_DEG} deg); collect "
+                                "configurations that turn this joint with the marker away from its axis")  # fmt: skip
             if entry["location_sd_m"] > POINT_SD_WARN_M:
                 warnings.append(f"joint '{name}': axis location poorly identified "
-                                f"(posterior sd {entry['location_sd_m'] * 1e3:.0f} mm > {POINT_SD_WARN_M * 1e3:.0f} mm)")  # fmt: skip
+                                f"(posterior sd {entry['location_sd_m'] * 1e3:.0f} mm > {POINT_SD_WARN_M * 1e3:.0f} mm); "
+                                "collect configurations that turn this joint through a wider range")  # fmt: skip
         joints.append(entry)
     out["joints"] = joints
     out["warnings"] = warnings
     return out
+
+
+def _whitened_rms(chain: Chain, thetas: np.ndarray, ys: np.ndarray, sensor: Sensor, sigma: np.ndarray) -> float:
+    predicted = sensor.predict(chain, thetas)
+    residual = ys - predicted if sensor.linear else sensor.residual(ys, predicted)
+    return float(np.sqrt(np.mean((residual / sigma) ** 2)))
+
+
+def batch_comparison(chain: Chain, prior: Chain, prior_var: np.ndarray, thetas: np.ndarray, ys: np.ndarray,
+                     sensor: Sensor, sigma: np.ndarray, max_nfev: int = 100) -> dict | None:  # fmt: skip
+    """How the estimate ``chain`` fits the rows it learned from, against a batch MAP fit of the same rows.
+
+    The batch fit (Levenberg–Marquardt, :func:`~bodyschema.estimators.batch.map_fit`, whitened by the
+    configured ``sigma`` (d,)) starts from ``chain`` and from ``prior`` (with ``prior_var`` (p,)) and keeps
+    the lower cost, as ``estimator=batch`` would. Returns the RMS whitened residual of each and their ratio
+    (``far_worse`` above :data:`FAR_WORSE_RATIO`), or None with too few rows (d m < 2 × the identifiable
+    rank: a fit of that few rows follows the noise).
+    """
+    from bodyschema.estimators.batch import map_fit
+
+    thetas, ys = np.asarray(thetas, dtype=float), np.asarray(ys, dtype=float)
+    if ys.size < 2 * sensor.observable_rank(chain.n_joints):
+        return None
+    prior_sd = np.sqrt(np.asarray(prior_var, dtype=float))
+    fits = [map_fit(x0, thetas, ys, sigma, prior.params(), prior_sd, max_nfev, covariance=False, sensor=sensor)
+            for x0 in (chain.params(), prior.params())]  # fmt: skip
+    best = min(fits, key=lambda f: f.cost)
+    from bodyschema.kinematics import chain_from_params
+
+    online = _whitened_rms(chain, thetas, ys, sensor, sigma)
+    batch = _whitened_rms(chain_from_params(best.x), thetas, ys, sensor, sigma)
+    ratio = online / max(batch, 1e-300)
+    return {"n_rows": int(len(ys)), "estimate_rms_whitened": online, "batch_rms_whitened": batch, "ratio": ratio,
+            "far_worse": bool(ratio > FAR_WORSE_RATIO)}  # fmt: skip

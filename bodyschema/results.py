@@ -43,11 +43,21 @@ def format_value(value) -> str:
 class CsvLog:
     """Append-only CSV table with a fixed column list."""
 
-    def __init__(self, path: str | Path, columns: Iterable[str]):
+    def __init__(self, path: str | Path, columns: Iterable[str], resume_at: int | None = None):
+        """A new table with its header, or (``resume_at``, bytes) the existing one cut to that length and
+        continued: the rows of an interrupted run up to its checkpoint."""
         self.path = Path(path)
         self.columns = tuple(columns)
-        self._file = open(self.path, "w", newline="")
-        self._write_line(self.columns)
+        if resume_at is None:
+            self._file = open(self.path, "w", newline="")
+            self._write_line(self.columns)
+        else:
+            os.truncate(self.path, resume_at)
+            self._file = open(self.path, "a", newline="")
+
+    def tell(self) -> int:
+        """Bytes written so far (the whole file)."""
+        return self._file.tell()
 
     def _write_line(self, values) -> None:
         self._file.write(",".join(format_value(v) for v in values) + "\n")

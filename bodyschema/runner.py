@@ -9,9 +9,10 @@ from __future__ import annotations
 import json
 import math
 import os
+import pickle
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import hydra
@@ -21,8 +22,8 @@ from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
 from bodyschema import datasets, diagnostics, kinematics, metrics, robots, urdf
+from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
-from bodyschema.criteria import observable_basis
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
 from bodyschema.progress import RunProgress
@@ -130,15 +131,87 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
     prior = prior.with_sensor(cfg.sensor.build(None, prior))
-    prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
-    _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
     data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names,
-                                 prior.sensor)  # fmt: skip
+                                 prior.sensor, cfg.world.units)  # fmt: skip
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
     if cfg.steps != "all" and cfg.steps > len(train):
         raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
                           f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
-    return DatasetWorld(train, heldout, prior.sensor), prior
+    alignment = None
+    if prior.sensor.position_columns:  # the tracker's frame, before learning (docs/howto.md)
+        positions = train.y[:, :3]
+        check_units(prior.chain.forward(train.theta), positions, str(cfg.world.path), cfg.world.units)
+        if len(train) >= MIN_ALIGN_ROWS:
+            alignment = align_prior(prior.chain, train.theta, positions, cfg.world.align_mode)
+            if alignment.applied:
+                prior = prior.with_chain(alignment.apply(prior.chain))
+            print(f"bodyschema-run: {alignment.describe()}", file=sys.stderr)
+    prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
+    _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
+    world = DatasetWorld(train, heldout, prior.sensor)
+    world.alignment = alignment
+    return world, prior
+
+
+@dataclass
+class RunState:
+    """Everything a run carries from one step to the next: pickled into ``checkpoint.pkl`` every
+    ``checkpoint_every`` steps, with the byte length of each CSV log at that moment, so that a
+    resumed run continues exactly (the same bytes as an uninterrupted one)."""
+
+    world: object
+    learner_robot: robots.Robot
+    estimator: Estimator
+    selector: Selector
+    streams: RunStreams
+    prior_var: np.ndarray
+    n_steps: int
+    step: int = 0
+    history: list = field(default_factory=list)
+    observed: list = field(default_factory=list)
+    observed_y: list = field(default_factory=list)
+    n_hidden: int = 0  # proposals the camera did not see: steps without an observation
+    comparison: dict = field(default_factory=dict)
+    log_sizes: dict = field(default_factory=dict)
+
+
+#: a run's checkpoint, removed when it completes
+CHECKPOINT = "checkpoint.pkl"
+
+
+def _fresh_state(cfg: RunConfig, noise) -> RunState:
+    streams = RunStreams.from_seed(cfg.seed)
+    world, learner_robot = build_world(cfg, noise, streams)
+    estimator: Estimator = build_component(cfg.estimator, "estimator")
+    selector: Selector = build_component(cfg.selector, "selector")
+    _check_pair(estimator, selector, cfg, world)
+    prior_var = cfg.init.prior_variance_for(learner_robot.chain)
+    estimator.start(learner_robot.chain, prior_var, noise, learner_robot.sensor)
+    n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once
+    return RunState(world, learner_robot, estimator, selector, streams, prior_var, n_steps)
+
+
+def _load_checkpoint(cfg: RunConfig, out_dir: Path) -> RunState | None:
+    """The checkpoint of this very config in ``out_dir`` whose logs are all there, else None."""
+    try:
+        with open(out_dir / CHECKPOINT, "rb") as handle:
+            digest, state = pickle.load(handle)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, TypeError, ValueError):
+        return None
+    if digest != cfg.config_digest():
+        return None
+    for name, size in state.log_sizes.items():
+        if not (out_dir / name).is_file() or (out_dir / name).stat().st_size < size:
+            return None
+    return state
+
+
+def _save_checkpoint(cfg: RunConfig, out_dir: Path, state: RunState, logs: dict) -> None:
+    state.log_sizes = {name: log.tell() for name, log in logs.items()}
+    tmp = out_dir / f".{CHECKPOINT}.tmp"
+    with open(tmp, "wb") as handle:
+        pickle.dump((cfg.config_digest(), state), handle, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, out_dir / CHECKPOINT)
 
 
 def run(cfg: RunConfig, out_dir: str | Path) -> Path:
@@ -151,23 +224,21 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     reproducible like metrics.csv), ``diagnostics.json`` (identifiability of the data
     used) and, last, the completion marker ``complete.json`` (the config digest) that
     lets a resumed sweep skip it. Returns the path of ``metrics.csv``.
+
+    Every ``checkpoint_every`` steps the run's state goes to ``checkpoint.pkl``; with ``resume``
+    an interrupted run of the same config continues from there, with the same results.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / COMPLETE_MARKER).unlink(missing_ok=True)  # a rerun is incomplete until it finishes
     noise = cfg.noise.model()
-    streams = RunStreams.from_seed(cfg.seed)
-    world, learner_robot = build_world(cfg, noise, streams)
-    estimator: Estimator = build_component(cfg.estimator, "estimator")
-    selector: Selector = build_component(cfg.selector, "selector")
-    _check_pair(estimator, selector, cfg, world)
+    state = _load_checkpoint(cfg, out_dir) if cfg.resume else None
+    resumed = state is not None
+    if state is None:
+        state = _fresh_state(cfg, noise)
+    world, learner_robot, estimator, selector = state.world, state.learner_robot, state.estimator, state.selector
+    streams, n_steps = state.streams, state.n_steps
     sensor = learner_robot.sensor
-    estimator.start(learner_robot.chain, cfg.init.prior_variance_for(learner_robot.chain), noise, sensor)
-    if sensor.observable_rank(learner_robot.n_joints) < observable_basis(learner_robot.chain).shape[1]:
-        print(f"bodyschema-run: warning: sensor '{sensor.name}' cannot identify the global scale (one camera sees "
-              "directions only); set sensor.known_distance_m with sensor.known_theta_a/known_theta_b "
-              "(docs/sensors.md)", file=sys.stderr)  # fmt: skip
-    n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once
 
     labels = {
         "robot": learner_robot.name,
@@ -179,13 +250,14 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     metrics_path = out_dir / "metrics.csv"
     progress = RunProgress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
                            n_steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
-    history: list[dict] = []
-    observed: list[np.ndarray] = []
+    history = state.history
+    sizes = state.log_sizes if resumed else {}
     with (
-        CsvLog(metrics_path, METRIC_COLUMNS + world.metric_columns) as metric_log,
-        CsvLog(out_dir / "joints.csv", JOINT_COLUMNS) as joint_log,
-        CsvLog(out_dir / "timing.csv", TIMING_COLUMNS) as timing_log,
+        CsvLog(metrics_path, METRIC_COLUMNS + world.metric_columns, sizes.get("metrics.csv")) as metric_log,
+        CsvLog(out_dir / "joints.csv", JOINT_COLUMNS, sizes.get("joints.csv")) as joint_log,
+        CsvLog(out_dir / "timing.csv", TIMING_COLUMNS, sizes.get("timing.csv")) as timing_log,
     ):
+        logs = {"metrics.csv": metric_log, "joints.csv": joint_log, "timing.csv": timing_log}
 
         def evaluate(step: int) -> None:
             est = estimator.chain
@@ -196,7 +268,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             if bad:  # never write NaN metrics silently
                 raise NumericalError(f"metric {', '.join(bad)} is not finite at step {step}")
             row.update(n_repairs=estimator.n_repairs_, n_rejected=estimator.n_rejected_,
-                       n_resolves=getattr(estimator, "n_resolves_", None),
+                       n_resolves=estimator.report()[0].get("resolves", {}).get("count"),
                        measurement_var_m2=float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else None)
             metric_log.append(row)
             history.append(row)
@@ -214,8 +286,9 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
                 })  # fmt: skip
             write_atomic(out_dir / "model.yaml", robots.to_yaml_text(learner_robot.with_chain(est)))
 
-        evaluate(0)
-        for step in range(1, n_steps + 1):
+        if not resumed:
+            evaluate(0)
+        for step in range(state.step + 1, n_steps + 1):
             t0 = time.perf_counter()
             if world.finite:
                 k = selector.choose(estimator, learner_robot, world.candidates(), streams.selector)
@@ -227,23 +300,37 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
                 y = world.observe(theta)
             if y is not None:  # out of the camera's view: the step passes without an observation
                 estimator.update(theta, y)
-                observed.append(theta)
+                state.observed.append(theta)
+                state.observed_y.append(y)
+            else:
+                state.n_hidden += 1
             t2 = time.perf_counter()
             timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
+            if step == n_steps:  # before the last evaluation, so that a recovery shows in it
+                state.comparison = _check_against_batch(estimator, learner_robot.chain, state.prior_var,
+                                                        state.observed, state.observed_y, sensor, noise)  # fmt: skip
             if step % cfg.eval_every == 0 or step == n_steps:
                 evaluate(step)
+            state.step = step
+            if step % cfg.checkpoint_every == 0 and step < n_steps:
+                _save_checkpoint(cfg, out_dir, state, logs)
+    observed, n_hidden, comparison, prior_var = state.observed, state.n_hidden, state.comparison, state.prior_var
     progress.close()
     final = learner_robot.with_chain(estimator.chain)
-    write_atomic(out_dir / "model.urdf", urdf.to_urdf_text(final))
+    write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, getattr(world, "alignment", None)))
     var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                   estimator.covariance, var_m2, sensor)  # fmt: skip
+    alignment = getattr(world, "alignment", None)
+    report["frame_alignment"] = None if alignment is None else alignment.to_dict()
     report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
                        "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),
                        "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip
-    if hasattr(estimator, "n_resolves_"):
-        report["resolves"] = {"count": estimator.n_resolves_, "last_at_observation": estimator.last_resolve_obs_,
-                              "inconsistency_alarms": estimator.n_inconsistent_}  # fmt: skip
+    own, own_warnings = estimator.report()
+    report.update(own)
+    report["batch_comparison"] = comparison or None
+    report["proposals_not_visible"] = n_hidden
+    report["warnings"] += own_warnings + _run_warnings(cfg, comparison, n_hidden, n_steps)
     write_atomic(out_dir / "diagnostics.json", json.dumps(report, indent=2) + "\n")
     summary = summarise(history, cfg, n_steps)
     summary["n_observed"] = len(observed)
@@ -251,7 +338,68 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
         log.append(summary)
     os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
     write_atomic(out_dir / COMPLETE_MARKER, json.dumps({"config_sha256": cfg.config_digest()}) + "\n")
+    (out_dir / CHECKPOINT).unlink(missing_ok=True)
+    for warning in report["warnings"]:  # what diagnostics.json knows, where the user looks
+        print(f"bodyschema-run: warning: {warning}", file=sys.stderr)
     return metrics_path
+
+
+def _model_urdf(cfg: RunConfig, final: robots.Robot, alignment) -> str:
+    """model.urdf: the user's own URDF with the learned joints written in place (robot=urdf), else a
+    URDF of the learned chain. The chain is in the measurement frame: the sensor's (camera 1), then
+    the tracker's found by the alignment; in place it goes back to the base link's frame."""
+    if cfg.robot.name != "urdf":
+        return urdf.to_urdf_text(final)
+    measurement_from_base = np.eye(4)
+    if cfg.sensor.frame is not None:
+        measurement_from_base[:3, :3], measurement_from_base[:3, 3] = cfg.sensor.frame
+    if alignment is not None and alignment.applied:
+        aligned = np.eye(4)
+        aligned[:3, :3], aligned[:3, 3] = alignment.rotation, alignment.translation
+        measurement_from_base = aligned @ measurement_from_base
+    moved = not np.array_equal(measurement_from_base, np.eye(4))
+    return urdf.calibrated_urdf_text(cfg.robot.path, cfg.robot.base_link, cfg.robot.tip_link, final.chain,
+                                     np.linalg.inv(measurement_from_base) if moved else None)  # fmt: skip
+
+
+def _check_against_batch(estimator: Estimator, prior: kinematics.Chain, prior_var: np.ndarray, thetas: list,
+                         ys: list, sensor, noise) -> dict:  # fmt: skip
+    """diagnostics.batch_comparison of the estimate on the rows it used; an estimator that
+    :attr:`~bodyschema.estimators.Estimator.recovers` and is far worse re-solves, and is compared again."""
+    if not thetas:
+        return {}
+    thetas, ys, sigma = np.array(thetas), np.array(ys), sensor.sd(noise)
+    first = diagnostics.batch_comparison(estimator.chain, prior, prior_var, thetas, ys, sensor, sigma)
+    if first is None:
+        return {}
+    first["recovered"] = False
+    if first["far_worse"] and estimator.recovers:
+        estimator.recover()
+        again = diagnostics.batch_comparison(estimator.chain, prior, prior_var, thetas, ys, sensor, sigma)
+        first.update(recovered=True, ratio_before_recovery=first["ratio"], ratio=again["ratio"],
+                     estimate_rms_whitened=again["estimate_rms_whitened"], far_worse=again["far_worse"])  # fmt: skip
+    return first
+
+
+def _run_warnings(cfg: RunConfig, comparison: dict, n_hidden: int, n_steps: int) -> list[str]:
+    """What the run itself noticed: the estimate against a batch fit, hidden proposals, a default marker."""
+    warnings = []
+    if comparison.get("recovered"):
+        warnings.append(f"the learner's fit of its {comparison['n_rows']} observations was "
+                        f"{comparison['ratio_before_recovery']:.3g}x worse (RMS residual) than a batch fit of the "
+                        f"same rows; it re-solved, and is now {comparison['ratio']:.3g}x")  # fmt: skip
+    if comparison.get("far_worse"):
+        warnings.append(f"the estimate fits its {comparison['n_rows']} observations {comparison['ratio']:.3g}x "
+                        "worse (RMS residual) than a batch fit of the same rows: it is in a wrong solution; "
+                        f"try estimator=robust or estimator=batch")  # fmt: skip
+    if n_hidden:
+        warnings.append(f"{n_hidden} of {n_steps} proposals not visible: the model predicted the marker in view "
+                        "and the camera did not see it (those steps passed without an observation)")  # fmt: skip
+    if cfg.robot.name == "urdf" and not any(cfg.robot.marker):
+        warnings.append(f"robot.marker is left at its default [0, 0, 0], the origin of robot.tip_link "
+                        f"'{cfg.robot.tip_link}': set robot.marker to where the marker sits in that link's "
+                        "frame (metres)")  # fmt: skip
+    return warnings
 
 
 def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -> dict:
@@ -291,6 +439,14 @@ def main(cfg: DictConfig) -> None:
         if run_cfg.resume and is_complete(run_cfg, out_dir):
             print(f"{out_dir / 'metrics.csv'} (complete, skipped)")
             return
+        if (out_dir / COMPLETE_MARKER).is_file() and not run_cfg.overwrite and not is_complete(run_cfg, out_dir):
+            raise ConfigError(f"{_display_path(out_dir)} holds a finished run of another configuration; choose "
+                              "another folder (hydra.run.dir=, or hydra.sweep.dir= for a sweep) or set "
+                              "overwrite=true")  # fmt: skip
+        if str(HydraConfig.get().mode) == "RunMode.MULTIRUN" and os.getpid() != _CLI_PID:
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # a sweep worker: the sweep's own process stops it
         # One BLAS thread: parallel jobs share the cores, and the matrices here are small.
         # A diverging learner overflows before the run's own checks stop it (exit code 3); numpy's
         # warnings would bury that one line.
@@ -306,6 +462,12 @@ def main(cfg: DictConfig) -> None:
     print(shown)
     if str(HydraConfig.get().mode) != "RunMode.MULTIRUN":
         print(final_message(path.parent, shown), file=sys.stderr)
+    if run_cfg.strict:
+        warnings = json.loads((path.parent / "diagnostics.json").read_text())["warnings"]
+        if warnings:
+            print(f"bodyschema-run: error: strict=true: the run has {len(warnings)} warning(s) (above, and in "
+                  f"{_display_path(path.parent / 'diagnostics.json')})", file=sys.stderr)  # fmt: skip
+            sys.exit(4)
 
 
 def _display_path(path: Path) -> Path:
@@ -336,8 +498,72 @@ def final_message(out_dir: Path, metrics_shown: Path) -> str:
 _NOT_OVERRIDES = ("-sc", "--shell-completion", "-h", "--help", "-hh", "--hydra-help")
 
 
+#: the process that runs ``bodyschema-run`` itself (a sweep's workers are others)
+_CLI_PID = os.getpid()
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised in the main thread like Ctrl-C's KeyboardInterrupt (not an Exception: Hydra
+    must not report it as a failed job)."""
+
+
+def _terminated(signum, frame) -> None:
+    raise Terminated()
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (Linux /proc; elsewhere none are found)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.append(child)
+            todo.append(child)
+    return found
+
+
+def _reap(pids: list[int]) -> list[int]:
+    """The processes of ``pids`` still there, after reaping those that are our own finished children."""
+    for pid in pids:
+        try:
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:  # not our child, or already reaped
+            pass
+    return [pid for pid in pids if Path(f"/proc/{pid}").exists()]
+
+
+def stop_workers(grace_s: float = 1.0) -> None:
+    """Terminate every process this one started (a sweep's workers and their helpers): SIGTERM, then
+    SIGKILL for any still there after ``grace_s`` seconds (multiprocessing's resource trackers ignore
+    SIGTERM), each reaped so that none is left behind, not even as a zombie."""
+    import signal
+
+    pids = _descendants(os.getpid())
+    for sig, wait_s in ((signal.SIGTERM, grace_s), (signal.SIGKILL, grace_s)):
+        for pid in pids:
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+        deadline = time.monotonic() + wait_s
+        while (pids := _reap(pids)) and time.monotonic() < deadline:
+            time.sleep(0.02)
+
+
 def cli() -> None:
-    """The ``bodyschema-run`` console script: check the config group choices, then run Hydra."""
+    """The ``bodyschema-run`` console script: check the config group choices, then run Hydra.
+
+    Ctrl-C (SIGINT) or SIGTERM stops the run or sweep with one line, stops every worker, and exits with
+    130 or 143; what was written stays, and the same command resumes (finished jobs are skipped, an
+    interrupted run continues from its last checkpoint)."""
+    import signal
+
     try:
         if not any(arg in _NOT_OVERRIDES for arg in sys.argv[1:]):
             check_group_choices(sys.argv[1:])
@@ -346,7 +572,20 @@ def cli() -> None:
             raise
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    main()
+    except KeyboardInterrupt:
+        print("bodyschema-run: interrupted", file=sys.stderr)
+        sys.exit(130)
+    signal.signal(signal.SIGTERM, _terminated)
+    try:
+        main()
+    except (KeyboardInterrupt, Terminated) as exc:
+        code = 143 if isinstance(exc, Terminated) else 130
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not interrupt the clean-up
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        stop_workers()
+        print("bodyschema-run: interrupted; rerun the same command to resume", file=sys.stderr)
+        sys.stderr.flush()
+        os._exit(code)  # not sys.exit: joblib's atexit handlers would wait for the workers just stopped
 
 
 if __name__ == "__main__":

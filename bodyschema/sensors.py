@@ -188,6 +188,9 @@ class Sensor(ABC):
     known_distance: KnownDistance | None = None
     #: whether some configurations are out of its view (a camera's image)
     view_limited: bool = False
+    #: the recorded columns that are the marker's position in the measurement frame (metres; scaled by
+    #: world.units, and what aligns the prior to the tracker's frame); none for pixels
+    position_columns: tuple[str, ...] = ()
 
     @abstractmethod
     def measure(self, chain: Chain, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -260,6 +263,7 @@ class PointSensor(Sensor):
     """The marker's 3-D position in the measurement frame, metres, isotropic noise."""
 
     name = "point"
+    position_columns = ("x", "y", "z")
 
     def measure(self, chain, theta):
         return forward_and_jacobian(chain, theta)
@@ -449,6 +453,7 @@ class PoseSensor(Sensor):
     name = "pose"
     dim = 6
     columns = ("x", "y", "z", "qw", "qx", "qy", "qz")
+    position_columns = ("x", "y", "z")
     oriented = True
     linear = False
 

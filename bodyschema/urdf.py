@@ -24,10 +24,15 @@ from pathlib import Path
 import numpy as np
 from lxml import etree
 
-from bodyschema.kinematics import Chain
+from bodyschema.kinematics import Chain, rotvec_to_matrix
 from bodyschema.robots import Robot
 
-__all__ = ["from_urdf", "to_urdf", "to_urdf_text"]
+__all__ = ["from_urdf", "to_urdf", "to_urdf_text", "calibrated_urdf_text", "MARKER_LINK", "MEASUREMENT_LINK"]
+
+#: the link :func:`calibrated_urdf_text` adds for the marker (a fixed child of the tip link)
+MARKER_LINK = "bodyschema_marker"
+#: ... and for the measurement frame (a fixed child of the base link), when it is not the base frame
+MEASUREMENT_LINK = "bodyschema_measurement_frame"
 
 _GEOMETRY_ONLY = ("visual", "collision", "material", "gazebo", "transmission")
 _SUPPORTED = ("revolute", "continuous", "fixed")
@@ -76,6 +81,20 @@ def _origin(joint) -> np.ndarray:
     return T
 
 
+def _path(model, base_link: str, tip_link: str, path: Path) -> list:
+    """The URDF joints from ``base_link`` down to ``tip_link``, in order."""
+    joint_to = {joint.child: joint for joint in model.joints}
+    chain_joints = []
+    link = tip_link
+    while link != base_link:
+        if link not in joint_to:
+            raise ValueError(f"{path}: tip_link '{tip_link}' is not below base_link '{base_link}'")
+        joint = joint_to[link]
+        chain_joints.append(joint)
+        link = joint.parent
+    return chain_joints[::-1]
+
+
 def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0, 0.0), name: str | None = None) -> Robot:
     """The chain of joints from ``base_link`` to ``tip_link`` of a URDF file, as a Robot.
 
@@ -97,16 +116,7 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         if link not in links:
             raise ValueError(f"{path}: {key} '{link}' is not a link of robot '{model.name}'; its links: "
                              f"{', '.join(sorted(links))}")  # fmt: skip
-    joint_to = {joint.child: joint for joint in model.joints}
-    chain_joints = []
-    link = tip_link
-    while link != base_link:
-        if link not in joint_to:
-            raise ValueError(f"{path}: tip_link '{tip_link}' is not below base_link '{base_link}'")
-        joint = joint_to[link]
-        chain_joints.append(joint)
-        link = joint.parent
-    chain_joints.reverse()
+    chain_joints = _path(model, base_link, tip_link, path)
     marker = np.asarray(marker, dtype=float)
     if marker.shape != (3,) or not np.all(np.isfinite(marker)):
         raise ValueError(f"{path}: marker must be 3 finite numbers in the '{tip_link}' frame, got {marker.tolist()}")
@@ -168,3 +178,103 @@ def to_urdf_text(robot: Robot) -> str:
 def to_urdf(robot: Robot, path: str | Path) -> None:
     """Write :func:`to_urdf_text` to ``path``; import it with base_link='base_link', tip_link='marker'."""
     Path(path).write_text(to_urdf_text(robot))
+
+
+def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation (3, 3) that turns unit vector ``a`` onto unit vector ``b``."""
+    axis = np.cross(a, b)
+    s, c = float(np.linalg.norm(axis)), float(a @ b)
+    if s < 1e-15:
+        if c > 0:
+            return np.eye(3)
+        perp = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])  # a half turn
+        perp /= np.linalg.norm(perp)
+        return 2.0 * np.outer(perp, perp) - np.eye(3)
+    k = axis / s
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + s * K + (1.0 - c) * K @ K
+
+
+def _set_origin(element, T: np.ndarray) -> None:
+    """Write the transform T (4, 4) as the ``<origin xyz rpy>`` of a joint element, exactly (repr)."""
+    from scipy.spatial.transform import Rotation
+
+    origin = element.find("origin")
+    if origin is None:
+        origin = etree.SubElement(element, "origin")
+    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")  # URDF: fixed axes, R = Rz(yaw) Ry(pitch) Rx(roll)
+    origin.set("xyz", " ".join(repr(float(v)) for v in T[:3, 3]))
+    origin.set("rpy", " ".join(repr(float(v)) for v in rpy))
+
+
+def _fixed_joint(root, name: str, parent: str, child: str, T: np.ndarray) -> None:
+    etree.SubElement(root, "link", name=child).tail = "\n  "
+    joint = etree.SubElement(root, "joint", name=name, type="fixed")
+    joint.tail = "\n"
+    etree.SubElement(joint, "parent", link=parent)
+    etree.SubElement(joint, "child", link=child)
+    _set_origin(joint, T)
+
+
+def calibrated_urdf_text(path: str | Path, base_link: str, tip_link: str, chain: Chain,
+                         base_from_measurement: np.ndarray | None = None) -> str:  # fmt: skip
+    """The user's own URDF with the learned ``chain`` written in place, as ROS robot_calibration does.
+
+    ``chain`` (in the measurement frame) is taken to ``base_link``'s frame by ``base_from_measurement``
+    (4, 4; None: the measurement frame is the base frame). Each revolute or continuous joint from
+    ``base_link`` to ``tip_link`` gets the ``<origin>`` that puts its frame on the learned axis: the
+    nominal frame turned by the smallest rotation that carries its URDF axis onto the learned one,
+    moved to the learned axis line's point nearest the nominal origin; its ``<axis>`` element is kept.
+    Fixed joints on the path keep their place relative to the moving frame before them. Everything
+    else — other links and joints, tool frames, limits, effort and velocity, visuals, collisions,
+    inertials, materials, transmissions — is kept as written. Added: the link :data:`MARKER_LINK`
+    (the marker, fixed to ``tip_link``) and, when ``base_from_measurement`` is given, the link
+    :data:`MEASUREMENT_LINK` (the measurement frame, fixed to ``base_link``).
+    """
+    path = Path(path)
+    model = _parse(path)
+    path_joints = _path(model, base_link, tip_link, path)
+    moving = [j for j in path_joints if j.type != "fixed"]
+    if len(moving) != chain.n_joints:
+        raise ValueError(f"{path}: {len(moving)} joints from '{base_link}' to '{tip_link}', the learned chain has "
+                         f"{chain.n_joints}")  # fmt: skip
+    M = np.eye(4) if base_from_measurement is None else np.asarray(base_from_measurement, dtype=float)
+    axes = chain.axes @ M[:3, :3].T
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    points = chain.points @ M[:3, :3].T + M[:3, 3]
+    marker = M[:3, :3] @ chain.marker + M[:3, 3]
+
+    nominal, calibrated = np.eye(4), np.eye(4)  # world poses (base frame) at θ = 0 of the current parent link
+    last_nominal, last_calibrated = np.eye(4), np.eye(4)  # ... of the last moving joint's frame
+    origins: dict[str, np.ndarray] = {}
+    i = 0
+    for joint in path_joints:
+        T = nominal @ _origin(joint)
+        if joint.type == "fixed":
+            T_new = last_calibrated @ np.linalg.inv(last_nominal) @ T
+        else:
+            axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+            world_axis = T[:3, :3] @ (axis / np.linalg.norm(axis))
+            T_new = np.eye(4)
+            T_new[:3, :3] = _rotation_between(world_axis, axes[i]) @ T[:3, :3]
+            T_new[:3, 3] = points[i] + axes[i] * (axes[i] @ (T[:3, 3] - points[i]))
+            last_nominal, last_calibrated = T, T_new
+            i += 1
+        origins[joint.name] = np.linalg.inv(calibrated) @ T_new
+        nominal, calibrated = T, T_new
+
+    root = etree.fromstring(path.read_bytes())
+    for element in root.iter("joint"):
+        if element.get("name") in origins and element.getparent() is root:
+            _set_origin(element, origins.pop(element.get("name")))
+    links = {element.get("name") for element in root.iter("link")}
+    marker_link = MARKER_LINK if MARKER_LINK not in links else f"{MARKER_LINK}_{len(links)}"
+    tip_from_base = np.linalg.inv(calibrated)
+    T_marker = np.eye(4)
+    T_marker[:3, 3] = tip_from_base[:3, :3] @ marker + tip_from_base[:3, 3]
+    if chain.oriented:  # the marker frame's learned orientation at θ = 0
+        T_marker[:3, :3] = tip_from_base[:3, :3] @ M[:3, :3] @ rotvec_to_matrix(chain.marker_rotation)
+    _fixed_joint(root, f"{marker_link}_joint", tip_link, marker_link, T_marker)
+    if base_from_measurement is not None:
+        _fixed_joint(root, f"{MEASUREMENT_LINK}_joint", base_link, MEASUREMENT_LINK, M)
+    return etree.tostring(root, xml_declaration=True, encoding="utf-8").decode() + "\n"

@@ -33,6 +33,9 @@ converged:       # thresholds of converged-at in summary.csv (first step after w
 resume: true     # skip a run whose directory already holds a complete result for the same config
 progress: true   # a progress line per run (in place on a terminal, else every progress_every_s seconds)
 progress_every_s: 10
+checkpoint_every: 50  # steps between checkpoints; an interrupted run resumes from the last (same results)
+overwrite: false # true: replace a finished run of another config in the same folder
+strict: false    # true: a run whose diagnostics hold a warning exits with code 4 (after writing everything)
 
 hydra:
   callbacks:
@@ -42,6 +45,6 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [experiment, hydra.launcher.n_jobs, hydra.sweep.dir, progress, progress_every_s, resume]
+        exclude_keys: [experiment, hydra.launcher.n_jobs, hydra.sweep.dir, progress, progress_every_s, resume, strict, checkpoint_every, overwrite]
   sweep:
     subdir: ${hydra:job.override_dirname}   # e.g. method=rls_direct,seed=3: stable, so sweeps resume

@@ -69,7 +69,9 @@ def test_bad_values_give_exact_one_line_messages(tmp_path):
     with pytest.raises(ValueError) as err:
         read_dataset(_table(tmp_path / "f.csv", far), 2)
     assert str(err.value) == (f"{tmp_path / 'f.csv'}: line 3, column 'z': value '250.0' is out of range in "
-                              "m (|x|,|y|,|z| must be <= 100 m)")  # fmt: skip
+                              "m (|x|,|y|,|z| must be <= 100 m; did you mean millimetres? set world.units=mm)")  # fmt: skip
+    # the same value in millimetres is 0.25 m: read, in metres
+    assert read_dataset(_table(tmp_path / "f.csv", far), 2, units="mm").y[1, 2] == pytest.approx(0.25, rel=1e-15)
     # with more than one bad row the message counts them and names the way to skip them
     two = dict(far, x=np.r_[np.nan, rows["x"][1:]])
     with pytest.raises(ValueError) as err:

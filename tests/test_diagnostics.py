@@ -66,7 +66,8 @@ def test_deviations_above_the_bounds_are_warned_joint_by_joint():
     assert len(located) == robot.n_joints and all(f"'{name}'" in w for name, w in zip(robot.joint_names, located))
     sd = noisy["joints"][0]["location_sd_m"]
     assert located[0] == (f"joint '{robot.joint_names[0]}': axis location poorly identified (posterior sd "
-                          f"{sd * 1e3:.0f} mm > 50 mm)")  # fmt: skip
+                          f"{sd * 1e3:.0f} mm > 50 mm); collect configurations that turn this joint through a "
+                          "wider range")  # fmt: skip
     calm = diagnose(robot.chain, robot.joint_names, thetas, None, 1e-6 * (0.99 * POINT_SD_WARN_M / max(sds)) ** 2)
     assert not any("axis location" in w for w in calm["warnings"])
 
@@ -77,7 +78,8 @@ def test_too_few_measurements_are_rank_deficient_with_zero_indices():
     report = diagnose(robot.chain, robot.joint_names, thetas, None, 1e-6)
     assert report["rank"] == 9 and report["condition_number"] is None
     assert report["observability"] == {"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0}
-    assert any("determine only 9 of the 27" in w for w in report["warnings"])
+    assert ("the data determine 9 of 27 parameters (rank-deficient Jacobian): collect more, and more varied, "
+            "configurations") in report["warnings"]
     assert all(j["axis_sd_deg"] is None for j in report["joints"])  # no covariance from a singular information
 
 

@@ -117,6 +117,17 @@ class Estimator(ABC):
         """Measurement covariance R (d, d) the estimator assumes, from the noise given to :meth:`start`."""
         return np.diag(self.sensor.sd(self.noise_) ** 2)
 
+    #: whether :meth:`recover` re-solves (the runner asks it to when its fit is far worse than a batch fit)
+    recovers: bool = False
+
+    def recover(self) -> Estimator:
+        """Re-solve from scratch over what it has seen (estimators that can; see :attr:`recovers`)."""
+        return self
+
+    def report(self) -> tuple[dict, list[str]]:
+        """(what diagnostics.json says about this learner's own health, its warnings): none by default."""
+        return {}, []
+
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Predicted marker position, shape (3,) or (m, 3)."""
         return self.chain.forward(theta)

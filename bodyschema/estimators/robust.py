@@ -18,6 +18,11 @@ Four parts around the RLS measurement update (docs/estimators.md, "The robust le
   update, ``e eᵀ + H P⁺ Hᵀ`` (Mohamed & Schwarz 1999), averaged with a forgetting window of
   ``noise_window_obs``, and set from the residuals of every re-solve; it starts at
   ``noise.measurement_var_m2`` (or, for ``auto``, at a conservative 0.1 m standard deviation).
+- **Runaway noise.** An R estimate whose standard deviation climbs past ``runaway_ratio`` × the
+  configured one means the model cannot fit the data (a wrong start, a tracker frame far from the
+  prior's): R is reset to the configured noise, the prior is re-aligned to the measurement frame
+  from the observations (:mod:`bodyschema.alignment`) where the sensor measures positions, and the
+  MAP problem is re-solved from many starts. Counted in ``n_runaway_``.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
+from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior
 from bodyschema.config import check_positive_int
 from bodyschema.criteria import observable_basis
 from bodyschema.estimators import ParameterFilter
@@ -98,10 +104,11 @@ class RobustFilter(ParameterFilter):
     noise_window_obs : float — forgetting window of the R estimate, in observations
     min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
     iterations : int — measurement-update iterations (1 = EKF, more = iterated EKF)
+    runaway_ratio : float — the R estimate's standard deviation above this × the configured one is an alarm
     seed : int — the random starts' stream
 
     Learned state (filterpy names as in RLS, plus): ``R`` estimated, ``nis_`` recent values,
-    ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``.
+    ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``, ``n_runaway_``, ``n_realigned_``.
     """
 
     #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
@@ -113,8 +120,8 @@ class RobustFilter(ParameterFilter):
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
                  polish_max_nfev: int = 60, polish_until_obs: int = 2000, adapt_noise: bool = True,
-                 noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1, seed: int = 0,
-                 canonical: bool = True):  # fmt: skip
+                 noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
+                 runaway_ratio: float = 10.0, seed: int = 0, canonical: bool = True):  # fmt: skip
         self.decay_obs = decay_obs
         self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
         self.nis_alpha = nis_alpha
@@ -127,11 +134,13 @@ class RobustFilter(ParameterFilter):
         self.noise_window_obs = noise_window_obs
         self.min_noise_sd_m = min_noise_sd_m
         self.iterations = check_positive_int(iterations, "estimator.iterations")
+        self.runaway_ratio = runaway_ratio
         self.seed = seed
         self.canonical = canonical
         for key, ok, rule in (("decay_obs", decay_obs > 0, "> 0"), ("noise_window_obs", noise_window_obs >= 1, ">= 1"),
                               ("nis_alpha", 0 < nis_alpha < 1, "in (0, 1)"),
-                              ("min_noise_sd_m", min_noise_sd_m > 0, "> 0")):  # fmt: skip
+                              ("min_noise_sd_m", min_noise_sd_m > 0, "> 0"),
+                              ("runaway_ratio", runaway_ratio > 1, "> 1")):  # fmt: skip
             if not ok:
                 raise ValueError(f"estimator.{key} must be {rule}, got {getattr(self, key)}")
 
@@ -140,10 +149,12 @@ class RobustFilter(ParameterFilter):
         sd = self.sensor.sd(noise)
         # R = σ² diag(shape): σ² (the first coordinate's variance) is estimated, the shape is the sensor's
         self.shape_ = (sd / sd[0]) ** 2
+        # the configured σ² that a runaway estimate is judged against (none with auto: nothing is configured)
+        self.configured_var_ = None if noise.estimate_measurement_var else float(sd[0]) ** 2
         if noise.estimate_measurement_var:
             start_var = self.AUTO_START_VAR_M2 if self.sensor.unit == "m" else self.AUTO_START_VAR_PX2
         else:
-            start_var = float(sd[0]) ** 2
+            start_var = self.configured_var_
         self.R = self._floored(start_var)
         self.x_prior_ = self.x.copy()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
@@ -154,6 +165,8 @@ class RobustFilter(ParameterFilter):
         self.nis_: list[float] = []
         self.n_resolves_ = 0
         self.n_inconsistent_ = 0
+        self.n_runaway_ = 0
+        self.n_realigned_ = 0
         self.last_resolve_obs_ = 0
         self.rng_ = np.random.default_rng(self.seed)
         r, d = self.sensor.observable_rank(prior.n_joints), self.sensor.dim
@@ -208,7 +221,10 @@ class RobustFilter(ParameterFilter):
                         and m - self.last_resolve_obs_ >= self.nis_window_obs)  # fmt: skip
         if inconsistent:
             self.n_inconsistent_ += 1
-        if m in self.checkpoints_ or (inconsistent and m >= self.min_resolve_obs_):
+        if self.runaway(m):
+            self.n_runaway_ += 1
+            self.recover()
+        elif m in self.checkpoints_ or (inconsistent and m >= self.min_resolve_obs_):
             self.resolve(multistart=True)
         elif inconsistent:
             self.clock_ = 0.0  # too few observations to re-solve: inject noise again instead
@@ -218,6 +234,28 @@ class RobustFilter(ParameterFilter):
             self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
 
     # --- global recovery ---------------------------------------------------------------------------
+
+    def runaway(self, m: int) -> bool:
+        """Whether the R estimate's sd has run past ``runaway_ratio`` × the configured sd (once enough
+        observations for a re-solve, and a consistency window after the last one, have passed)."""
+        return (self.adapt_noise and self.configured_var_ is not None and m >= self.min_resolve_obs_
+                and m - self.last_resolve_obs_ >= self.nis_window_obs
+                and self.R[0, 0] > self.runaway_ratio**2 * self.configured_var_)  # fmt: skip
+
+    def recover(self) -> RobustFilter:
+        """Start again from the configured noise, with the prior re-aligned to the measurement frame
+        when the observations show it elsewhere, by a multi-start re-solve over every observation."""
+        self.R = self._floored(self.configured_var_ if self.configured_var_ is not None else float(self.R[0, 0]))
+        if self.sensor.position_columns and len(self.ys_) >= MIN_ALIGN_ROWS:
+            ys = np.array(self.ys_)[:, :3]
+            alignment = align_prior(chain_from_params(self.x_prior_), np.array(self.thetas_), ys, seed=self.seed)
+            if alignment.applied:
+                aligned = alignment.apply(chain_from_params(self.x_prior_))
+                self.x_prior_ = aligned.params()
+                self.reference_ = np.array(aligned.points)
+                self.set_estimate(self.x_prior_, self.P)
+                self.n_realigned_ += 1
+        return self.resolve(multistart=True)
 
     def resolve(self, multistart: bool = True) -> RobustFilter:
         """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
@@ -239,6 +277,30 @@ class RobustFilter(ParameterFilter):
         self.n_resolves_ += 1
         self.last_resolve_obs_ = m
         return self
+
+    recovers = True
+
+    def report(self) -> tuple[dict, list[str]]:
+        """The re-solves, alarms and the noise estimate against the configured noise."""
+        out = {"resolves": {"count": self.n_resolves_, "last_at_observation": self.last_resolve_obs_,
+                            "inconsistency_alarms": self.n_inconsistent_, "runaway_noise_alarms": self.n_runaway_,
+                            "realigned_to_measurement_frame": self.n_realigned_}}  # fmt: skip
+        warnings = []
+        unit = self.sensor.unit.split(",")[0]
+        scale, shown = (1e3, "mm") if unit == "m" else (1.0, unit)
+        if self.n_runaway_:
+            warnings.append(f"the noise estimate ran away from the configured sd {self._configured_sd() * scale:.3g} "
+                            f"{shown} {self.n_runaway_} time(s); the learner re-solved from many starts"
+                            + (" and re-aligned its prior to the measurement frame" if self.n_realigned_ else ""))  # fmt: skip
+        if self.configured_var_ is not None and self.R[0, 0] > self.runaway_ratio**2 * self.configured_var_:
+            warnings.append(f"the model does not fit the data: the residual sd {math.sqrt(self.R[0, 0]) * scale:.3g} "
+                            f"{shown} is over {self.runaway_ratio:g}x the configured "
+                            f"{self._configured_sd() * scale:.3g} {shown}; check the robot, the marker, the joint "
+                            "order and the units, or set noise.measurement_var_m2 to the sensor's real noise")  # fmt: skip
+        return out, warnings
+
+    def _configured_sd(self) -> float:
+        return math.sqrt(self.configured_var_) if self.configured_var_ is not None else float("nan")
 
     def _floored(self, var_m2: float) -> np.ndarray:
         """σ² diag(shape) (d, d), σ never below ``min_noise_sd_m`` (no sensor is better; noise-free data

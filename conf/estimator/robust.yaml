@@ -13,6 +13,7 @@ polish_until_obs: 2000    # re-solve from the estimate at every doubling of the 
 adapt_noise: true         # estimate R by covariance matching (starts at noise.measurement_var_m2)
 noise_window_obs: 50.0    # forgetting window of the R estimate, observations
 min_noise_sd_m: 1.0e-6    # floor of the estimated noise (1 µm): noise-free data cannot make R zero
+runaway_ratio: 10.0        # an R estimate whose sd passes this x the configured one is an alarm: re-align, re-solve
 iterations: 1             # measurement-update iterations (1: EKF; more: iterated EKF)
 seed: ${seed}              # the random starts' stream: the run's seed
 canonical: true

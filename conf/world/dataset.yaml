@@ -8,3 +8,5 @@ world:
   path: ???
   test_fraction: 0.2          # rows held out (drawn once per seed) to judge predictions
   skip_bad_rows: false        # true: drop rows with bad values, with a warning saying how many
+  align: auto                 # the tracker's frame: auto (when it halves the residual), true, false
+  units: m                    # the unit of the position columns: m or mm

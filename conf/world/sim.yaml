@@ -5,3 +5,5 @@ world:
   path: null
   test_fraction: 0.2
   skip_bad_rows: false
+  align: auto
+  units: m
