@@ -22,7 +22,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from bodyschema.results import table_path, write_table
+from bodyschema.results import check_output_dir, table_path, write_table
 from bodyschema.runner import COMPLETE_MARKER
 
 __all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main"]
@@ -131,10 +131,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="round floats to 6 significant digits and xz-compress (NAME.csv.xz), as in results/")  # fmt: skip
     args = parser.parse_args(argv)
     out = args.out or default_out_dir(args.sweep_dirs[0])
-    existing = [name for name in (*TABLES, "timing") if table_path(out, name) is not None]
-    if existing:
-        print(f"bodyschema-collect: replacing the tables in {out} ({', '.join(existing)})", file=sys.stderr)
     try:
+        check_output_dir(out, "--out")
+        existing = [name for name in (*TABLES, "timing") if table_path(out, name) is not None]
+        if existing:
+            print(f"bodyschema-collect: replacing the tables in {out} ({', '.join(existing)})", file=sys.stderr)
         paths = collect(args.sweep_dirs, out, args.compact)
     except ValueError as exc:
         print(f"bodyschema-collect: error: {exc}", file=sys.stderr)

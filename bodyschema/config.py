@@ -433,7 +433,20 @@ def check_group_choices(args: list[str]) -> None:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import OverrideParseException
 
+    for arg in args:
+        if not arg.startswith("-") and "=" not in arg:
+            raise ConfigError(f"'{arg}' is not an override: write key=value (e.g. {arg}=...); bodyschema-run --help "
+                              "lists the groups and keys")  # fmt: skip
     candidates = [a for a in args if "=" in a and not a.startswith("-")]
+    for arg in candidates:
+        key, _, value = arg.partition("=")
+        if key.lstrip("+~") in ("hydra.run.dir", "hydra.sweep.dir"):
+            from bodyschema.results import check_output_dir
+
+            try:
+                check_output_dir(value, key.lstrip("+~"))
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
     try:
         overrides = OverridesParser.create().parse_overrides(candidates)
     except OverrideParseException as exc:
@@ -477,12 +490,41 @@ def check_group_choices(args: list[str]) -> None:
                               for value in values[1:]]  # fmt: skip
         for variant in variants:
             try:
-                compose(config_name="config", overrides=variant)
+                composed = compose(config_name="config", overrides=variant)
             except Exception as exc:  # Hydra's composition errors have no common base class
-                text = f"{exc}\n{exc.__cause__ or ''}"
-                lines = [line.strip() for line in text.splitlines() if line.strip()]
-                detail = next((line for line in lines[1:] if line.startswith(("Key", "Could not find"))), "")
-                raise ConfigError(" ".join(filter(None, [lines[0] if lines else repr(exc), detail]))) from None
+                raise ConfigError(_composition_error(exc, variant, compose)) from None
+            # every sweep value is checked here, once, before any worker starts
+            RunConfig.from_dictconfig(composed)
+
+
+def _composition_error(exc: Exception, overrides: list[str], compose) -> str:
+    """One line for a Hydra composition error; a key that is not in its node lists that node's keys
+    and the nearest one ("selector has no key 'max_eval'; did you mean 'max_evals'?")."""
+    import difflib
+    import re
+
+    text = f"{exc}\n{exc.__cause__ or ''}"
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    override = re.search(r"Could not override '([^']+)'", text) or re.search(r"Could not append to config\. An item is "
+                                                                            r"already at '([^']+)'", text)  # fmt: skip
+    missing = re.search(r"Key '([^']+)' is not in struct", text)
+    if override and missing:
+        full_key = override.group(1)
+        node_key, _, key = full_key.rpartition(".")
+        try:
+            node = compose(config_name="config", overrides=[o for o in overrides if not o.startswith(full_key + "=")])
+            for part in filter(None, node_key.split(".")):
+                node = node[part]
+            valid = sorted(str(k) for k in node.keys())
+        except Exception:  # the node itself is not there: fall back to Hydra's words
+            valid = []
+        if valid:
+            near = difflib.get_close_matches(key, valid, n=1)
+            hint = f"did you mean '{near[0]}'? " if near else ""
+            where = node_key or "the config"
+            return f"{where} has no key '{key}'; {hint}its keys: {', '.join(valid)}"
+    detail = next((line for line in lines[1:] if line.startswith(("Key", "Could not find"))), "")
+    return " ".join(filter(None, [lines[0] if lines else repr(exc), detail]))
 
 
 def check_positive_int(value, key: str) -> int:

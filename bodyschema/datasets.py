@@ -22,6 +22,7 @@ import pandas as pd
 
 from bodyschema.kinematics import joint_frames
 from bodyschema.observations import NoiseModel
+from bodyschema.results import check_output_file
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, QUATERNION_TOLERANCE, Sensor
 
@@ -257,6 +258,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--prior-length-m", type=float, default=0.02)
     args = parser.parse_args(argv)
     try:
+        for option, path in (("--out", args.out), ("--truth-out", args.truth_out), ("--prior-out", args.prior_out)):
+            if path is not None:
+                check_output_file(path, option)
+                path.parent.mkdir(parents=True, exist_ok=True)
         robot = robots.load_any(args.robot, args.base_link, args.tip_link, args.marker)
         if args.rows < 1:
             raise ValueError(f"--rows must be >= 1, got {args.rows}")

@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from bodyschema import figures, robots
-from bodyschema.results import read_table
+from bodyschema.results import check_output_file, read_table
 
 __all__ = ["build_all", "main"]
 
@@ -97,7 +97,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bodyschema-plot", description="Convergence figure of a collected table.")
     parser.add_argument("table", type=Path, metavar="RESULTS_CSV", help="a collected metrics.csv")
     parser.add_argument("--metric", action="append", default=None,
-                        help=f"a column to plot (repeatable; default {' '.join(figures.PANELS)})")  # fmt: skip
+                        help=f"a numeric column of the table to plot (repeatable; default {' '.join(figures.PANELS)}; "
+                             "also trace_p, measurement_var_m2, n_resolves, and on recorded data pred_median_m, "
+                             "pred_max_m, train_residual_m)")  # fmt: skip
     parser.add_argument("--by", default="auto",
                         help="column whose values get one line each (default: method, or the run labels that differ)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=None, help="output path without suffix (default: beside the table)")
@@ -112,11 +114,18 @@ def main(argv: list[str] | None = None) -> None:
             if column not in table.columns:
                 raise ValueError(f"{args.table}: missing column '{column}'")
         panels = tuple(args.metric or figures.PANELS)
+        unknown = [m for m in panels if m not in table.columns or not pd.api.types.is_numeric_dtype(table[m])]
+        if unknown:
+            numeric = [c for c in table.columns if pd.api.types.is_numeric_dtype(table[c]) and c not in ("step", "seed")
+                       and table[c].notna().any()]  # fmt: skip
+            raise ValueError(f"--metric {unknown[0]}: not a numeric column of {args.table}; it has "
+                             f"{', '.join(numeric)}")  # fmt: skip
+        stem = args.out or args.table.with_name(args.table.name.split(".")[0] + "_plot")
+        check_output_file(stem, "--out")
         fig = figures.convergence_figure(table, args.title or args.table.parent.name, by=args.by, panels=panels)
     except ValueError as exc:
         print(f"bodyschema-plot: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    stem = args.out or args.table.with_name(args.table.name.split(".")[0] + "_plot")
     for path in figures.save(fig, stem):
         print(path)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["COMPLETE_MARKER", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
+__all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
 
 #: Written last into a run's folder: the digest of its config. Its presence means the run is complete.
 COMPLETE_MARKER = "complete.json"
@@ -77,6 +77,42 @@ class CsvLog:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _in_the_way(folder: Path) -> str | None:
+    """Why no file can be made inside ``folder`` (made if missing), or None."""
+    ancestor = folder
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"'{ancestor}' is a file, not a folder"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"'{ancestor}' is not writable"
+    return None
+
+
+def check_output_dir(path: str | Path, what: str) -> Path:
+    """``path`` if it is, or can be made, a writable folder; else a one-line ``ValueError`` naming
+    ``what`` (the option or key), the path and the part of it that is in the way."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{what} {path}: is a file, not a folder")
+    problem = _in_the_way(path)
+    if problem:
+        raise ValueError(f"{what} {path}: {problem}")
+    return path
+
+
+def check_output_file(path: str | Path, what: str) -> Path:
+    """``path`` if a file can be written there (its folder is made if missing); else a one-line
+    ``ValueError`` naming ``what`` and the problem."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{what} {path}: is a folder, not a file")
+    problem = _in_the_way(path.parent)
+    if problem:
+        raise ValueError(f"{what} {path}: {problem}")
+    return path
 
 
 def write_atomic(path: str | Path, text: str) -> None:

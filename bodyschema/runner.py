@@ -314,7 +314,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             state.step = step
             if step % cfg.checkpoint_every == 0 and step < n_steps:
                 _save_checkpoint(cfg, out_dir, state, logs)
-    observed, n_hidden, comparison, prior_var = state.observed, state.n_hidden, state.comparison, state.prior_var
+    observed, n_hidden, comparison = state.observed, state.n_hidden, state.comparison
     progress.close()
     final = learner_robot.with_chain(estimator.chain)
     write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, getattr(world, "alignment", None)))

@@ -19,6 +19,7 @@ needs them.
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -112,6 +113,11 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
     path = Path(path)
     model = _parse(path)
     links = {link.name for link in model.links}
+    for joint in model.joints:
+        for role in ("parent", "child"):
+            if getattr(joint, role) not in links:
+                raise ValueError(f"{path}: joint '{joint.name}' names {role} link '{getattr(joint, role)}', which "
+                                 f"robot '{model.name}' does not define")  # fmt: skip
     for key, link in (("base_link", base_link), ("tip_link", tip_link)):
         if link not in links:
             raise ValueError(f"{path}: {key} '{link}' is not a link of robot '{model.name}'; its links: "
@@ -136,6 +142,9 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         axes.append(T[:3, :3] @ (axis / np.linalg.norm(axis)))
         points.append(T[:3, 3].copy())
         names.append(joint.name)
+        if joint.type == "revolute" and joint.limit is None:
+            print(f"warning: {path}: revolute joint '{joint.name}' has no <limit>; its range is taken as ±π",
+                  file=sys.stderr)  # fmt: skip
         if joint.type == "continuous" or joint.limit is None:
             lo, hi = -math.pi, math.pi
         else:

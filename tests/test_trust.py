@@ -1,0 +1,441 @@
+"""A calibration you can trust: the tracker's frame, warnings on the console, strict runs, units,
+the URDF written in place, checkpoints and resumption, and one-line errors."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra import compose, initialize_config_module
+from scipy.spatial.transform import Rotation
+
+from bodyschema import robots, urdf
+from bodyschema.alignment import align_prior, check_units, rigid_fit, robust_rigid_fit
+from bodyschema.config import RunConfig
+from bodyschema.datasets import write_dataset
+from bodyschema.kinematics import transform_chain
+from bodyschema.observations import NoiseModel
+from bodyschema.runner import run
+
+pin = pytest.importorskip("pinocchio")
+ROBOTS_DIR = next(Path(sys.prefix).glob("lib/python3*/site-packages/cmeel.prefix/share/example-robot-data/robots"))
+BIN = Path(sys.executable).parent
+UR5 = ROBOTS_DIR / "ur_description/urdf/ur5_robot.urdf"
+
+
+def _cfg(*overrides):
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        return RunConfig.from_dictconfig(compose(config_name="config", overrides=list(overrides)))
+
+
+def _frame(seed):
+    rng = np.random.default_rng(seed)
+    return Rotation.random(random_state=seed).as_matrix(), rng.uniform(-3.0, 3.0, 3)
+
+
+# --- the measurement frame -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_alignment_recovers_a_known_frame_exactly_from_noise_free_rows(seed):
+    robot = robots.load("baltazar")
+    rng = np.random.default_rng(seed)
+    thetas = robot.sample(rng, 50)
+    R, t = _frame(seed)
+    found = align_prior(robot.chain, thetas, robot.chain.forward(thetas) @ R.T + t)
+    np.testing.assert_allclose(found.rotation, R, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(found.translation, t, rtol=0, atol=1e-12)
+    assert found.applied and found.median_after_m < 1e-12 < found.median_before_m
+    assert found.to_dict()["rotation_deg"] == pytest.approx(math.degrees(Rotation.from_matrix(R).magnitude()))
+    # the transformed prior predicts the measurements: the frame goes into the chain
+    aligned = found.apply(robot.chain)
+    np.testing.assert_allclose(aligned.forward(thetas), robot.chain.forward(thetas) @ R.T + t, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_alignment_is_within_the_noise_from_noisy_rows(seed):
+    # σ = 1 mm on 200 rows of baltazar: measured 0.04-0.06° and 0.07-0.41 mm (seeds 0-2); bounds ~2x
+    robot = robots.load("baltazar")
+    rng = np.random.default_rng(seed)
+    thetas = robot.sample(rng, 200)
+    R, t = _frame(seed)
+    y = robot.chain.forward(thetas) @ R.T + t + 1e-3 * rng.standard_normal((200, 3))
+    found = align_prior(robot.chain, thetas, y)
+    assert math.degrees(Rotation.from_matrix(found.rotation @ R.T).magnitude()) < 0.1
+    assert np.linalg.norm(found.translation - t) < 1e-3
+    assert 1e-4 < found.median_after_m < 3e-3  # the noise's median distance (1.5 mm for σ = 1 mm)
+
+
+def test_robust_fit_ignores_rows_the_prior_predicts_badly():
+    robot = robots.load("baltazar")
+    rng = np.random.default_rng(5)
+    thetas = robot.sample(rng, 200)
+    R, t = _frame(5)
+    source = robot.chain.forward(thetas)
+    target = source @ R.T + t
+    bad = rng.choice(200, 60, replace=False)
+    target[bad] += rng.uniform(-0.5, 0.5, (60, 3))  # 30 % of the rows half a metre off
+    plain, _ = rigid_fit(source, target)
+    robust, shift = robust_rigid_fit(source, target)
+    assert math.degrees(Rotation.from_matrix(plain @ R.T).magnitude()) > 1.0  # least squares is pulled away
+    np.testing.assert_allclose(robust, R, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(shift, t, rtol=0, atol=1e-10)
+
+
+def test_a_reflection_is_never_a_frame():
+    rng = np.random.default_rng(0)
+    source = rng.standard_normal((20, 3))
+    mirrored = source * np.array([1.0, 1.0, -1.0])
+    R, _ = rigid_fit(source, mirrored)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_auto_applies_only_a_transform_that_halves_the_residual():
+    robot = robots.load("baltazar")
+    rng = np.random.default_rng(3)
+    thetas = robot.sample(rng, 100)
+    # a prior a few cm off in its own frame: the best rigid transform removes little of the error
+    truth = robots.perturb(robot.chain, rng, math.radians(5.0), 0.03)
+    found = align_prior(robot.chain, thetas, truth.forward(thetas))
+    assert not found.applied and found.median_after_m > 0.5 * found.median_before_m
+    assert "not applied" in found.describe()
+    assert align_prior(robot.chain, thetas, truth.forward(thetas), "true").applied
+    R, t = _frame(3)
+    assert not align_prior(robot.chain, thetas, truth.forward(thetas) @ R.T + t, "false").applied
+    with pytest.raises(ValueError, match="world.align must be one of auto, true, false, got 'yes'"):
+        align_prior(robot.chain, thetas, truth.forward(thetas), "yes")
+
+
+def _tracker_data(tmp_path, rows=300, frame_seed=7, scale=1.0):
+    """UR5 data (σ = 0.5 mm, marker off the tool flange) in a tracker frame; returns (path, R, t)."""
+    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    data = tmp_path / "ur5.csv"
+    write_dataset(data, robot, NoiseModel(2.5e-7), rows, np.random.default_rng(frame_seed))
+    table = pd.read_csv(data)
+    R, t = _frame(frame_seed)
+    table[["x", "y", "z"]] = (table[["x", "y", "z"]].to_numpy() @ R.T + t) * scale
+    table.to_csv(data, index=False, float_format="%.17g")
+    return data, R, t
+
+
+def _ur5(data, *extra):
+    return _cfg("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
+                "robot.marker=[0.05,0.03,0.1]", "world=dataset", f"world.path={data}",
+                "noise.measurement_var_m2=2.5e-7", "progress=false", *extra)  # fmt: skip
+
+
+def test_recorded_data_in_a_tracker_frame_learn_like_a_batch_fit(tmp_path, capsys):
+    data, R, t = _tracker_data(tmp_path)
+    run(_ur5(data, "steps=all"), tmp_path / "default")
+    run(_ur5(data, "steps=all", "estimator=batch"), tmp_path / "batch")
+    default = pd.read_csv(tmp_path / "default" / "summary.csv").iloc[0]
+    batch = pd.read_csv(tmp_path / "batch" / "summary.csv").iloc[0]
+    # measured 0.79 and 0.79 mm: the default within 5 % of batch (the issue's bar), both near σ √3
+    assert 0.6e-3 < batch["final_pred_err_m"] < 1.0e-3
+    assert default["final_pred_err_m"] < 1.05 * batch["final_pred_err_m"]
+    report = json.loads((tmp_path / "default" / "diagnostics.json").read_text())
+    found = report["frame_alignment"]
+    assert found["applied"] and found["n_rows"] == 240
+    np.testing.assert_allclose(found["rotation_matrix"], R, rtol=0, atol=2e-3)  # the data's build is exact: noise only
+    np.testing.assert_allclose(found["translation_m"], t, rtol=0, atol=2e-3)
+    assert "the measurement frame is the prior's base frame rotated" in capsys.readouterr().err
+    assert report["warnings"] == [] and 1.0 <= report["batch_comparison"]["ratio"] < 1.05  # measured 1.015
+
+
+def test_a_runaway_noise_estimate_raises_the_alarm_and_recovers(tmp_path):
+    # no alignment before learning: the learner meets a frame 30°+ and metres away from its prior
+    data, _, _ = _tracker_data(tmp_path)
+    run(_ur5(data, "steps=all", "world.align=false"), tmp_path / "run")
+    report = json.loads((tmp_path / "run" / "diagnostics.json").read_text())
+    assert report["frame_alignment"]["applied"] is False
+    assert report["resolves"]["runaway_noise_alarms"] >= 1 and report["resolves"]["realigned_to_measurement_frame"] == 1
+    assert any(w.startswith("the noise estimate ran away from the configured sd 0.5 mm") for w in report["warnings"])
+    summary = pd.read_csv(tmp_path / "run" / "summary.csv").iloc[0]
+    assert summary["final_pred_err_m"] < 1.0e-3  # recovered: 0.79 mm, as with the alignment
+    assert report["noise"]["measurement_sd_m"] == pytest.approx(5e-4, rel=0.1)
+
+
+def test_without_recovery_the_run_says_its_model_does_not_fit(tmp_path):
+    data, _, _ = _tracker_data(tmp_path, rows=120)
+    run(_ur5(data, "steps=all", "world.align=false", "estimator.runaway_ratio=1e9"), tmp_path / "run")
+    report = json.loads((tmp_path / "run" / "diagnostics.json").read_text())
+    # the learner did not re-solve by itself; the check against a batch fit did, and says so
+    assert report["resolves"]["runaway_noise_alarms"] == 0
+    comparison = report["batch_comparison"]
+    assert comparison["recovered"] and comparison["ratio_before_recovery"] > 3  # measured 6.7
+    assert comparison["ratio"] < 1.05 and not comparison["far_worse"]
+    assert any("worse (RMS residual) than a batch fit of the same rows; it re-solved" in w for w in report["warnings"])
+
+
+# --- units -----------------------------------------------------------------------------------------------
+
+
+def test_millimetres_read_as_metres_are_named_and_world_units_reads_them(tmp_path):
+    data, _, _ = _tracker_data(tmp_path, rows=100, scale=1000.0)
+    with pytest.raises(ValueError, match=r"out of range in m \(.*did you mean millimetres\? set world.units=mm\)"):
+        run(_ur5(data, "steps=20"), tmp_path / "m")
+    run(_ur5(data, "steps=all", "world.units=mm"), tmp_path / "mm")
+    assert pd.read_csv(tmp_path / "mm" / "summary.csv").iloc[0]["final_pred_err_m"] < 1.2e-3
+
+
+def test_positions_that_spread_too_far_or_too_little_are_another_unit():
+    robot = robots.load("baltazar")
+    thetas = robot.sample(np.random.default_rng(0), 20)
+    predicted = robot.chain.forward(thetas)
+    check_units(predicted, predicted * 3.0, "data.csv")  # a poor prior, not another unit
+    with pytest.raises(ValueError) as err:
+        check_units(predicted, predicted * 1000.0 + 5.0, "data.csv")
+    assert str(err.value) == ("data.csv: the measured positions spread 1000x as far as the prior robot predicts for "
+                              "the same configurations; did you mean millimetres? set world.units=mm")  # fmt: skip
+    with pytest.raises(ValueError, match="spread only 1/1000 as far .* are they metres"):
+        check_units(predicted, predicted / 1000.0, "data.csv", "mm")
+
+
+# --- the URDF written in place ------------------------------------------------------------------------
+
+
+def _pinocchio_position(path, names, theta, frame, reference):
+    model = pin.buildModelFromUrdf(str(path))
+    data = model.createData()
+    q = pin.neutral(model)
+    for name, angle in zip(names, theta):
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq == 1:
+            q[joint.idx_q] = angle
+        else:
+            q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+    pin.framesForwardKinematics(model, data, q)
+    return (data.oMf[model.getFrameId(reference)].inverse() * data.oMf[model.getFrameId(frame)]).translation
+
+
+@pytest.mark.parametrize("relpath, base, tip", [
+    ("ur_description/urdf/ur5_robot.urdf", "base_link", "tool0"),
+    ("panda_description/urdf/panda.urdf", "panda_link0", "panda_hand"),
+    ("icub_description/robots/icub.urdf", "chest", "r_hand"),
+], ids=["ur5", "panda", "icub_right_arm"])  # fmt: skip
+def test_the_calibrated_urdf_keeps_the_users_file_and_matches_the_learned_model(tmp_path, relpath, base, tip):
+    from lxml import etree
+
+    source = ROBOTS_DIR / relpath
+    robot = robots.from_urdf(source, base, tip, [0.03, 0.02, 0.1])
+    rng = np.random.default_rng(4)
+    learned = robots.perturb(robot.chain, rng, math.radians(3.0), 0.02)  # a calibration that moved every joint
+    R, t = _frame(4)
+    in_tracker = transform_chain(learned, R, t)
+    base_from_tracker = np.eye(4)
+    base_from_tracker[:3, :3], base_from_tracker[:3, 3] = R.T, -R.T @ t
+    written = tmp_path / "model.urdf"
+    written.write_text(urdf.calibrated_urdf_text(source, base, tip, in_tracker, base_from_tracker))
+    for theta in robot.sample(rng, 30):
+        np.testing.assert_allclose(
+            _pinocchio_position(written, robot.joint_names, theta, urdf.MARKER_LINK, urdf.MEASUREMENT_LINK),
+            in_tracker.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
+    # importing it back gives the learned chain in the base frame
+    back = robots.from_urdf(written, base, urdf.MARKER_LINK)
+    np.testing.assert_allclose(back.chain.forward(theta), learned.forward(theta), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(back.lower, robot.lower) and np.testing.assert_allclose(back.upper, robot.upper)
+    # every original link, joint, limit, visual, collision and inertial is still there, unchanged but the origins
+    old, new = etree.parse(str(source)).getroot(), etree.parse(str(written)).getroot()
+    for tag in ("link", "joint", "visual", "collision", "inertial", "limit", "mesh", "transmission"):
+        assert len(new.findall(f".//{tag}")) == len(old.findall(f".//{tag}")) + {"link": 2, "joint": 2}.get(tag, 0)
+    path_joints = {j.name for j in urdf._path(urdf._parse(source), base, tip, source)}
+    for before, after in zip(old.iter("joint"), new.iter("joint")):
+        assert before.get("name") == after.get("name")
+        if before.get("name") not in path_joints:
+            assert etree.tostring(before) == etree.tostring(after)
+        else:
+            assert etree.tostring(before.find("limit")) == etree.tostring(after.find("limit")) if before.find(
+                "limit") is not None else True  # fmt: skip
+
+
+def test_a_urdf_run_writes_model_urdf_in_place(tmp_path):
+    data, R, t = _tracker_data(tmp_path, rows=150)
+    run(_ur5(data, "steps=all"), tmp_path / "run")
+    learned = robots.from_yaml(tmp_path / "run" / "model.yaml")
+    written = tmp_path / "run" / "model.urdf"
+    assert "ur5" in written.read_text() and 'name="wrist_3_link"' in written.read_text()
+    for theta in learned.sample(np.random.default_rng(0), 10):
+        np.testing.assert_allclose(
+            _pinocchio_position(written, learned.joint_names, theta, urdf.MARKER_LINK, urdf.MEASUREMENT_LINK),
+            learned.chain.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
+
+
+# --- warnings where the user looks --------------------------------------------------------------------
+
+
+def test_the_console_shows_every_warning_of_diagnostics(tmp_path, capsys):
+    # a URDF marker left at the tool flange's origin, and too few observations for 27 parameters
+    data, _, _ = _tracker_data(tmp_path, rows=60)
+    cfg = _cfg("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
+               "world=dataset", f"world.path={data}", "noise.measurement_var_m2=2.5e-7", "progress=false", "steps=5")  # fmt: skip
+    run(cfg, tmp_path / "run")
+    warnings = json.loads((tmp_path / "run" / "diagnostics.json").read_text())["warnings"]
+    shown = [line.removeprefix("bodyschema-run: warning: ") for line in capsys.readouterr().err.splitlines()
+             if line.startswith("bodyschema-run: warning: ")]  # fmt: skip
+    assert shown == warnings
+    assert "the data determine 15 of 27 parameters (rank-deficient Jacobian): collect more, and more varied, " \
+           "configurations" in warnings
+    assert ("robot.marker is left at its default [0, 0, 0], the origin of robot.tip_link 'tool0': set robot.marker to "
+            "where the marker sits in that link's frame (metres)") in warnings
+
+
+def test_a_marker_on_the_last_axis_is_named(tmp_path):
+    from bodyschema.diagnostics import diagnose
+
+    robot = robots.load("baltazar")
+    on_axis = robot.chain.points[-1] + 0.2 * robot.chain.axes[-1]  # on the wrist's axis line
+    chain = type(robot.chain)(robot.chain.axes, robot.chain.points, on_axis)
+    report = diagnose(chain, robot.joint_names, robot.sample(np.random.default_rng(0), 100), None, 1e-6)
+    assert report["marker_off_last_axis_m"] == pytest.approx(0.0, abs=1e-12)
+    assert ("the marker is 0.0 mm from the axis of the last joint 'wrist_flexion': turning that joint hardly moves "
+            "it, so its axis cannot be learned; move the marker off the axis (robot.marker)") in report["warnings"]
+    assert not any("from the axis of the last joint" in w for w in
+                   diagnose(robot.chain, robot.joint_names, robot.sample(np.random.default_rng(0), 100), None,
+                            1e-6)["warnings"])  # fmt: skip
+
+
+def test_hidden_proposals_are_counted_and_warned(tmp_path, capsys):
+    run(_cfg("robot=baltazar4", "camera=baltazar_head", "selector=random", "steps=40", "n_heldout=20",
+             "progress=false", "init=real"), tmp_path / "run")  # fmt: skip
+    report = json.loads((tmp_path / "run" / "diagnostics.json").read_text())
+    hidden = report["proposals_not_visible"]
+    n_observed = int(pd.read_csv(tmp_path / "run" / "summary.csv").iloc[0]["n_observed"])
+    assert hidden == 40 - n_observed
+    if hidden:
+        assert f"{hidden} of 40 proposals not visible: the model predicted the marker in view and the camera did not " \
+               "see it (those steps passed without an observation)" in report["warnings"]
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([str(BIN / "bodyschema-run"), *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_strict_turns_warnings_into_exit_code_4(tmp_path):
+    data, _, _ = _tracker_data(tmp_path, rows=60)
+    common = ["robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0", "world=dataset",
+              f"world.path={data}", "noise.measurement_var_m2=2.5e-7", "progress=false", "steps=5"]  # fmt: skip
+    lax = _cli(*common, f"hydra.run.dir={tmp_path / 'lax'}")
+    strict = _cli(*common, "strict=true", f"hydra.run.dir={tmp_path / 'strict'}")
+    assert lax.returncode == 0 and strict.returncode == 4
+    warnings = json.loads((tmp_path / "strict" / "diagnostics.json").read_text())["warnings"]
+    assert strict.stderr.splitlines()[-1] == (f"bodyschema-run: error: strict=true: the run has {len(warnings)} "
+                                              f"warning(s) (above, and in {tmp_path / 'strict' / 'diagnostics.json'})")  # fmt: skip
+    assert (tmp_path / "strict" / "complete.json").is_file()  # everything was written first
+    clean = _cli("robot=baltazar4", "steps=100", "n_heldout=20", "progress=false", "strict=true",
+                 f"hydra.run.dir={tmp_path / 'clean'}")  # fmt: skip
+    assert clean.returncode == 0, clean.stderr
+
+
+# --- checkpoints and resumption -------------------------------------------------------------------------
+
+
+def test_an_interrupted_run_resumes_from_its_checkpoint_with_the_same_bytes(tmp_path, monkeypatch):
+    from bodyschema.selectors.random import RandomSelector
+
+    overrides = ("robot=baltazar4", "steps=70", "eval_every=5", "n_heldout=30", "checkpoint_every=20", "progress=false")
+    run(_cfg(*overrides), tmp_path / "whole")
+    calls = []
+    propose = RandomSelector.propose
+
+    def interrupted(self, *args):
+        calls.append(1)
+        if len(calls) == 53:  # after the checkpoints at 20 and 40
+            raise KeyboardInterrupt
+        return propose(self, *args)
+
+    monkeypatch.setattr(RandomSelector, "propose", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run(_cfg(*overrides), tmp_path / "split")
+    assert (tmp_path / "split" / "checkpoint.pkl").is_file() and not (tmp_path / "split" / "complete.json").exists()
+    calls.clear()
+    monkeypatch.setattr(RandomSelector, "propose", lambda self, *a: (calls.append(1), propose(self, *a))[1])
+    run(_cfg(*overrides), tmp_path / "split")
+    assert len(calls) == 30  # steps 41-70: continued from the checkpoint at 40, not from the start
+    for name in ("metrics.csv", "joints.csv", "summary.csv", "model.yaml", "model.urdf", "diagnostics.json"):
+        assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+    assert not (tmp_path / "split" / "checkpoint.pkl").exists()
+    # a checkpoint of another config is not used
+    calls.clear()
+    monkeypatch.setattr(RandomSelector, "propose", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run(_cfg(*overrides), tmp_path / "other")
+    calls.clear()
+    monkeypatch.setattr(RandomSelector, "propose", lambda self, *a: (calls.append(1), propose(self, *a))[1])
+    run(_cfg(*overrides[:-1], "seed=1", "progress=false"), tmp_path / "other")
+    assert len(calls) == 70
+
+
+def test_a_finished_run_of_another_config_is_not_overwritten(tmp_path):
+    first = _cli("robot=baltazar4", "steps=5", "n_heldout=20", "progress=false", f"hydra.run.dir={tmp_path}")
+    assert first.returncode == 0
+    other = _cli("robot=baltazar4", "steps=6", "n_heldout=20", "progress=false", f"hydra.run.dir={tmp_path}")
+    assert other.returncode == 2
+    assert other.stderr.strip() == (f"bodyschema-run: error: {tmp_path} holds a finished run of another configuration; "
+                                    "choose another folder (hydra.run.dir=, or hydra.sweep.dir= for a sweep) or set "
+                                    "overwrite=true")  # fmt: skip
+    assert pd.read_csv(tmp_path / "summary.csv").iloc[0]["steps"] == 5
+    forced = _cli("robot=baltazar4", "steps=6", "n_heldout=20", "progress=false", "overwrite=true",
+                  f"hydra.run.dir={tmp_path}")  # fmt: skip
+    assert forced.returncode == 0 and pd.read_csv(tmp_path / "summary.csv").iloc[0]["steps"] == 6
+
+
+# --- one-line errors ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("args, message", [
+    (["selector=direct", "selector.max_eval=5"],
+     "selector has no key 'max_eval'; did you mean 'max_evals'? its keys: _target_, algorithm, box_map, criterion, "
+     "criterion_params, max_evals, name"),
+    (["stepz=5"], "the config has no key 'stepz'; did you mean 'steps'?"),
+    (["steps"], "'steps' is not an override: write key=value (e.g. steps=...); bodyschema-run --help lists the groups "
+                "and keys"),
+    (["-m", "seed=0,1", "steps=5,-5"], "steps must be a positive integer, got -5"),
+    (["world.align=maybe"], "world.align must be one of auto, true, false, got 'maybe'"),
+    (["world.units=inch"], "world.units must be one of m, mm, got 'inch'"),
+    (["checkpoint_every=0"], "checkpoint_every must be a positive integer, got 0"),
+], ids=["key-typo", "top-level-typo", "no-equals", "sweep-value", "align", "units", "checkpoint"])  # fmt: skip
+def test_bad_command_lines_are_one_line_and_exit_2(tmp_path, args, message):
+    result = _cli(*args, f"hydra.sweep.dir={tmp_path / 'sweep'}" if "-m" in args else f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"bodyschema-run: error: {message}"), result.stderr
+    assert not (tmp_path / "sweep").exists()  # refused before any worker started
+
+
+def test_bad_output_paths_are_one_line_errors(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    run_result = _cli("steps=5", f"hydra.run.dir={blocker / 'out'}")
+    sweep = _cli("-m", "seed=0,1", f"hydra.sweep.dir={blocker}")
+    dataset = subprocess.run([str(BIN / "bodyschema-dataset"), "--rows", "5", "--out", str(blocker / "d.csv")],
+                             capture_output=True, text=True)  # fmt: skip
+    collect = subprocess.run([str(BIN / "bodyschema-collect"), str(tmp_path), "--out", str(blocker / "c")],
+                             capture_output=True, text=True)  # fmt: skip
+    for result, expected in (
+        (run_result, f"bodyschema-run: error: hydra.run.dir {blocker / 'out'}: '{blocker}' is a file, not a folder"),
+        (sweep, f"bodyschema-run: error: hydra.sweep.dir {blocker}: is a file, not a folder"),
+        (dataset, f"bodyschema-dataset: error: --out {blocker / 'd.csv'}: '{blocker}' is a file, not a folder"),
+        (collect, f"bodyschema-collect: error: --out {blocker / 'c'}: '{blocker}' is a file, not a folder"),
+    ):
+        assert result.returncode == 2 and result.stderr.strip() == expected, result.stderr
+
+
+def test_urdf_errors_name_the_joint_and_link_and_a_missing_limit_warns(tmp_path, capsys):
+    text = ('<robot name="bad"><link name="base"/><link name="l1"/>'
+            '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/></joint>'
+            '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 1 0"/>'
+            '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')  # fmt: skip
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    with pytest.raises(ValueError) as err:
+        robots.from_urdf(path, "base", "l1")
+    assert str(err.value) == f"{path}: joint 'j2' names child link 'l2', which robot 'bad' does not define"
+    path.write_text(text.replace('<link name="l1"/>', '<link name="l1"/><link name="l2"/>'))
+    robot = robots.from_urdf(path, "base", "l2", [0.1, 0.0, 0.0])
+    assert robot.lower[0] == -math.pi and robot.upper[0] == math.pi
+    assert capsys.readouterr().err.strip() == (f"warning: {path}: revolute joint 'j1' has no <limit>; its range is "
+                                               "taken as ±π")  # fmt: skip
