@@ -3,7 +3,8 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
-# The paper's experiments (docs/experiments.md) and the criteria comparison: about 16 minutes on 2 cores.
+# The paper's experiments (docs/experiments.md) and the criteria comparison: about 54 minutes on 2 cores
+# (53.5 measured with 20 seeds of every preset).
 PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
 
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.xz).

@@ -473,7 +473,7 @@ def check_group_choices(args: list[str]) -> None:
                 if group == "hydra/launcher" and value in LAUNCHER_EXTRAS and LAUNCHER_EXTRAS[value][0] not in options:
                     extra = LAUNCHER_EXTRAS[value][1]
                     raise ConfigError(f"hydra/launcher={value} needs the '{extra}' extra: "
-                                      f"pip install 'bodyschema[{extra}]'")  # fmt: skip
+                                      f"in the bodyschema checkout, pip install -e '.[{extra}]' (the extra is not on a package index)")  # fmt: skip
                 if value not in options and value != "null":
                     raise ConfigError(f"{group}={value}: no such {group}; choose one of {', '.join(options)}")
         # Compose every sweep value once (the other sweeps at their first value), so that any other

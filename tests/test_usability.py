@@ -171,7 +171,8 @@ def test_unavailable_launcher_names_its_extra():
     res = _cli("bodyschema-run", "-m", "hydra/launcher=ray", "seed=0")
     assert res.returncode == 2
     assert res.stderr.strip() == ("bodyschema-run: error: hydra/launcher=ray needs the 'parallel' extra: "
-                                  "pip install 'bodyschema[parallel]'")  # fmt: skip
+                                  "in the bodyschema checkout, pip install -e '.[parallel]' (the extra is not on a "
+                                  "package index)")  # fmt: skip
 
 
 # --- progress ----------------------------------------------------------------------------------------------

@@ -12,17 +12,19 @@ header: |-
 footer: |-
   Groups:
     robot       the true robot (simulation) or the prior model (recorded data)
-    estimator   the learner: rls (EKF), ukf, batch (MAP / Levenberg-Marquardt), hersch, sgd
+    estimator   the learner: robust (the default: EKF with re-solves and noise from the data), rls (the
+                paper's EKF), ukf, batch (MAP / Levenberg-Marquardt), hersch, sgd
     selector    how the next configuration is chosen: random, direct (DIRECT-L), pool, bayesopt
     method      a named estimator+selector pair (rls_direct, ...), as the presets sweep them
     noise       measurement noise (m^2), stabilising state noise and the simulated sensor
     init        the learner's initial error and prior covariance
-    camera      which configurations can be observed
-    world       sim (simulated robot) or dataset (world.path= a recorded CSV)
+    camera      which configurations can be observed (a field-of-view cone)
+    sensor      what is measured: point (3-D), pixel, stereo, baltazar_stereo, pose
+    world       sim (simulated robot) or dataset (world.path= a recorded CSV; world.align, world.units)
     experiment  the paper's experiments as sweep presets
 
   Main keys: seed, steps, eval_every, n_heldout, converged.{orient_err_deg,loc_err_m,pred_err_m},
-  resume, progress, progress_every_s; any key of the config below, e.g. selector.max_evals=2000.
+  resume, progress, progress_every_s, checkpoint_every, overwrite, strict; any key of the config below, e.g. selector.max_evals=2000.
   Shell completion: eval "$$(bodyschema-run -sc install=bash)".  More: README.md and docs/.
 template: |-
   ${hydra.help.header}

@@ -1,4 +1,4 @@
-# Slurm cluster through hydra-submitit-launcher (pip install 'bodyschema[slurm]'):
+# Slurm cluster through hydra-submitit-launcher (pip install -e '.[slurm]'  # in the bodyschema checkout):
 #   bodyschema-run -m experiment=fig4_arm12 hydra/launcher=slurm hydra.launcher.partition=cpu
 # One job per run; a run needs one CPU and well under a GB.
 defaults:
