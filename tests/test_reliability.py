@@ -35,8 +35,9 @@ BIN = Path(sys.executable).parent
      (["hydra/launcher=slurmm"], "hydra/launcher=slurmm: no such hydra/launcher; choose one of basic, joblib"),
      (["experiment=fig7"], "experiment=fig7: no such experiment; choose one of criteria"),
      (["method=rls_random,rls_bogus"], "method=rls_bogus: no such method"),
-     (["selector.criterion=e_opt"], "Could not override 'selector.criterion'. Key 'criterion' is not in struct"),
-     (["selector=direct,pool", "selector.max_evals=5"], "Key 'max_evals' is not in struct")],
+     (["selector.criterion=e_opt"], "selector has no key 'criterion'; its keys: _target_, max_tries, name"),
+     (["selector=direct,pool", "selector.max_evals=5"], "selector has no key 'max_evals'; its keys: _target_, "
+                                                        "criterion, criterion_params, n_candidates, name")],
 )  # fmt: skip
 def test_unknown_group_options_and_keys_are_named_with_the_choices(args, message):
     with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
