@@ -20,6 +20,7 @@ import pandas as pd  # noqa: E402
 __all__ = [
     "METRIC_LABELS", "method_colour", "convergence_figure", "joint_convergence_figure",
     "criteria_figure", "selection_time_figure", "converged_at_figure", "sensor_figure", "save",
+    "joint_errors_figure", "band_range", "shared_range", "seed_phrase", "default_title",
 ]  # fmt: skip
 
 METRIC_LABELS = {
@@ -32,19 +33,27 @@ METRIC_LABELS = {
 }
 PANELS = ("orient_err_deg", "loc_err_m", "pred_err_m")
 
-# Fixed colours for the methods of the presets; any other method gets the next free one.
+# Fixed, strong and distinct colours for the methods of the presets (no two methods of one figure
+# share a hue); any other method gets the next free one of the spare list, strong too.
 _PALETTE = {
-    "rls_random": "#1f77b4", "rls_direct": "#d62728", "hersch_random": "#2ca02c", "rls_pool": "#9467bd",
-    "rls_bayesopt": "#8c564b", "rls_direct_weighted": "#e377c2", "rls_direct_v_opt": "#ff7f0e",
-    "rls_direct_d_opt": "#17becf", "ukf_random": "#7f7f7f", "ukf_direct": "#bcbd22", "batch_random": "#000000",
+    "rls_random": "#1f77b4", "rls_direct": "#d62728", "hersch_random": "#2ca02c", "robust_random": "#008b8b",
+    "robust_direct": "#ff7f0e", "rls_pool": "#9467bd", "rls_bayesopt": "#8c564b", "rls_direct_weighted": "#e377c2",
+    "rls_direct_v_opt": "#6b8e23", "rls_direct_d_opt": "#000080", "robust_direct_v_opt": "#b8860b",
+    "ukf_random": "#4d4d4d", "ukf_direct": "#4b0082", "batch_random": "#000000",
 }  # fmt: skip
-_SPARE = ["#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5", "#c49c94", "#f7b6d2", "#dbdb8d"]
+_SPARE = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#469990", "#9a6324", "#800000", "#808000",
+          "#000075", "#f032e6", "#42d4f4"]  # fmt: skip
 METHOD_LABELS = {
     "rls_random": "RLS, random", "rls_direct": "RLS, active (DIRECT-L)", "hersch_random": "gradient (Hersch)",
     "rls_pool": "RLS, active (pool)", "rls_bayesopt": "RLS, active (BO)", "rls_direct_weighted": "RLS, weighted A-opt",
     "rls_direct_v_opt": "RLS, V-opt", "rls_direct_d_opt": "RLS, D-opt", "ukf_random": "UKF, random",
-    "ukf_direct": "UKF, active", "batch_random": "batch LM, random",
+    "ukf_direct": "UKF, active", "batch_random": "batch LM, random", "robust_random": "robust, random",
+    "robust_direct": "robust, active (DIRECT-L)", "robust_direct_v_opt": "robust, V-opt",
 }  # fmt: skip
+#: the words of an estimator+selector label (``robust+direct``, ``rls_pool``) a legend spells out
+_WORDS = {"rls": "RLS", "robust": "robust", "ukf": "UKF", "batch": "batch LM", "hersch": "gradient (Hersch)",
+          "sgd": "SGD", "random": "random", "direct": "active (DIRECT-L)", "pool": "active (pool)",
+          "bayesopt": "active (BO)"}  # fmt: skip
 
 
 def method_colour(method: str, others: list[str] | None = None) -> str:
@@ -56,7 +65,30 @@ def method_colour(method: str, others: list[str] | None = None) -> str:
 
 
 def _label(method: str) -> str:
-    return METHOD_LABELS.get(method, method)
+    """A legend's name for a method or a run label: ``robust+direct`` reads "robust, active (DIRECT-L)"."""
+    if method in METHOD_LABELS:
+        return METHOD_LABELS[method]
+    parts = method.split("+") if "+" in method else [method]
+    words = [_WORDS.get(part, part) for part in parts]
+    return ", ".join(words)
+
+
+def seed_phrase(table: pd.DataFrame, by: str) -> str:
+    """"over 20 seeds", "over 1 seed", or "over 20 seeds (RLS, active (BO): 5)" when groups differ."""
+    counts = table.groupby(by)["seed"].nunique()
+    most = int(counts.max())
+    fewer = [f"{_label(str(g))}: {int(n)}" for g, n in counts.items() if n != most]
+    phrase = f"over {most} seed{'s' if most != 1 else ''}"
+    return f"{phrase} ({'; '.join(fewer)})" if fewer else phrase
+
+
+def default_title(table: pd.DataFrame, fallback: str) -> str:
+    """A title from the run labels every row shares (robot, noise, init, sensor), else ``fallback``."""
+    shared = []
+    for column, name in (("robot", ""), ("noise", "noise "), ("init", "init "), ("sensor", "sensor ")):
+        if column in table.columns and table[column].nunique() == 1 and str(table[column].iloc[0]) not in ("", "nan"):
+            shared.append(f"{name}{table[column].iloc[0]}")
+    return ", ".join(shared) if shared else fallback
 
 
 #: Columns that label a run, in the order ``by="auto"`` tries them.
@@ -87,8 +119,27 @@ def group_column(table: pd.DataFrame, by: str = "auto") -> tuple[pd.DataFrame, s
     return table.assign(run=label), "run"
 
 
-def _band(ax, table: pd.DataFrame, metric: str, by: str) -> None:
-    """Median line and inter-quartile band over seeds, one per group."""
+def band_range(table: pd.DataFrame, metric: str, by: str = "auto") -> tuple[float, float] | None:
+    """(lowest lower quartile, highest upper quartile) of ``metric`` over every group and step — what
+    :func:`_band` draws — or None; figures that show the same panel share it (``ylims``)."""
+    table, by = group_column(table, by)
+    if metric not in table.columns:
+        return None
+    stats = table.dropna(subset=[metric]).groupby([by, "step"])[metric].quantile([0.25, 0.75]).unstack()
+    if stats.empty:
+        return None
+    return float(stats[0.25].min()), float(stats[0.75].max())
+
+
+def shared_range(ranges: list[tuple[float, float] | None]) -> tuple[float, float] | None:
+    """One range that holds every one of ``ranges`` (None where there is none)."""
+    ranges = [r for r in ranges if r is not None]
+    return (min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges else None
+
+
+def _band(ax, table: pd.DataFrame, metric: str, by: str, ylim: tuple[float, float] | None = None) -> None:
+    """Median line and inter-quartile band over seeds, one per group (``ylim``: a range shared with
+    other figures, log-scaled when it spans decades)."""
     groups = sorted(table[by].astype(str).unique())
     for group in groups:
         rows = table[table[by].astype(str) == group].dropna(subset=[metric])
@@ -98,30 +149,33 @@ def _band(ax, table: pd.DataFrame, metric: str, by: str) -> None:
         colour = method_colour(group, groups)
         ax.plot(stats.index, stats[0.5], color=colour, lw=1.6, label=_label(group))
         ax.fill_between(stats.index, stats[0.25], stats[0.75], color=colour, alpha=0.2, lw=0)
-    values = table[metric].to_numpy(dtype=float)
+    values = table[metric].to_numpy(dtype=float) if ylim is None else np.array(ylim, dtype=float)
     positive = values[np.isfinite(values) & (values > 0)]
-    if positive.size and positive.max() / max(positive.min(), 1e-300) > 30:  # spans decades
+    log = bool(positive.size and positive.max() / max(positive.min(), 1e-300) > 30)  # spans decades
+    if log:
         ax.set_yscale("log")
+    if ylim is not None:
+        low, high = ylim
+        ax.set_ylim((low / 1.3, high * 1.3) if log and low > 0 else (min(0.0, low), high * 1.05))
     ax.set_xlabel("observations")
     ax.set_ylabel(METRIC_LABELS.get(metric, metric))
     ax.grid(True, which="major", alpha=0.3)
 
 
-def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "auto",
-                       panels: tuple[str, ...] = PANELS) -> plt.Figure:  # fmt: skip
+def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "auto", panels: tuple[str, ...] = PANELS,
+                       ylims: dict[str, tuple[float, float]] | None = None) -> plt.Figure:  # fmt: skip
     """The paper's Figs. 3-5: one panel per metric against observations, median and IQR per method
-    (or per ``by`` column; see :func:`group_column`)."""
+    (or per ``by`` column; see :func:`group_column`); ``ylims`` per metric: scales shared with other figures."""
     metrics, by = group_column(metrics, by)
     fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 3.8), squeeze=False)
     for ax, metric, letter in zip(axes[0], panels, "abcdefgh"):
         if metric not in metrics.columns:
             raise ValueError(f"table has no column '{metric}'")
-        _band(ax, metrics, metric, by)
+        _band(ax, metrics, metric, by, (ylims or {}).get(metric))
         ax.set_title(f"({letter}) {METRIC_LABELS.get(metric, metric)}", fontsize=10)
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
-    n_seeds = metrics.groupby(by)["seed"].nunique().max()
-    fig.suptitle(f"{title} — median and inter-quartile range over {n_seeds} seeds", fontsize=11)
+    fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(metrics, by)}", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     return fig
 
@@ -197,8 +251,11 @@ def selection_time_figure(timing: pd.DataFrame, n_joints: dict[str, int]) -> plt
     return fig
 
 
-def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: str) -> plt.Figure:
-    """Box plots of converged-at per method (runs that never converged are counted in the label)."""
+def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: str,
+                        ylim: tuple[float, float] | None = None) -> plt.Figure:  # fmt: skip
+    """Box plots of converged-at per method (runs that never converged are counted in the label), on a
+    log scale, so that a median of 30 and one of 1300 are both readable; ``ylim`` shared with other
+    figures."""
     fig, axes = plt.subplots(1, len(columns), figsize=(4.8 * len(columns), 3.8), squeeze=False)
     methods = sorted(summary["method"].astype(str).unique())
     for ax, column in zip(axes[0], columns):
@@ -213,11 +270,50 @@ def converged_at_figure(summary: pd.DataFrame, columns: tuple[str, ...], title: 
             patch.set_facecolor(method_colour(method, methods))
             patch.set_alpha(0.5)
         ax.set_xticks(range(1, len(methods) + 1), labels, fontsize=8, rotation=20, ha="right")
+        ax.set_yscale("log")
+        if ylim is not None:
+            ax.set_ylim(ylim[0] / 1.3, ylim[1] * 1.3)
         ax.set_ylabel("observations to converge")
         ax.set_title(column.replace("converged_at_", "converged: "), fontsize=10)
-        ax.grid(True, axis="y", alpha=0.3)
+        ax.grid(True, axis="y", which="both", alpha=0.3)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
+    return fig
+
+
+JOINT_PANELS = ("axis_err_deg", "loc_err_m")
+
+
+def joint_errors_figure(joints: pd.DataFrame, title: str, by: str = "auto") -> plt.Figure:
+    """Per-joint errors from a ``joints.csv`` (a run's or a collected one): one panel per metric and
+    group, a line per joint (the median over seeds)."""
+    joints, by = group_column(joints, by)
+    groups = sorted(joints[by].astype(str).unique())
+    names = list(dict.fromkeys(joints["joint"]))
+    fig, axes = plt.subplots(len(groups), len(JOINT_PANELS), figsize=(5.0 * len(JOINT_PANELS), 3.4 * len(groups)),
+                             squeeze=False)  # fmt: skip
+    for r, group in enumerate(groups):
+        rows = joints[joints[by].astype(str) == group]
+        for c, metric in enumerate(JOINT_PANELS):
+            ax = axes[r][c]
+            for j, name in enumerate(names):
+                median = rows[rows["joint"] == name].dropna(subset=[metric]).groupby("step")[metric].median()
+                if not median.empty:
+                    ax.plot(median.index, median.to_numpy(), color=_SPARE[j % len(_SPARE)], lw=1.4, label=name)
+            values = rows[metric].to_numpy(dtype=float)
+            positive = values[np.isfinite(values) & (values > 0)]
+            if positive.size and positive.max() / positive.min() > 30:
+                ax.set_yscale("log")
+            ax.set_title(f"{_label(group)}: {METRIC_LABELS.get(metric, metric)}" if len(groups) > 1 else
+                         METRIC_LABELS.get(metric, metric), fontsize=10)  # fmt: skip
+            ax.set_xlabel("observations")
+            ax.grid(True, which="major", alpha=0.3)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    if not handles:
+        raise ValueError("the joints table has no per-joint errors (recorded data have no ground truth)")
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), frameon=False, fontsize=8)
+    fig.suptitle(f"{title} — per joint, median {seed_phrase(joints, by)}", fontsize=11)
+    fig.tight_layout(rect=(0, 0.1 if len(labels) > 6 else 0.07, 1, 0.94))
     return fig
 
 

@@ -54,15 +54,24 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
         if commands is not None:
             commands[stem] = command
 
-    for preset, title in PAPER_FIGURES.items():
-        metrics = read_table(results_dir / preset, "metrics")
-        if metrics is not None:
-            emit(figures.convergence_figure(metrics, title), preset,
-                 f"bodyschema-plot {results_dir / preset / 'metrics.csv.xz'} --out {out / preset}")  # fmt: skip
-            summary = read_table(results_dir / preset, "summary")
-            emit(figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"),
-                                             f"{title}: observations to converge"),
-                 f"{preset}_converged", "make figures")  # fmt: skip
+    # the same panel has the same scale in every paper figure, so that they compare at a glance
+    tables = {preset: read_table(results_dir / preset, "metrics") for preset in PAPER_FIGURES}
+    tables = {preset: table for preset, table in tables.items() if table is not None}
+    ylims = {metric: figures.shared_range([figures.band_range(t, metric) for t in tables.values()])
+             for metric in figures.PANELS}  # fmt: skip
+    converged = ("converged_at_orient", "converged_at_loc")
+    summaries = {preset: read_table(results_dir / preset, "summary") for preset in tables}
+    counts = [pd.to_numeric(t[c], errors="coerce") for t in summaries.values() if t is not None for c in converged]
+    counts = pd.concat(counts).dropna() if counts else pd.Series(dtype=float)
+    counts = counts[counts > 0]
+    converged_lim = (float(counts.min()), float(counts.max())) if len(counts) else None
+    for preset, metrics in tables.items():
+        title = PAPER_FIGURES[preset]
+        emit(figures.convergence_figure(metrics, title, ylims=ylims), preset,
+             f"bodyschema-plot {results_dir / preset / 'metrics.csv.xz'} --out {out / preset}")  # fmt: skip
+        if summaries[preset] is not None:
+            emit(figures.converged_at_figure(summaries[preset], converged, f"{title}: observations to converge",
+                                             converged_lim), f"{preset}_converged", "make figures")  # fmt: skip
 
     joints = read_table(results_dir / "fig5_real", "joints")
     if joints is not None:
@@ -95,7 +104,8 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="bodyschema-plot", description="Convergence figure of a collected table.")
-    parser.add_argument("table", type=Path, metavar="RESULTS_CSV", help="a collected metrics.csv")
+    parser.add_argument("table", type=Path, metavar="RESULTS_CSV",
+                        help="a metrics.csv (a run's or collected), or a joints.csv for per-joint errors")
     parser.add_argument("--metric", action="append", default=None,
                         help=f"a numeric column of the table to plot (repeatable; default {' '.join(figures.PANELS)}; "
                              "also trace_p, measurement_var_m2, n_resolves, and on recorded data pred_median_m, "
@@ -110,9 +120,22 @@ def main(argv: list[str] | None = None) -> None:
             table = pd.read_csv(args.table)
         except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
             raise ValueError(f"{args.table}: cannot read table ({exc})") from None
-        for column in ("step", "seed"):
+        for column in ("step", "seed") if "joint" not in table.columns else ("step", "joint"):
             if column not in table.columns:
                 raise ValueError(f"{args.table}: missing column '{column}'")
+        labelled = table
+        sibling = args.table.with_name("metrics.csv")
+        if "robot" not in table.columns and sibling.is_file():  # a run's joints.csv: the labels are beside it
+            labelled = pd.read_csv(sibling)
+        title = args.title or figures.default_title(labelled, args.table.parent.name)
+        stem = args.out or args.table.with_name(args.table.name.split(".")[0] + "_plot")
+        if "joint" in table.columns:  # a joints.csv: per-joint errors
+            check_output_file(stem, "--out")
+            if "seed" not in table.columns:
+                table = table.assign(seed=0)
+            for path in figures.save(figures.joint_errors_figure(table, title, by=args.by), stem):
+                print(path)
+            return
         panels = tuple(args.metric or figures.PANELS)
         unknown = [m for m in panels if m not in table.columns or not pd.api.types.is_numeric_dtype(table[m])]
         if unknown:
@@ -120,9 +143,8 @@ def main(argv: list[str] | None = None) -> None:
                        and table[c].notna().any()]  # fmt: skip
             raise ValueError(f"--metric {unknown[0]}: not a numeric column of {args.table}; it has "
                              f"{', '.join(numeric)}")  # fmt: skip
-        stem = args.out or args.table.with_name(args.table.name.split(".")[0] + "_plot")
         check_output_file(stem, "--out")
-        fig = figures.convergence_figure(table, args.title or args.table.parent.name, by=args.by, panels=panels)
+        fig = figures.convergence_figure(table, title, by=args.by, panels=panels)
     except ValueError as exc:
         print(f"bodyschema-plot: error: {exc}", file=sys.stderr)
         sys.exit(2)

@@ -226,3 +226,73 @@ def test_converged_at_boxes_and_selection_times_plot_the_tables_values():
     np.testing.assert_allclose(lines["direct"].get_xdata(), [6, 12])
     np.testing.assert_allclose(lines["direct"].get_ydata(), [5.0, 9.0])  # medians in ms
     np.testing.assert_allclose(lines["pool"].get_ydata(), [2.0])
+
+
+def test_converged_at_boxes_are_on_a_log_scale_shared_between_figures():
+    summary = _summary({"robust_direct": [(30, 20), (40, 30)], "rls_random": [(1300, 1900), (1500, None)]})
+    fig = figures.converged_at_figure(summary, ("converged_at_orient", "converged_at_loc"), "t", (20.0, 1900.0))
+    for ax in fig.axes:
+        assert ax.get_yscale() == "log"  # a median of 35 and one of 1400 both readable
+        assert ax.get_ylim() == pytest.approx((20.0 / 1.3, 1900.0 * 1.3))
+
+
+def test_every_preset_method_has_its_own_strong_colour_and_a_readable_name():
+    from matplotlib.colors import to_rgb
+
+    colours = list(figures._PALETTE.values())
+    assert len(set(colours)) == len(colours)
+    for colour in colours + figures._SPARE:  # strong: no pale pastel (every channel above 0.75 is washed out)
+        assert min(to_rgb(colour)) < 0.75, colour
+    for method in figures._PALETTE:
+        assert figures._label(method) != method and "_" not in figures._label(method)
+    assert figures._label("robust+direct") == "robust, active (DIRECT-L)"
+    assert figures._label("mine") == "mine"
+
+
+def test_titles_count_the_seeds_truly():
+    one = _metrics(np.random.default_rng(0), "p", seeds=range(1))
+    assert figures.seed_phrase(*figures.group_column(one)) == "over 1 seed"
+    mixed = pd.concat([_metrics(np.random.default_rng(0), "p"), _metrics(np.random.default_rng(1), "p", seeds=range(2))
+                       .assign(method="rls_bayesopt")])  # fmt: skip
+    assert figures.seed_phrase(*figures.group_column(mixed)) == "over 4 seeds (RLS, active (BO): 2)"
+    assert figures.default_title(one, "folder") == "baltazar4, noise real"
+    assert figures.default_title(pd.concat([one, one.assign(robot="arm12", noise="sim")]), "folder") == "folder"
+
+
+def test_paper_figures_share_each_panels_scale(tmp_path):
+    rng = np.random.default_rng(0)
+    for preset, scale in (("fig3_baltazar", 1.0), ("fig5_real", 100.0)):
+        (tmp_path / preset).mkdir()
+        table = _metrics(rng, preset)
+        table[["orient_err_deg", "loc_err_m", "pred_err_m"]] *= scale
+        table.to_csv(tmp_path / preset / "metrics.csv", index=False)
+    build_all(tmp_path)
+    limits = {}
+    for preset in ("fig3_baltazar", "fig5_real"):
+        table = pd.read_csv(tmp_path / preset / "metrics.csv")
+        fig = figures.convergence_figure(table, "t", ylims={m: figures.shared_range(
+            [figures.band_range(pd.read_csv(tmp_path / p / "metrics.csv"), m) for p in ("fig3_baltazar", "fig5_real")])
+            for m in figures.PANELS})  # fmt: skip
+        limits[preset] = [ax.get_ylim() for ax in fig.axes[:3]]
+    assert limits["fig3_baltazar"] == limits["fig5_real"]
+    low, high = figures.band_range(pd.read_csv(tmp_path / "fig5_real" / "metrics.csv"), "orient_err_deg")
+    assert limits["fig5_real"][0][1] == pytest.approx(high * 1.3)  # the larger preset sets the top, log-scaled
+
+
+def test_plot_takes_a_joints_table_and_names_the_metrics_it_accepts(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    rows = [{"step": s, "joint": j, "axis_err_deg": 10 * np.exp(-0.01 * s) * rng.uniform(0.5, 2),
+             "loc_err_m": 0.1 * np.exp(-0.01 * s)} for s in range(0, 101, 10) for j in ("shoulder", "elbow")]  # fmt: skip
+    pd.DataFrame(rows).to_csv(tmp_path / "joints.csv", index=False)
+    _metrics(rng, "p", seeds=range(1)).to_csv(tmp_path / "metrics.csv", index=False)
+    plot_main([str(tmp_path / "joints.csv"), "--out", str(tmp_path / "j")])
+    assert (tmp_path / "j.png").is_file()
+    fig = figures.joint_errors_figure(pd.DataFrame(rows).assign(seed=0), "t")
+    assert [line.get_label() for line in fig.axes[0].lines] == ["shoulder", "elbow"]
+    np.testing.assert_allclose(fig.axes[1].lines[1].get_ydata(), [0.1 * np.exp(-0.01 * s) for s in range(0, 101, 10)])
+    with pytest.raises(SystemExit) as code:
+        plot_main([str(tmp_path / "metrics.csv"), "--metric", "orient_err"])
+    assert code.value.code == 2
+    assert capsys.readouterr().err.strip().startswith(
+        f"bodyschema-plot: error: --metric orient_err: not a numeric column of {tmp_path / 'metrics.csv'}; it has "
+        "orient_err_deg, axis_err_deg, loc_err_m")
