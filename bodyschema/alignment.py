@@ -162,10 +162,16 @@ class FrameAlignment:
             "median_residual_before_m": self.median_before_m, "median_residual_after_m": self.median_after_m,
         }  # fmt: skip
 
+    @classmethod
+    def from_dict(cls, doc: dict) -> FrameAlignment:
+        """The alignment :meth:`to_dict` wrote (diagnostics.json's ``frame_alignment``)."""
+        return cls(np.array(doc["rotation_matrix"]), np.array(doc["translation_m"]), doc["median_residual_before_m"],
+                   doc["median_residual_after_m"], doc["n_rows"], doc["applied"], doc["mode"])  # fmt: skip
+
     def describe(self) -> str:
         """One console line: what was found and whether learning starts from it."""
-        axis = ", ".join(f"{a:.3f}" for a in self.axis)
-        shift = ", ".join(f"{s:.3f}" for s in self.translation)
+        axis = ", ".join(f"{a + 0.0:.3f}" for a in np.round(self.axis, 3))  # + 0.0: no "-0.000"
+        shift = ", ".join(f"{s + 0.0:.3f}" for s in np.round(self.translation, 3))
         found = (f"rotated {self.angle_deg:.1f}° about ({axis}), shifted ({shift}) m; median residual "
                  f"{self.median_before_m * 1e3:.1f} mm -> {self.median_after_m * 1e3:.1f} mm over {self.n_rows} rows")  # fmt: skip
         if self.applied:

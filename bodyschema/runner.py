@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
 from bodyschema import datasets, diagnostics, kinematics, metrics, robots, urdf
-from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units
+from bodyschema.alignment import MIN_ALIGN_ROWS, FrameAlignment, align_prior, check_units
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
@@ -145,7 +145,6 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
             alignment = align_prior(prior.chain, train.theta, positions, cfg.world.align_mode)
             if alignment.applied:
                 prior = prior.with_chain(alignment.apply(prior.chain))
-            print(f"bodyschema-run: {alignment.describe()}", file=sys.stderr)
     prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
     _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
     world = DatasetWorld(train, heldout, prior.sensor)
@@ -339,8 +338,6 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
     write_atomic(out_dir / COMPLETE_MARKER, json.dumps({"config_sha256": cfg.config_digest()}) + "\n")
     (out_dir / CHECKPOINT).unlink(missing_ok=True)
-    for warning in report["warnings"]:  # what diagnostics.json knows, where the user looks
-        print(f"bodyschema-run: warning: {warning}", file=sys.stderr)
     return metrics_path
 
 
@@ -460,10 +457,16 @@ def main(cfg: DictConfig) -> None:
         sys.exit(3 if isinstance(exc, NumericalError) else 2)
     shown = _display_path(path)
     print(shown)
-    if str(HydraConfig.get().mode) != "RunMode.MULTIRUN":
+    sweep = str(HydraConfig.get().mode) == "RunMode.MULTIRUN"
+    if not sweep:
         print(final_message(path.parent, shown), file=sys.stderr)
+    report = json.loads((path.parent / "diagnostics.json").read_text())
+    warnings = report["warnings"]
+    if report.get("frame_alignment") and not sweep:
+        print(f"bodyschema-run: {FrameAlignment.from_dict(report['frame_alignment']).describe()}", file=sys.stderr)
+    for warning in warnings:  # what diagnostics.json knows, where the user looks
+        print(f"bodyschema-run: warning: {f'{shown.parent}: ' if sweep else ''}{warning}", file=sys.stderr)
     if run_cfg.strict:
-        warnings = json.loads((path.parent / "diagnostics.json").read_text())["warnings"]
         if warnings:
             print(f"bodyschema-run: error: strict=true: the run has {len(warnings)} warning(s) (above, and in "
                   f"{_display_path(path.parent / 'diagnostics.json')})", file=sys.stderr)  # fmt: skip

@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_module
 from scipy.spatial.transform import Rotation
 
 from bodyschema import robots, urdf
-from bodyschema.alignment import align_prior, check_units, rigid_fit, robust_rigid_fit
+from bodyschema.alignment import FrameAlignment, align_prior, check_units, rigid_fit, robust_rigid_fit
 from bodyschema.config import RunConfig
 from bodyschema.datasets import write_dataset
 from bodyschema.kinematics import transform_chain
@@ -128,7 +128,7 @@ def _ur5(data, *extra):
                 "noise.measurement_var_m2=2.5e-7", "progress=false", *extra)  # fmt: skip
 
 
-def test_recorded_data_in_a_tracker_frame_learn_like_a_batch_fit(tmp_path, capsys):
+def test_recorded_data_in_a_tracker_frame_learn_like_a_batch_fit(tmp_path):
     data, R, t = _tracker_data(tmp_path)
     run(_ur5(data, "steps=all"), tmp_path / "default")
     run(_ur5(data, "steps=all", "estimator=batch"), tmp_path / "batch")
@@ -142,7 +142,8 @@ def test_recorded_data_in_a_tracker_frame_learn_like_a_batch_fit(tmp_path, capsy
     assert found["applied"] and found["n_rows"] == 240
     np.testing.assert_allclose(found["rotation_matrix"], R, rtol=0, atol=2e-3)  # the data's build is exact: noise only
     np.testing.assert_allclose(found["translation_m"], t, rtol=0, atol=2e-3)
-    assert "the measurement frame is the prior's base frame rotated" in capsys.readouterr().err
+    assert FrameAlignment.from_dict(found).describe().startswith("the measurement frame is the prior's base frame "
+                                                                  "rotated")
     assert report["warnings"] == [] and 1.0 <= report["batch_comparison"]["ratio"] < 1.05  # measured 1.015
 
 
@@ -267,16 +268,17 @@ def test_a_urdf_run_writes_model_urdf_in_place(tmp_path):
 # --- warnings where the user looks --------------------------------------------------------------------
 
 
-def test_the_console_shows_every_warning_of_diagnostics(tmp_path, capsys):
+def test_the_console_shows_every_warning_of_diagnostics(tmp_path):
     # a URDF marker left at the tool flange's origin, and too few observations for 27 parameters
     data, _, _ = _tracker_data(tmp_path, rows=60)
-    cfg = _cfg("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
-               "world=dataset", f"world.path={data}", "noise.measurement_var_m2=2.5e-7", "progress=false", "steps=5")  # fmt: skip
-    run(cfg, tmp_path / "run")
+    result = _cli("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
+                  "world=dataset", f"world.path={data}", "noise.measurement_var_m2=2.5e-7", "progress=false", "steps=5",
+                  f"hydra.run.dir={tmp_path / 'run'}")  # fmt: skip
     warnings = json.loads((tmp_path / "run" / "diagnostics.json").read_text())["warnings"]
-    shown = [line.removeprefix("bodyschema-run: warning: ") for line in capsys.readouterr().err.splitlines()
-             if line.startswith("bodyschema-run: warning: ")]  # fmt: skip
-    assert shown == warnings
+    lines = result.stderr.splitlines()
+    assert lines[-len(warnings) - 2].startswith("after 5 observations: prediction")  # last, after the summary line
+    assert lines[-len(warnings) - 1].startswith("bodyschema-run: the measurement frame is the prior's base frame")
+    assert [line.removeprefix("bodyschema-run: warning: ") for line in lines[-len(warnings):]] == warnings
     assert "the data determine 15 of 27 parameters (rank-deficient Jacobian): collect more, and more varied, " \
            "configurations" in warnings
     assert ("robot.marker is left at its default [0, 0, 0], the origin of robot.tip_link 'tool0': set robot.marker to "
@@ -298,7 +300,7 @@ def test_a_marker_on_the_last_axis_is_named(tmp_path):
                             1e-6)["warnings"])  # fmt: skip
 
 
-def test_hidden_proposals_are_counted_and_warned(tmp_path, capsys):
+def test_hidden_proposals_are_counted_and_warned(tmp_path):
     run(_cfg("robot=baltazar4", "camera=baltazar_head", "selector=random", "steps=40", "n_heldout=20",
              "progress=false", "init=real"), tmp_path / "run")  # fmt: skip
     report = json.loads((tmp_path / "run" / "diagnostics.json").read_text())
