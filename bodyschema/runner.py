@@ -567,20 +567,16 @@ def cli() -> None:
     interrupted run continues from its last checkpoint)."""
     import signal
 
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         if not any(arg in _NOT_OVERRIDES for arg in sys.argv[1:]):
             check_group_choices(sys.argv[1:])
+        main()
     except ConfigError as exc:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
         print(f"bodyschema-run: error: {exc}", file=sys.stderr)
         sys.exit(2)
-    except KeyboardInterrupt:
-        print("bodyschema-run: interrupted", file=sys.stderr)
-        sys.exit(130)
-    signal.signal(signal.SIGTERM, _terminated)
-    try:
-        main()
     except (KeyboardInterrupt, Terminated) as exc:
         code = 143 if isinstance(exc, Terminated) else 130
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not interrupt the clean-up

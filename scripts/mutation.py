@@ -39,7 +39,7 @@ MODULES = {
     "metrics": ("bodyschema/metrics.py", ["test_metrics", "test_sensors"]),
     "estimators": ("bodyschema/estimators/__init__.py", ["test_estimators", "test_rls", "test_sensors", "test_runner"]),
     "rls": ("bodyschema/estimators/rls.py", ["test_components", "test_rls", "test_estimators"]),
-    "robust": ("bodyschema/estimators/robust.py", ["test_components", "test_robust", "test_sensors"]),
+    "robust": ("bodyschema/estimators/robust.py", ["test_components", "test_robust", "test_sensors", "test_trust"]),
     "ukf": ("bodyschema/estimators/ukf.py", ["test_components", "test_estimators", "test_sensors"]),
     "batch": ("bodyschema/estimators/batch.py", ["test_components", "test_estimators", "test_sensors", "test_robust"]),
     "hersch": ("bodyschema/estimators/hersch.py", ["test_components", "test_estimators"]),
@@ -49,10 +49,13 @@ MODULES = {
     "direct": ("bodyschema/selectors/direct.py", ["test_components", "test_selectors"]),
     "bayesopt": ("bodyschema/selectors/bayesopt.py", ["test_components", "test_selectors", "test_surrogate"]),
     "pool": ("bodyschema/selectors/pool.py", ["test_components", "test_selectors", "test_real_robots"]),
-    "runner": ("bodyschema/runner.py", ["test_runner", "test_estimators", "test_usability", "test_reliability"]),
-    "urdf": ("bodyschema/urdf.py", ["test_real_robots", "test_robots"]),
-    "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_real_robots", "test_sensors"]),
-    "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots"]),
+    "runner": ("bodyschema/runner.py", ["test_runner", "test_estimators", "test_usability", "test_reliability",
+                                        "test_trust"]),
+    "urdf": ("bodyschema/urdf.py", ["test_real_robots", "test_robots", "test_trust"]),
+    "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_real_robots", "test_sensors", "test_trust"]),
+    "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots", "test_trust"]),
+    "alignment": ("bodyschema/alignment.py", ["test_alignment", "test_trust"]),
+    "results": ("bodyschema/results.py", ["test_trust", "test_runner", "test_reliability"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its

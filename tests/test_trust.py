@@ -14,7 +14,7 @@ from hydra import compose, initialize_config_module
 from scipy.spatial.transform import Rotation
 
 from bodyschema import robots, urdf
-from bodyschema.alignment import FrameAlignment, align_prior, check_units, rigid_fit, robust_rigid_fit
+from bodyschema.alignment import FrameAlignment
 from bodyschema.config import RunConfig
 from bodyschema.datasets import write_dataset
 from bodyschema.kinematics import transform_chain
@@ -35,79 +35,6 @@ def _cfg(*overrides):
 def _frame(seed):
     rng = np.random.default_rng(seed)
     return Rotation.random(random_state=seed).as_matrix(), rng.uniform(-3.0, 3.0, 3)
-
-
-# --- the measurement frame -----------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("seed", [11, 12, 13])
-def test_alignment_recovers_a_known_frame_exactly_from_noise_free_rows(seed):
-    robot = robots.load("baltazar")
-    rng = np.random.default_rng(seed)
-    thetas = robot.sample(rng, 50)
-    R, t = _frame(seed)
-    found = align_prior(robot.chain, thetas, robot.chain.forward(thetas) @ R.T + t)
-    np.testing.assert_allclose(found.rotation, R, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(found.translation, t, rtol=0, atol=1e-12)
-    assert found.applied and found.median_after_m < 1e-12 < found.median_before_m
-    assert found.to_dict()["rotation_deg"] == pytest.approx(math.degrees(Rotation.from_matrix(R).magnitude()))
-    # the transformed prior predicts the measurements: the frame goes into the chain
-    aligned = found.apply(robot.chain)
-    np.testing.assert_allclose(aligned.forward(thetas), robot.chain.forward(thetas) @ R.T + t, rtol=0, atol=1e-12)
-
-
-@pytest.mark.parametrize("seed", [21, 22])
-def test_alignment_is_within_the_noise_from_noisy_rows(seed):
-    # σ = 1 mm on 200 rows of baltazar: measured 0.04-0.06° and 0.07-0.41 mm (seeds 0-2); bounds ~2x
-    robot = robots.load("baltazar")
-    rng = np.random.default_rng(seed)
-    thetas = robot.sample(rng, 200)
-    R, t = _frame(seed)
-    y = robot.chain.forward(thetas) @ R.T + t + 1e-3 * rng.standard_normal((200, 3))
-    found = align_prior(robot.chain, thetas, y)
-    assert math.degrees(Rotation.from_matrix(found.rotation @ R.T).magnitude()) < 0.1
-    assert np.linalg.norm(found.translation - t) < 1e-3
-    assert 1e-4 < found.median_after_m < 3e-3  # the noise's median distance (1.5 mm for σ = 1 mm)
-
-
-def test_robust_fit_ignores_rows_the_prior_predicts_badly():
-    robot = robots.load("baltazar")
-    rng = np.random.default_rng(5)
-    thetas = robot.sample(rng, 200)
-    R, t = _frame(5)
-    source = robot.chain.forward(thetas)
-    target = source @ R.T + t
-    bad = rng.choice(200, 60, replace=False)
-    target[bad] += rng.uniform(-0.5, 0.5, (60, 3))  # 30 % of the rows half a metre off
-    plain, _ = rigid_fit(source, target)
-    robust, shift = robust_rigid_fit(source, target)
-    assert math.degrees(Rotation.from_matrix(plain @ R.T).magnitude()) > 1.0  # least squares is pulled away
-    np.testing.assert_allclose(robust, R, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(shift, t, rtol=0, atol=1e-10)
-
-
-def test_a_reflection_is_never_a_frame():
-    rng = np.random.default_rng(0)
-    source = rng.standard_normal((20, 3))
-    mirrored = source * np.array([1.0, 1.0, -1.0])
-    R, _ = rigid_fit(source, mirrored)
-    assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-12)
-
-
-def test_auto_applies_only_a_transform_that_halves_the_residual():
-    robot = robots.load("baltazar")
-    rng = np.random.default_rng(3)
-    thetas = robot.sample(rng, 100)
-    # a prior a few cm off in its own frame: the best rigid transform removes little of the error
-    truth = robots.perturb(robot.chain, rng, math.radians(5.0), 0.03)
-    found = align_prior(robot.chain, thetas, truth.forward(thetas))
-    assert not found.applied and found.median_after_m > 0.5 * found.median_before_m
-    assert "not applied" in found.describe()
-    assert align_prior(robot.chain, thetas, truth.forward(thetas), "true").applied
-    R, t = _frame(3)
-    assert not align_prior(robot.chain, thetas, truth.forward(thetas) @ R.T + t, "false").applied
-    with pytest.raises(ValueError, match="world.align must be one of auto, true, false, got 'yes'"):
-        align_prior(robot.chain, thetas, truth.forward(thetas), "yes")
 
 
 def _tracker_data(tmp_path, rows=300, frame_seed=7, scale=1.0):
@@ -181,19 +108,6 @@ def test_millimetres_read_as_metres_are_named_and_world_units_reads_them(tmp_pat
         run(_ur5(data, "steps=20"), tmp_path / "m")
     run(_ur5(data, "steps=all", "world.units=mm"), tmp_path / "mm")
     assert pd.read_csv(tmp_path / "mm" / "summary.csv").iloc[0]["final_pred_err_m"] < 1.2e-3
-
-
-def test_positions_that_spread_too_far_or_too_little_are_another_unit():
-    robot = robots.load("baltazar")
-    thetas = robot.sample(np.random.default_rng(0), 20)
-    predicted = robot.chain.forward(thetas)
-    check_units(predicted, predicted * 3.0, "data.csv")  # a poor prior, not another unit
-    with pytest.raises(ValueError) as err:
-        check_units(predicted, predicted * 1000.0 + 5.0, "data.csv")
-    assert str(err.value) == ("data.csv: the measured positions spread 1000x as far as the prior robot predicts for "
-                              "the same configurations; did you mean millimetres? set world.units=mm")  # fmt: skip
-    with pytest.raises(ValueError, match="spread only 1/1000 as far .* are they metres"):
-        check_units(predicted, predicted / 1000.0, "data.csv", "mm")
 
 
 # --- the URDF written in place ------------------------------------------------------------------------
@@ -441,3 +355,83 @@ def test_urdf_errors_name_the_joint_and_link_and_a_missing_limit_warns(tmp_path,
     assert robot.lower[0] == -math.pi and robot.upper[0] == math.pi
     assert capsys.readouterr().err.strip() == (f"warning: {path}: revolute joint 'j1' has no <limit>; its range is "
                                                "taken as ±π")  # fmt: skip
+
+
+# --- interrupts (slow: real processes and signals) ---------------------------------------------------
+
+
+def _interrupt(args, sig, ready, cwd):
+    """Start bodyschema-run in its own process group (as a shell's foreground job), send ``sig`` once
+    ``ready()`` holds (SIGINT to the whole group, like Ctrl-C; SIGTERM to the process, like kill), and
+    return (exit code, seconds it took to exit after the signal, processes of its group left, stderr)."""
+    import os
+    import signal
+    import time
+
+    proc = subprocess.Popen([str(BIN / "bodyschema-run"), *args], cwd=cwd, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not ready() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    sent = time.monotonic()
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    took = time.monotonic() - sent
+    time.sleep(0.5)
+    ps = subprocess.run(["ps", "-e", "-o", "pgid="], capture_output=True, text=True).stdout.split()
+    return proc.returncode, took, sum(int(g) == proc.pid for g in ps), err
+
+
+SWEEP = ["-m", "seed=range(0,8)", "robot=baltazar4", "steps=300", "n_heldout=50", "checkpoint_every=40",
+         "progress=false", "hydra.launcher.n_jobs=2"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def whole_sweep(tmp_path_factory):
+    """The sweep the interrupted ones are compared with, run once to the end."""
+    folder = tmp_path_factory.mktemp("sweep") / "whole"
+    subprocess.run([str(BIN / "bodyschema-run"), *SWEEP, f"hydra.sweep.dir={folder}"], check=True, capture_output=True,
+                   cwd=folder.parent)  # fmt: skip
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_an_interrupted_sweep_stops_at_once_leaves_nothing_and_resumes_to_the_same_tables(tmp_path, whole_sweep, sig,
+                                                                                         code):  # fmt: skip
+    import signal
+
+    split = [*SWEEP, f"hydra.sweep.dir={tmp_path / 'split'}"]
+    returncode, took, left, err = _interrupt(split, getattr(signal, sig),
+                                             lambda: any((tmp_path / "split").glob("*/complete.json")), tmp_path)
+    assert returncode == code and took <= 5.0 and left == 0, (returncode, took, left, err)
+    assert err.strip().splitlines()[-1] == "bodyschema-run: interrupted; rerun the same command to resume"
+    done = len(list((tmp_path / "split").glob("*/complete.json")))
+    assert done < 8  # it was stopped part-way
+    again = subprocess.run([str(BIN / "bodyschema-run"), *split], capture_output=True, text=True, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.count("(complete, skipped)") == done
+    for job in sorted(whole_sweep.glob("seed=*")):
+        for name in ("metrics.csv", "joints.csv", "summary.csv", "model.yaml", "diagnostics.json"):
+            assert (tmp_path / "split" / job.name / name).read_bytes() == (job / name).read_bytes(), (job.name, name)
+
+
+@pytest.mark.slow
+def test_a_single_run_stops_on_sigterm_and_resumes_from_its_checkpoint(tmp_path):
+    import signal
+
+    args = ["robot=arm12", "steps=400", "n_heldout=50", "checkpoint_every=20", "progress=false"]
+    subprocess.run([str(BIN / "bodyschema-run"), *args, f"hydra.run.dir={tmp_path / 'whole'}"], check=True,
+                   capture_output=True, cwd=tmp_path)  # fmt: skip
+    returncode, took, left, _ = _interrupt([*args, f"hydra.run.dir={tmp_path / 'split'}"], signal.SIGTERM,
+                                           lambda: (tmp_path / "split" / "checkpoint.pkl").is_file(), tmp_path)
+    assert returncode == 143 and took <= 5.0 and left == 0
+    assert (tmp_path / "split" / "checkpoint.pkl").is_file()
+    subprocess.run([str(BIN / "bodyschema-run"), *args, f"hydra.run.dir={tmp_path / 'split'}"], check=True,
+                   capture_output=True, cwd=tmp_path)  # fmt: skip
+    for name in ("metrics.csv", "joints.csv", "summary.csv", "model.yaml", "diagnostics.json"):
+        assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
