@@ -101,20 +101,21 @@ def spread_ratio(predicted: np.ndarray, measured: np.ndarray) -> float:
     return spread[1] / max(spread[0], 1e-300)
 
 
-def check_units(predicted: np.ndarray, measured: np.ndarray, where: str, units: str = "m") -> None:
+def check_units(predicted: np.ndarray, measured: np.ndarray, where: str, units: str = "m",
+                setting: str = "world.units=") -> None:  # fmt: skip
     """A one-line ``ValueError`` (starting with ``where``) when the measured positions (m, 3) spread
     :data:`UNIT_RATIO_LIMIT` times further or closer than the prior's predictions (m, 3) of the same
-    configurations: the data are in another unit than ``units`` says."""
+    configurations: the data are in another unit than ``units`` says (``setting``: how to say it)."""
     if len(measured) < MIN_ALIGN_ROWS:
         return
     ratio = spread_ratio(predicted, measured)
     if ratio > UNIT_RATIO_LIMIT:
-        hint = ("did you mean millimetres? set world.units=mm" if units == "m" else
+        hint = (f"did you mean millimetres? set {setting}mm" if units == "m" else
                 "the positions are larger than millimetres, or the prior robot is far too small")  # fmt: skip
         raise ValueError(f"{where}: the measured positions spread {ratio:.0f}x as far as the prior robot "
                          f"predicts for the same configurations; {hint}")  # fmt: skip
     if ratio < 1.0 / UNIT_RATIO_LIMIT:
-        hint = ("are they metres? set world.units=m" if units == "mm" else
+        hint = (f"are they metres? set {setting}m" if units == "mm" else
                 "the positions look smaller than metres, or the prior robot is far too large")  # fmt: skip
         raise ValueError(f"{where}: the measured positions spread only 1/{1.0 / ratio:.0f} as far as the prior "
                          f"robot predicts for the same configurations; {hint}")  # fmt: skip

@@ -61,13 +61,21 @@ class Learner:
         model a few centimetres off: uniform 5°/3 cm)
     seed : int — seeds the selector's random stream
     estimator_params, selector_params : dict — override config values
+    align : ``auto`` | ``true`` | ``false`` — after ``align_after_obs`` observations of positions, find
+        the tracker's frame from them (:mod:`bodyschema.alignment`) and, where it applies (``auto``: when
+        it at least halves their median residual), start again from the prior in that frame with the
+        observations so far; ``alignment_`` is what was found
+    units : ``m`` | ``mm`` — the unit of the measured positions given to :meth:`observe`
     """
 
     def __init__(self, robot: Robot, estimator: str = "robust", selector: str = "direct", noise_var_m2: float = 1e-4,
                  state_noise_var: float = 1e-8, prior_var: np.ndarray | None = None, seed: int = 0,
                  estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal",
-                 sensor: str = "point", sensor_params: dict | None = None):  # fmt: skip
+                 sensor: str = "point", sensor_params: dict | None = None, align: str = "auto",
+                 align_after_obs: int = 10, units: str = "m"):  # fmt: skip
+        from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS
         from bodyschema.config import load_sensor_preset
+        from bodyschema.datasets import UNITS
 
         self.sensor_name, self.sensor_params = sensor, sensor_params
         sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
@@ -93,10 +101,20 @@ class Learner:
             init_node = OmegaConf.load(str(importlib.resources.files("bodyschema.conf") / "init" / f"{init}.yaml"))
             prior_var = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(InitConfig), init_node)
                                             ).prior_variance_for(robot.chain)  # fmt: skip
+        if align not in ALIGN_MODES:
+            raise ConfigError(f"align must be one of {', '.join(ALIGN_MODES)}, got {align!r}")
+        if units not in UNITS:
+            raise ConfigError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+        if isinstance(align_after_obs, bool) or not isinstance(align_after_obs, int) or align_after_obs < MIN_ALIGN_ROWS:
+            raise ConfigError(f"align_after_obs must be an integer >= {MIN_ALIGN_ROWS}, got {align_after_obs!r}")
+        self.align, self.align_after_obs, self.units = align, align_after_obs, units
         self.prior_robot_ = robot
-        self.estimator_.start(robot.chain, np.asarray(prior_var, dtype=float), self.noise, robot.sensor)
+        self.prior_var_ = np.asarray(prior_var, dtype=float)
+        self.estimator_.start(robot.chain, self.prior_var_, self.noise, robot.sensor)
         self.rng_ = RunStreams.from_seed(seed).selector
         self.n_observations_ = 0
+        self.observations_: list[tuple[np.ndarray, np.ndarray]] = []  # what a re-start from the aligned prior replays
+        self.alignment_ = None
 
     @property
     def estimator(self) -> Estimator:
@@ -141,9 +159,48 @@ class Learner:
             raise ValueError(f"observe: theta[{j}] = {theta[j]:.6g} rad is outside the limits of joint "
                              f"'{robot.joint_names[j]}' [{robot.lower[j]:.6g}, {robot.upper[j]:.6g}] "
                              "(radians; check the units and the joint order)")  # fmt: skip
-        self.estimator_.update(theta, sensor.parse(y[None, :])[0])
+        y = self._in_metres(y)
+        measured = sensor.parse(y[None, :])[0]
+        self.estimator_.update(theta, measured)
         self.n_observations_ += 1
+        if sensor.position_columns and self.align != "false" and self.alignment_ is None:
+            self.observations_.append((theta, measured))
+            if len(self.observations_) == self.align_after_obs:
+                self._align()
         return self
+
+    def _in_metres(self, y: np.ndarray) -> np.ndarray:
+        """``y`` with its position columns in metres; a position beyond 100 m is another unit."""
+        from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
+
+        sensor = self.prior_robot_.sensor
+        y = y.copy()
+        for k, column in enumerate(sensor.columns):
+            if column in sensor.position_columns:
+                y[k] *= UNITS[self.units]
+                if abs(y[k]) > MAX_ABS_POSITION_M:
+                    hint = "did you mean millimetres? pass units='mm'" if self.units == "m" else "check the units"
+                    raise ValueError(f"observe: {column} = {y[k] / UNITS[self.units]:.6g} {self.units} is beyond "
+                                     f"{MAX_ABS_POSITION_M:g} m from the tracker; {hint}")  # fmt: skip
+        return y
+
+    def _align(self) -> None:
+        """Find the tracker's frame from the observations so far; where it applies, start again from the
+        prior in that frame and learn the same observations again."""
+        from bodyschema.alignment import align_prior, check_units
+
+        thetas = np.array([t for t, _ in self.observations_])
+        positions = np.array([y[:3] for _, y in self.observations_])
+        prior = self.prior_robot_
+        check_units(prior.chain.forward(thetas), positions, "observe", self.units, "units=")
+        found = align_prior(prior.chain, thetas, positions, self.align, seed=self.seed)
+        self.alignment_ = found.to_dict()
+        if found.applied:
+            self.prior_robot_ = prior.with_chain(found.apply(prior.chain))
+            self.estimator_.start(self.prior_robot_.chain, self.prior_var_, self.noise, prior.sensor)
+            for theta, measured in self.observations_:
+                self.estimator_.update(theta, measured)
+        self.observations_ = []
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         return self.estimator_.predict(theta)
@@ -156,6 +213,8 @@ class Learner:
             "estimator_params": self.estimator_params or {}, "selector_params": self.selector_params or {},
             "noise_var_m2": self.noise.measurement_var_m2, "state_noise_var": self.noise.state_noise_var,
             "seed": self.seed, "init": self.init, "n_observations": self.n_observations_,
+            "align": self.align, "align_after_obs": self.align_after_obs, "units": self.units,
+            "alignment": self.alignment_, "observations": [[t.tolist(), y.tolist()] for t, y in self.observations_],
             "sensor": self.sensor_name, "sensor_params": self.sensor_params or {},
             "prior": robots.robot_to_dict(self.prior_robot_),
             "estimator_state": self.estimator_.state(),
@@ -175,7 +234,11 @@ class Learner:
         learner = cls(prior, state["estimator"], state["selector"], state["noise_var_m2"], state["state_noise_var"],
                       seed=state["seed"], estimator_params=state["estimator_params"] or None,
                       selector_params=state["selector_params"] or None, init=state["init"],
-                      sensor=state.get("sensor", "point"), sensor_params=state.get("sensor_params") or None)  # fmt: skip
+                      sensor=state.get("sensor", "point"), sensor_params=state.get("sensor_params") or None,
+                      align=state.get("align", "auto"), align_after_obs=state.get("align_after_obs", 10),
+                      units=state.get("units", "m"))  # fmt: skip
+        learner.alignment_ = state.get("alignment")
+        learner.observations_ = [(np.array(t), np.array(y)) for t, y in state.get("observations", [])]
         learner.estimator_.restore(state["estimator_state"])
         learner.rng_.bit_generator.state = state["rng_state"]
         learner.n_observations_ = state["n_observations"]

@@ -79,6 +79,8 @@ class SimulatedWorld:
 
     finite = False
     metric_columns: tuple[str, ...] = ()
+    #: the simulated sensor measures in the truth's own frame: nothing to align
+    alignment = None
 
     def __init__(self, robot: Robot, noise: NoiseModel, rng: np.random.Generator,
                  theta_heldout: np.ndarray | None = None):  # fmt: skip
@@ -119,14 +121,17 @@ class DatasetWorld:
     train, heldout : Dataset (see :mod:`bodyschema.datasets`)
     sensor : Sensor — what the rows measure; pixels are judged in pixels (``pred_err_px``), a pose's
         orientation in degrees (``pred_orient_err_deg``)
+    alignment : FrameAlignment or None — the tracker's frame found before learning (see
+        :mod:`bodyschema.alignment`), reported in diagnostics.json
     """
 
     finite = True
 
-    def __init__(self, train, heldout, sensor=None):
+    def __init__(self, train, heldout, sensor=None, alignment=None):
         from bodyschema.sensors import POINT
 
         self.train, self.heldout = train, heldout
+        self.alignment = alignment
         self.sensor = POINT if sensor is None else sensor
         self.remaining = list(range(len(train)))
         self.used: list[int] = []

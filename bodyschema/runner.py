@@ -147,9 +147,7 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
                 prior = prior.with_chain(alignment.apply(prior.chain))
     prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
     _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
-    world = DatasetWorld(train, heldout, prior.sensor)
-    world.alignment = alignment
-    return world, prior
+    return DatasetWorld(train, heldout, prior.sensor, alignment), prior
 
 
 @dataclass
@@ -316,12 +314,11 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     observed, n_hidden, comparison = state.observed, state.n_hidden, state.comparison
     progress.close()
     final = learner_robot.with_chain(estimator.chain)
-    write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, getattr(world, "alignment", None)))
+    write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, world.alignment))
     var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                   estimator.covariance, var_m2, sensor)  # fmt: skip
-    alignment = getattr(world, "alignment", None)
-    report["frame_alignment"] = None if alignment is None else alignment.to_dict()
+    report["frame_alignment"] = None if world.alignment is None else world.alignment.to_dict()
     report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
                        "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),
                        "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip

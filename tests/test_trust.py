@@ -114,17 +114,10 @@ def test_millimetres_read_as_metres_are_named_and_world_units_reads_them(tmp_pat
 
 
 def _pinocchio_position(path, names, theta, frame, reference):
-    model = pin.buildModelFromUrdf(str(path))
-    data = model.createData()
-    q = pin.neutral(model)
-    for name, angle in zip(names, theta):
-        joint = model.joints[model.getJointId(name)]
-        if joint.nq == 1:
-            q[joint.idx_q] = angle
-        else:
-            q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
-    pin.framesForwardKinematics(model, data, q)
-    return (data.oMf[model.getFrameId(reference)].inverse() * data.oMf[model.getFrameId(frame)]).translation
+    """Pinocchio's position of ``frame``'s origin in ``reference``'s frame at ``theta``."""
+    from test_real_robots import _pinocchio_marker  # tests/ is on the path (pytest's prepend import mode)
+
+    return _pinocchio_marker(path, reference, frame, np.zeros(3), names, theta)
 
 
 @pytest.mark.parametrize("relpath, base, tip", [
@@ -435,3 +428,53 @@ def test_a_single_run_stops_on_sigterm_and_resumes_from_its_checkpoint(tmp_path)
                    capture_output=True, cwd=tmp_path)  # fmt: skip
     for name in ("metrics.csv", "joints.csv", "summary.csv", "model.yaml", "diagnostics.json"):
         assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+# --- the Learner in a tracker's frame ---------------------------------------------------------------
+
+
+def test_the_learner_aligns_after_its_first_observations_and_continues_exactly_after_load(tmp_path):
+    from bodyschema import Learner
+
+    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    R, t = _frame(9)
+    rng = np.random.default_rng(9)
+    thetas = robot.sample(rng, 160)
+    measured = (robot.chain.forward(thetas) @ R.T + t + 5e-4 * rng.standard_normal((160, 3))) * 1000.0  # mm
+    learner = Learner(robot, estimator="rls", selector="random", noise_var_m2=2.5e-7, state_noise_var=0.0,
+                      seed=0, units="mm")  # fmt: skip
+    for theta, y in zip(thetas[:9], measured[:9]):
+        learner.observe(theta, y)
+    assert learner.alignment_ is None  # not yet: 10 observations first
+    learner.observe(thetas[9], measured[9])
+    found = learner.alignment_
+    assert found["applied"] and found["n_rows"] == 10
+    np.testing.assert_allclose(found["rotation_matrix"], R, rtol=0, atol=1e-2)  # from 10 rows, the URDF's start
+    for theta, y in zip(thetas[10:80], measured[10:80]):
+        learner.observe(theta, y)
+    learner.save(tmp_path / "half.yaml")
+    again = Learner.load(tmp_path / "half.yaml")
+    for theta, y in zip(thetas[80:], measured[80:]):
+        learner.observe(theta, y)
+        again.observe(theta, y)
+    np.testing.assert_array_equal(learner.robot.chain.params(), again.robot.chain.params())
+    held_out = robot.sample(np.random.default_rng(99), 50)
+    error = np.linalg.norm(learner.predict(held_out) - (robot.chain.forward(held_out) @ R.T + t), axis=1).mean()
+    assert error < 1e-3  # the paper's RLS, which on its own never leaves the URDF's base frame: measured 0.3 mm
+
+
+def test_the_learner_refuses_millimetres_given_as_metres():
+    from bodyschema import Learner
+
+    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    thetas = robot.sample(np.random.default_rng(0), 10)
+    learner = Learner(robot, estimator="rls", selector="random", seed=0)
+    with pytest.raises(ValueError) as err:
+        learner.observe(thetas[0], robot.chain.forward(thetas[0]) * 1000.0 + 500.0)
+    assert str(err.value).endswith("m from the tracker; did you mean millimetres? pass units='mm'")
+    small = Learner(robot, estimator="rls", selector="random", seed=0)
+    with pytest.raises(ValueError, match="spread 50x as far .* did you mean millimetres\\? set units=mm"):
+        for theta in thetas:  # a small robot's millimetres stay below 100: the spread gives them away
+            small.observe(theta, robot.chain.forward(theta) * 1000.0 / 20.0)
+    with pytest.raises(ValueError, match="units must be one of m, mm, got 'cm'"):
+        Learner(robot, units="cm")
