@@ -160,6 +160,51 @@ def test_the_calibrated_urdf_keeps_the_users_file_and_matches_the_learned_model(
                 "limit") is not None else True  # fmt: skip
 
 
+def test_the_calibrated_urdf_loads_in_pybullet_with_every_link_limit_and_visual(tmp_path):
+    pybullet = pytest.importorskip("pybullet")
+    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    rng = np.random.default_rng(6)
+    learned = robots.perturb(robot.chain, rng, math.radians(3.0), 0.02)
+    R, t = _frame(6)
+    base_from_tracker = np.eye(4)
+    base_from_tracker[:3, :3], base_from_tracker[:3, 3] = R.T, -R.T @ t
+    # written where the original's mesh paths resolve, as model.urdf would sit in the user's package
+    package = tmp_path / "example-robot-data" / "robots" / "ur_description"
+    (package / "urdf").mkdir(parents=True)
+    (package / "meshes").symlink_to(UR5.parents[1] / "meshes")
+    written = package / "urdf" / "model.urdf"
+    written.write_text(urdf.calibrated_urdf_text(UR5, "base_link", "tool0", transform_chain(learned, R, t),
+                                                 base_from_tracker))  # fmt: skip
+    client = pybullet.connect(pybullet.DIRECT)
+    try:
+        original = pybullet.loadURDF(str(UR5), physicsClientId=client)
+        body = pybullet.loadURDF(str(written), useFixedBase=True, physicsClientId=client)
+
+        def joints(b):
+            return {info[1].decode(): info for info in (pybullet.getJointInfo(b, i, physicsClientId=client)
+                                                        for i in range(pybullet.getNumJoints(b, physicsClientId=client)))}  # fmt: skip
+
+        before, after = joints(original), joints(body)
+        assert set(after) == set(before) | {f"{urdf.MARKER_LINK}_joint", f"{urdf.MEASUREMENT_LINK}_joint"}
+        for name, info in before.items():  # type, limits, effort, velocity and child link names kept
+            assert (after[name][2], after[name][8:12], after[name][12]) == (info[2], info[8:12], info[12]), name
+        visuals = {v[1] for v in pybullet.getVisualShapeData(original, physicsClientId=client)}
+        assert visuals <= {v[1] for v in pybullet.getVisualShapeData(body, physicsClientId=client)}
+        index = {name: info[0] for name, info in after.items()}
+        marker, frame = index[f"{urdf.MARKER_LINK}_joint"], index[f"{urdf.MEASUREMENT_LINK}_joint"]
+        for theta in robot.sample(rng, 10):
+            for name, angle in zip(robot.joint_names, theta):
+                pybullet.resetJointState(body, index[name], angle, physicsClientId=client)
+            p_marker = np.array(pybullet.getLinkState(body, marker, physicsClientId=client)[4])
+            p_frame, q_frame = pybullet.getLinkState(body, frame, physicsClientId=client)[4:6]
+            R_frame = np.array(pybullet.getMatrixFromQuaternion(q_frame)).reshape(3, 3)
+            # PyBullet works in float32 in places: its link poses agree to a few micrometres
+            np.testing.assert_allclose(R_frame.T @ (p_marker - p_frame), R @ learned.forward(theta) + t, rtol=0,
+                                       atol=1e-5)  # fmt: skip
+    finally:
+        pybullet.disconnect(client)
+
+
 def test_a_urdf_run_writes_model_urdf_in_place(tmp_path):
     data, R, t = _tracker_data(tmp_path, rows=150)
     run(_ur5(data, "steps=all"), tmp_path / "run")

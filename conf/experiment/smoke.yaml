@@ -1,5 +1,6 @@
 # @package _global_
-# A seconds-long version of the presets: baltazar4 in the real setting, every selector, 2 seeds,
+# A seconds-long version of the presets: baltazar4 in the real setting, five methods (the random, DIRECT-L
+# and pool selectors; RLS, Hersch and the robust learner), 2 seeds,
 # 20 observations. For tests and `make run`. Run: bodyschema-run -m experiment=smoke
 defaults:
   - override /robot: baltazar4
