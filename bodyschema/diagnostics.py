@@ -24,7 +24,7 @@ from bodyschema.kinematics import Chain
 from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["diagnose", "batch_comparison", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M", "MARKER_ON_AXIS_M",
-           "FAR_WORSE_RATIO"]
+           "FAR_WORSE_RATIO", "FAILED_RATIO"]
 
 AXIS_SD_WARN_DEG = 5.0
 POINT_SD_WARN_M = 0.05
@@ -32,6 +32,8 @@ POINT_SD_WARN_M = 0.05
 MARKER_ON_AXIS_M = 0.005
 #: an estimate whose RMS whitened training residual is more than this × a batch fit's is far worse
 FAR_WORSE_RATIO = 1.5
+#: ... and one still this much worse after re-solving is a failed run (exit code 3), never a result
+FAILED_RATIO = 10.0
 
 
 def _normal_plane_sd(block: np.ndarray, basis: np.ndarray) -> float:

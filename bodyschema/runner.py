@@ -461,8 +461,20 @@ def main(cfg: DictConfig) -> None:
     warnings = report["warnings"]
     if report.get("frame_alignment") and not sweep:
         print(f"bodyschema-run: {FrameAlignment.from_dict(report['frame_alignment']).describe()}", file=sys.stderr)
-    for warning in warnings:  # what diagnostics.json knows, where the user looks
-        print(f"bodyschema-run: warning: {f'{shown.parent}: ' if sweep else ''}{warning}", file=sys.stderr)
+    if sweep and warnings:  # one line a job: a sweep's console is its progress, diagnostics.json the detail
+        print(f"bodyschema-run: warning: {shown.parent}: {len(warnings)} warning(s) in diagnostics.json, the first: "
+              f"{warnings[0]}", file=sys.stderr)  # fmt: skip
+    for warning in warnings if not sweep else ():  # what diagnostics.json knows, where the user looks
+        print(f"bodyschema-run: warning: {warning}", file=sys.stderr)
+    comparison = report.get("batch_comparison") or {}
+    # a calibration from recorded data is never handed over when a batch fit of its rows is 10x better
+    # (in simulation the paper's gradient learner is meant to be that far off: a warning says so)
+    if run_cfg.world.name == "dataset" and comparison.get("ratio", 0.0) > diagnostics.FAILED_RATIO:
+        print(f"bodyschema-run: error: the learned model fits its {comparison['n_rows']} observations "
+              f"{comparison['ratio']:.3g}x worse than a batch fit of the same rows (over "
+              f"{diagnostics.FAILED_RATIO:g}x): it is not a calibration; estimator=batch, or check the robot, the "
+              f"marker and the units ({_display_path(path.parent / 'diagnostics.json')})", file=sys.stderr)  # fmt: skip
+        sys.exit(3)
     if run_cfg.strict:
         if warnings:
             print(f"bodyschema-run: error: strict=true: the run has {len(warnings)} warning(s) (above, and in "

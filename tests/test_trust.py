@@ -37,9 +37,13 @@ def _frame(seed):
     return Rotation.random(random_state=seed).as_matrix(), rng.uniform(-3.0, 3.0, 3)
 
 
-def _tracker_data(tmp_path, rows=300, frame_seed=7, scale=1.0):
-    """UR5 data (σ = 0.5 mm, marker off the tool flange) in a tracker frame; returns (path, R, t)."""
+def _tracker_data(tmp_path, rows=300, frame_seed=7, scale=1.0, build_error_deg=0.0):
+    """UR5 data (σ = 0.5 mm, marker off the tool flange; the arm built off its URDF by up to
+    ``build_error_deg`` and 4 cm) in a tracker frame; returns (path, R, t)."""
     robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    if build_error_deg:
+        robot = robot.with_chain(robots.perturb(robot.chain, np.random.default_rng(1), math.radians(build_error_deg),
+                                                0.04))  # fmt: skip
     data = tmp_path / "ur5.csv"
     write_dataset(data, robot, NoiseModel(2.5e-7), rows, np.random.default_rng(frame_seed))
     table = pd.read_csv(data)
@@ -523,3 +527,18 @@ def test_the_learner_refuses_millimetres_given_as_metres():
             small.observe(theta, robot.chain.forward(theta) * 1000.0 / 20.0)
     with pytest.raises(ValueError, match="units must be one of m, mm, got 'cm'"):
         Learner(robot, units="cm")
+
+
+def test_a_model_far_worse_than_a_batch_fit_never_exits_0(tmp_path):
+    # the gradient learner (no recovery) has barely left the URDF after 80 rows, a batch fit is at the noise
+    data, _, _ = _tracker_data(tmp_path, rows=100, build_error_deg=5.0)
+    result = _cli("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
+                  "robot.marker=[0.05,0.03,0.1]", "world=dataset", f"world.path={data}", "init.point_sd_m=0.05",
+                  "noise.measurement_var_m2=2.5e-7", "estimator=hersch", "steps=all", "progress=false",
+                  f"hydra.run.dir={tmp_path / 'run'}")  # fmt: skip
+    comparison = json.loads((tmp_path / "run" / "diagnostics.json").read_text())["batch_comparison"]
+    assert comparison["ratio"] > 10 and not comparison["recovered"]
+    assert result.returncode == 3
+    assert result.stderr.strip().splitlines()[-1].startswith(
+        f"bodyschema-run: error: the learned model fits its 80 observations {comparison['ratio']:.3g}x worse than a "
+        "batch fit of the same rows (over 10x): it is not a calibration")
