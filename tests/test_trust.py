@@ -542,3 +542,20 @@ def test_a_model_far_worse_than_a_batch_fit_never_exits_0(tmp_path):
     assert result.stderr.strip().splitlines()[-1].startswith(
         f"bodyschema-run: error: the learned model fits its 80 observations {comparison['ratio']:.3g}x worse than a "
         "batch fit of the same rows (over 10x): it is not a calibration")
+
+
+def test_a_joint_without_an_axis_element_is_calibrated_about_x(tmp_path):
+    # URDF's default axis is (1, 0, 0): the written origin must turn that axis onto the learned one
+    path = tmp_path / "two.urdf"
+    path.write_text('<robot name="two"><link name="base"/><link name="l1"/><link name="l2"/>'
+                    '<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+                    '<origin xyz="0 0 0.1" rpy="0.1 0.2 0.3"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+                    '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>'
+                    '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')  # fmt: skip
+    robot = robots.from_urdf(path, "base", "l2", [0.1, 0.05, 0.0])
+    learned = robots.perturb(robot.chain, np.random.default_rng(2), math.radians(4.0), 0.02)
+    written = tmp_path / "model.urdf"
+    written.write_text(urdf.calibrated_urdf_text(path, "base", "l2", learned))
+    for theta in robot.sample(np.random.default_rng(3), 20):
+        np.testing.assert_allclose(_pinocchio_position(written, robot.joint_names, theta, urdf.MARKER_LINK, "base"),
+                                   learned.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
