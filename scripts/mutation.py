@@ -94,7 +94,7 @@ EQUIVALENT = [
      "the first three coordinates of every sensor share their noise (x, y, z; u, v, u, v; the pose's position)"),
     ("bodyschema/estimators/robust.py", r"if self\.adapt_noise and d \* m != 2 \* r:",
      "re-solves start at 2 r / d observations (d m >= 2 r): > and != agree there"),
-    ("bodyschema/estimators/robust.py", r"iterations: int = 1, seed: int = (1|-1),",
+    ("bodyschema/estimators/robust.py", r"runaway_ratio: float = 10\.0, seed: int = (1|-1),",
      "the default seed: the runner and the Learner always pass the run's seed"),
     ("bodyschema/selectors/direct.py", r"seed = int\(rng\.integers\(",
      "the bound of the randomised variants' seed draw: any bound gives a deterministic, stream-dependent seed"),

@@ -219,3 +219,12 @@ def test_bodyschema_dataset_refuses_bad_arguments_in_one_line(tmp_path, capsys, 
     with pytest.raises(SystemExit) as code:
         main(argv)
     assert code.value.code == 2 and capsys.readouterr().err.strip() == f"bodyschema-dataset: error: {message}"
+
+
+def test_bodyschema_dataset_defaults_to_the_simulations_one_centimetre(tmp_path):
+    main(["--robot", "baltazar4", "--rows", "300", "--out", str(tmp_path / "d.csv"), "--truth-out",
+          str(tmp_path / "truth.yaml")])  # fmt: skip
+    truth = robots.from_yaml(tmp_path / "truth.yaml")
+    data = read_dataset(tmp_path / "d.csv", 4)
+    sd = float(np.sqrt(np.mean((data.y - truth.chain.forward(data.theta)) ** 2)))
+    assert 0.009 < sd < 0.011  # σ² = 1e-4 m² (noise=sim): measured 0.0100

@@ -296,3 +296,18 @@ def test_an_alarm_before_a_re_solve_is_possible_injects_the_noise_again():
     _drive(est, truth, 8, rng, 1e-3)
     assert est.n_inconsistent_ >= 1 and est.n_resolves_ == 0
     assert est.clock_ < 8 and len(est.nis_) < 4
+
+
+def test_the_stabilising_noise_is_the_decayed_nugget_on_the_observable_directions():
+    # P + q0 (t0 / (t0 + t))² U Uᵀ, t the updates since the last (re)start: exactly, and nothing when q0 = 0
+    from bodyschema.criteria import observable_basis
+
+    robot = robots.load("baltazar4")
+    est = RobustFilter(decay_obs=20.0).start(robot.chain, np.full(robot.chain.n_params, 1e-4), NoiseModel(1e-4, 0.005))
+    est.clock_ = 30.0
+    P = np.eye(robot.chain.n_params) * 1e-6
+    U = observable_basis(est.chain_)
+    np.testing.assert_allclose(est.add_state_noise(P.copy()), P + 0.005 * (20.0 / 50.0) ** 2 * (U @ U.T), rtol=0,
+                               atol=1e-15)  # fmt: skip
+    quiet = RobustFilter().start(robot.chain, np.full(robot.chain.n_params, 1e-4), NoiseModel(1e-4, 0.0))
+    np.testing.assert_array_equal(quiet.add_state_noise(P.copy()), P)
