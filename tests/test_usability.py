@@ -2,6 +2,7 @@
 documented keys without '+', shell completion, --help, progress off a terminal, and the one-line errors
 and conveniences of the command-line tools (issue 'a project that stands on its own')."""
 
+import json
 import lzma
 import os
 import subprocess
@@ -237,7 +238,10 @@ def test_a_single_run_reports_progress_and_final_errors_off_a_terminal(tmp_path)
     progress = [line for line in res.stderr.splitlines() if ": step " in line]
     assert [line.split(": step ")[1].split()[0] for line in progress] == ["0/30", "10/30", "20/30", "30/30"]
     summary = pd.read_csv(tmp_path / "out" / "summary.csv").iloc[0]
-    final = res.stderr.strip().splitlines()[-1]
+    warnings = json.loads((tmp_path / "out" / "diagnostics.json").read_text())["warnings"]
+    lines = res.stderr.strip().splitlines()
+    final = lines[-1 - len(warnings)]  # then the diagnostics' warnings, one line each
+    assert lines[len(lines) - len(warnings):] == [f"bodyschema-run: warning: {w}" for w in warnings]
     assert final.startswith(f"after 30 observations: orientation {summary['final_orient_err_deg']:.2f}°")
     assert "bodyschema-plot out/metrics.csv" in final and "out/summary.csv" in final
 
