@@ -486,13 +486,28 @@ def check_group_choices(args: list[str]) -> None:
             for o, t in kept
         ]
         first = [values[0] for values in choices]
-        variants = [first] + [first[:i] + [value] + first[i + 1 :] for i, values in enumerate(choices)
-                              for value in values[1:]]  # fmt: skip
-        for variant in variants:
-            try:
-                composed = compose(config_name="config", overrides=variant)
-            except Exception as exc:  # Hydra's composition errors have no common base class
-                raise ConfigError(_composition_error(exc, variant, compose)) from None
+        # (the override changed, its value as Hydra parses it, the overrides of the variant)
+        variants = [(None, None, first)] + [
+            (o, typed, first[:i] + [value] + first[i + 1 :])
+            for i, ((o, _), values) in enumerate(zip(kept, choices))
+            for value, typed in list(zip(values, o.sweep_iterator() if o.is_sweep_override() else [o.value()]))[1:]
+        ]  # fmt: skip
+        base = None
+        for changed, typed, variant in variants:
+            if base is not None and changed.key_or_group not in known and not changed.is_add():
+                # a plain key's other value (seed=range(0,20)): set on the first composition, which is what
+                # Hydra's own composition gives, without composing again (20 values: 1.4 s instead of 4.9)
+                composed = base.copy()
+                try:
+                    OmegaConf.update(composed, changed.key_or_group, typed, merge=True)
+                except OmegaConfBaseException as exc:
+                    raise ConfigError(f"{changed.key_or_group}={typed}: {str(exc).splitlines()[0]}") from None
+            else:
+                try:
+                    composed = compose(config_name="config", overrides=variant)
+                except Exception as exc:  # Hydra's composition errors have no common base class
+                    raise ConfigError(_composition_error(exc, variant, compose)) from None
+                base = composed if base is None else base
             # every sweep value is checked here, once, before any worker starts
             RunConfig.from_dictconfig(composed)
 

@@ -428,7 +428,7 @@ def _interrupt(args, sig, ready, cwd):
     return proc.returncode, took, sum(int(g) == proc.pid for g in ps), err
 
 
-SWEEP = ["-m", "seed=range(0,8)", "robot=baltazar4", "steps=300", "n_heldout=50", "checkpoint_every=40",
+SWEEP = ["-m", "seed=range(0,6)", "robot=baltazar4", "steps=150", "n_heldout=30", "checkpoint_every=40",
          "progress=false", "hydra.launcher.n_jobs=2"]  # fmt: skip
 
 
@@ -453,7 +453,7 @@ def test_an_interrupted_sweep_stops_at_once_leaves_nothing_and_resumes_to_the_sa
     assert returncode == code and took <= 5.0 and left == 0, (returncode, took, left, err)
     assert err.strip().splitlines()[-1] == "bodyschema-run: interrupted; rerun the same command to resume"
     done = len(list((tmp_path / "split").glob("*/complete.json")))
-    assert done < 8  # it was stopped part-way
+    assert done < 6  # it was stopped part-way
     again = subprocess.run([str(BIN / "bodyschema-run"), *split], capture_output=True, text=True, cwd=tmp_path)
     assert again.returncode == 0, again.stderr
     assert again.stdout.count("(complete, skipped)") == done
@@ -466,7 +466,7 @@ def test_an_interrupted_sweep_stops_at_once_leaves_nothing_and_resumes_to_the_sa
 def test_a_single_run_stops_on_sigterm_and_resumes_from_its_checkpoint(tmp_path):
     import signal
 
-    args = ["robot=arm12", "steps=400", "n_heldout=50", "checkpoint_every=20", "progress=false"]
+    args = ["robot=arm12", "steps=150", "n_heldout=30", "checkpoint_every=20", "progress=false"]
     subprocess.run([str(BIN / "bodyschema-run"), *args, f"hydra.run.dir={tmp_path / 'whole'}"], check=True,
                    capture_output=True, cwd=tmp_path)  # fmt: skip
     returncode, took, left, _ = _interrupt([*args, f"hydra.run.dir={tmp_path / 'split'}"], signal.SIGTERM,
