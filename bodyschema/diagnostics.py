@@ -20,7 +20,8 @@ import math
 import numpy as np
 
 from bodyschema.criteria import normal_plane_basis, observable_basis
-from bodyschema.kinematics import Chain
+from bodyschema.estimators.batch import map_fit
+from bodyschema.kinematics import Chain, chain_from_params
 from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["diagnose", "batch_comparison", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M", "MARKER_ON_AXIS_M",
@@ -138,8 +139,6 @@ def batch_comparison(chain: Chain, prior: Chain, prior_var: np.ndarray, thetas: 
     (``far_worse`` above :data:`FAR_WORSE_RATIO`), or None with too few rows (d m < 2 × the identifiable
     rank: a fit of that few rows follows the noise).
     """
-    from bodyschema.estimators.batch import map_fit
-
     thetas, ys = np.asarray(thetas, dtype=float), np.asarray(ys, dtype=float)
     if ys.size < 2 * sensor.observable_rank(chain.n_joints):
         return None
@@ -147,8 +146,6 @@ def batch_comparison(chain: Chain, prior: Chain, prior_var: np.ndarray, thetas: 
     fits = [map_fit(x0, thetas, ys, sigma, prior.params(), prior_sd, max_nfev, covariance=False, sensor=sensor)
             for x0 in (chain.params(), prior.params())]  # fmt: skip
     best = min(fits, key=lambda f: f.cost)
-    from bodyschema.kinematics import chain_from_params
-
     online = _whitened_rms(chain, thetas, ys, sensor, sigma)
     batch = _whitened_rms(chain_from_params(best.x), thetas, ys, sensor, sigma)
     ratio = online / max(batch, 1e-300)

@@ -26,7 +26,9 @@ import yaml
 from omegaconf import OmegaConf
 
 from bodyschema import robots
+from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units
 from bodyschema.config import ConfigError, build_component
+from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
 from bodyschema.estimators import Estimator
 from bodyschema.observations import NoiseModel
 from bodyschema.robots import Robot
@@ -73,7 +75,6 @@ class Learner:
                  estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal",
                  sensor: str = "point", sensor_params: dict | None = None, align: str = "auto",
                  align_after_obs: int = 10, units: str = "m"):  # fmt: skip
-        from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS
         from bodyschema.config import load_sensor_preset
         from bodyschema.datasets import UNITS
 
@@ -171,8 +172,6 @@ class Learner:
 
     def _in_metres(self, y: np.ndarray) -> np.ndarray:
         """``y`` with its position columns in metres; a position beyond 100 m is another unit."""
-        from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
-
         sensor = self.prior_robot_.sensor
         y = y.copy()
         for k, column in enumerate(sensor.columns):
@@ -187,8 +186,6 @@ class Learner:
     def _align(self) -> None:
         """Find the tracker's frame from the observations so far; where it applies, start again from the
         prior in that frame and learn the same observations again."""
-        from bodyschema.alignment import align_prior, check_units
-
         thetas = np.array([t for t, _ in self.observations_])
         positions = np.array([y[:3] for _, y in self.observations_])
         prior = self.prior_robot_
