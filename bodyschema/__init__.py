@@ -9,7 +9,7 @@ __all__ = ["Learner", "robots"]
 
 
 def __getattr__(name):
-    # Lazy: `import bodyschema.kinematics` stays light; the Learner pulls in the runner's stack.
+    # Lazy: `import bodyschema.body.kinematics` stays light; the Learner pulls in the runner's stack.
     if name == "Learner":
         from bodyschema.learner import Learner
 

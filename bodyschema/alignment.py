@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bodyschema.kinematics import Chain, matrix_to_rotvec, transform_chain
+from bodyschema.body.kinematics import Chain, matrix_to_rotvec, transform_chain
 
 __all__ = ["rigid_fit", "robust_rigid_fit", "FrameAlignment", "align_prior", "spread_ratio", "check_units",
            "ALIGN_MODES", "MIN_ALIGN_ROWS", "UNIT_RATIO_LIMIT"]

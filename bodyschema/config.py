@@ -9,6 +9,7 @@ are built by :func:`build_component`.
 
 from __future__ import annotations
 
+import fnmatch
 import hashlib
 import math
 from dataclasses import dataclass, field
@@ -21,9 +22,11 @@ from omegaconf.errors import OmegaConfBaseException
 
 from bodyschema import robots, sensors
 from bodyschema.alignment import ALIGN_MODES
+from bodyschema.body.layout import Layout, chain_layout
 from bodyschema.camera import Camera
 from bodyschema.datasets import UNITS
 from bodyschema.observations import NoiseModel
+from bodyschema.servo import Servo
 
 __all__ = [
     "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "SensorConfig", "WorldConfig",
@@ -103,6 +106,8 @@ class InitConfig:
     In simulation the true robot is perturbed by this error; on recorded data the given robot
     is the prior and only its covariance follows from the box. ``axis_sd`` (per axis component)
     and ``point_sd_m`` (per point coordinate, metres) override the prior standard deviations.
+    ``blocks`` gives blocks of a tree their own box: ``{pattern: [angle_deg, length_m]}``, the first
+    fnmatch pattern that matches a block's name (``neck_*``, ``*.mount``) wins.
     """
 
     name: str = "sim"
@@ -112,26 +117,108 @@ class InitConfig:
     axis_sd: float | None = None
     point_sd_m: float | None = None
     orientation_sd_deg: float = 10.0  # the marker orientation's initial error and prior sd (sensor=pose)
+    blocks: dict | None = None  # {block name pattern: [angle_deg, length_m]}: a block's own error box (trees)
 
     @property
     def angle_rad(self) -> float:
         return math.radians(self.angle_deg)
 
-    def prior_variance(self, n_joints: int):
-        """Diagonal prior covariance (6 n + 3,) of the flat parameters."""
-        var = robots.prior_variance(n_joints, self.angle_rad, self.length_m, self.mode)
-        per_joint = var[:-3].reshape(n_joints, 6)
+    def error_of(self, block: str) -> tuple[float, float]:
+        """(angle_rad, length_m) of a block's initial-error box: the first ``blocks`` pattern (fnmatch) that
+        matches its name, else ``angle_deg`` and ``length_m``."""
+        for pattern, box in (self.blocks or {}).items():
+            if fnmatch.fnmatchcase(block, str(pattern)):
+                if not (isinstance(box, (list, tuple)) and len(box) == 2
+                        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0 for v in box)):
+                    raise ConfigError(f"init.blocks.{pattern} must be [angle_deg, length_m], two numbers >= 0, "
+                                      f"got {box!r}")  # fmt: skip
+                return math.radians(float(box[0])), float(box[1])
+        return self.angle_rad, self.length_m
+
+    def variances(self, angle_rad: float | None = None, length_m: float | None = None) -> dict:
+        """The prior variance of each kind of parameter block (:meth:`Layout.prior_variance`): the box's
+        (:func:`robots.box_variances`, of ``angle_rad`` / ``length_m``, default the config's), with
+        ``axis_sd`` / ``point_sd_m`` overriding it."""
+        angle = self.angle_rad if angle_rad is None else angle_rad
+        length = self.length_m if length_m is None else length_m
+        axis_var, point_var = robots.box_variances(angle, length, self.mode)
+        marker_var = point_var
         if self.axis_sd is not None:
-            per_joint[:, :3] = self.axis_sd**2
+            axis_var = self.axis_sd**2
         if self.point_sd_m is not None:
-            per_joint[:, 3:] = self.point_sd_m**2
-            var[-3:] = self.point_sd_m**2
-        return np.r_[per_joint.ravel(), var[-3:]]
+            point_var = marker_var = self.point_sd_m**2
+        return {"twist": (axis_var, point_var), "marker": marker_var,
+                "marker_rotation": math.radians(self.orientation_sd_deg) ** 2,
+                "mount": robots.mount_variances(angle, length, self.mode)}  # fmt: skip
+
+    def prior_variance(self, n_joints: int) -> np.ndarray:
+        """Diagonal prior covariance (p,) of an ``n_joints`` chain's flat parameters (no marker orientation)."""
+        return chain_layout(n_joints).prior_variance(self.variances())
 
     def prior_variance_for(self, chain) -> np.ndarray:
-        """:meth:`prior_variance` for ``chain``, with the marker orientation's (3,) when it is oriented."""
-        var = self.prior_variance(chain.n_joints)
-        return np.r_[var, np.full(3, math.radians(self.orientation_sd_deg) ** 2)] if chain.oriented else var
+        """Diagonal prior covariance (p,) of ``chain``'s layout (with the marker orientation's when oriented);
+        each block by its own box when ``blocks`` gives one."""
+        layout = chain.layout
+        var = layout.prior_variance(self.variances())
+        for b in layout.blocks:
+            box = self.error_of(b.name)
+            if box != (self.angle_rad, self.length_m) and not b.fixed:
+                var[b.slice] = Layout.of([(b.name, b.kind)]).prior_variance(self.variances(*box))
+        return var
+
+    def perturb(self, chain, rng: np.random.Generator):
+        """The learner's initial guess in simulation: ``chain`` perturbed by the box (:func:`robots.perturb`;
+        a tree's blocks each by their own box)."""
+        if isinstance(chain, robots.Chain):
+            return robots.perturb(chain, rng, self.angle_rad, self.length_m, self.mode)
+        return robots.perturb_body(chain, rng, self.angle_rad, self.length_m, self.mode, self.error_of)
+
+
+@dataclass
+class HeadConfig:
+    """``free``: the selector chooses every coordinate; ``servo``: the head centres ``marker`` (default the
+    first) in the cameras carried by the body, ``iterations`` Gauss–Newton steps, before every observation
+    (docs/body.md)."""
+
+    name: str = "free"
+    iterations: int = 6
+    marker: str | None = None
+
+    def attach(self, robot: robots.Robot) -> robots.Robot:
+        """``robot`` with its head servo (``servo``) or without (``free``); a one-line error where it cannot."""
+        if self.name == "free":
+            return robot
+        if self.name != "servo":
+            raise ConfigError(f"head '{self.name}' is not one of free, servo")
+        sensor = robot.sensor
+        mounts = [c.mount for c in getattr(sensor, "cameras", ()) if c.mount is not None]
+        if not robot.is_tree or not mounts:
+            raise ConfigError("head=servo needs cameras carried by the body: a tree robot with sensor.mounts "
+                              "(e.g. robot=baltazar_humanoid sensor=head_stereo)")  # fmt: skip
+        body = robot.chain
+        names = body.marker_names
+        marker = self.marker if self.marker is not None else names[0]
+        if marker not in names:
+            raise ConfigError(f"head.marker '{marker}' is not a marker of robot '{robot.name}'; its markers: "
+                              f"{', '.join(names)}")  # fmt: skip
+        check_positive_int(self.iterations, "head.iterations")
+        joints = head_coordinates(body, mounts, body.marker(marker).joint)
+        if joints.size == 0:
+            raise ConfigError(f"head=servo: no coordinate of robot '{robot.name}' moves its cameras without "
+                              f"moving marker '{marker}'")  # fmt: skip
+        target = np.concatenate([[c.cx, c.cy] for c in sensor.cameras])
+        servo = Servo(joints, robot.lower[joints], robot.upper[joints], target, self.iterations)
+        return robot.with_servo(servo, names.index(marker))
+
+
+def head_coordinates(body, cameras: list[str], marker_joint: int) -> np.ndarray:
+    """The actuated coordinates that move a camera in ``cameras`` but not the marker on ``marker_joint``."""
+    def moved(joint: int) -> np.ndarray:
+        path = list(body.path(joint))
+        return np.any(body.coupling[path] != 0.0, axis=0) if path else np.zeros(body.n_actuated, dtype=bool)
+
+    camera = np.any([moved(body.mount(c).joint) for c in cameras], axis=0)
+    return np.flatnonzero(camera & ~moved(marker_joint))
 
 
 @dataclass
@@ -168,6 +255,9 @@ class SensorConfig:
     ``known_distance_m`` (with ``known_theta_a`` and ``known_theta_b``) is a length the user knows:
     a number, or ``true`` in simulation (measured on the true robot).
     Pose: ``position_sd_m`` and ``orientation_sd_deg``.
+    ``mounts``: cameras carried by the body (a head's eyes), the names of the robot's camera frames, one
+    per camera; the body then stays in its base frame and ``position_m`` / ``look_at_m`` / ``baseline_m``
+    do not apply.
     """
 
     name: str = "point"
@@ -192,6 +282,7 @@ class SensorConfig:
     known_distance_sd_m: float = 1e-3
     position_sd_m: float = 0.01
     orientation_sd_deg: float = 1.0
+    mounts: list[str] | None = None  # cameras carried by the body: the robot's camera frames, camera 1 first
 
     @property
     def frame(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -207,9 +298,14 @@ class SensorConfig:
         """``robot`` (base frame) expressed in the sensor's measurement frame (camera 1 for camera sensors),
         with the marker orientation (identity unless the robot file gives one) if and only if the sensor
         measures it."""
-        from bodyschema.kinematics import transform_chain
+        from bodyschema.body.kinematics import transform_chain
 
         chain = robot.chain
+        if robot.is_tree:
+            chain = chain.with_marker_rotations(np.zeros(3) if self.kind == "pose" else None)
+            if self.frame is not None and not self.mounts:
+                chain = chain.transformed(*self.frame)
+            return robot.with_chain(chain)
         if self.kind == "pose":
             chain = chain if chain.oriented else chain.with_marker_rotation(np.zeros(3))
         elif chain.oriented:
@@ -219,8 +315,24 @@ class SensorConfig:
         return robot.with_chain(chain)
 
     def build(self, truth=None, robot=None) -> sensors.Sensor:
-        """The sensor; ``truth`` (a Chain in the measurement frame) measures ``known_distance_m=true``,
-        ``robot`` gives the joint count the known configurations must have."""
+        """The sensor of every marker of ``robot``'s model; ``truth`` (a Chain in the measurement frame)
+        measures ``known_distance_m=true``, ``robot`` gives the joint count the known configurations must
+        have."""
+        sensor = self._build(truth, robot)
+        if robot is None or not robot.is_tree:
+            return sensor
+        if self.mounts:
+            cameras = {c.name for c in robot.chain.mounts}
+            missing = [m for m in self.mounts if m not in cameras]
+            if missing:
+                raise ConfigError(f"sensor.mounts names camera '{missing[0]}', which robot '{robot.name}' does not "
+                                  f"carry; its cameras: {', '.join(sorted(cameras)) or 'none'}")  # fmt: skip
+        try:
+            return sensor.for_markers(robot.chain.marker_names)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def _build(self, truth=None, robot=None) -> sensors.Sensor:
         if self.kind not in SENSOR_KINDS:
             raise ConfigError(f"sensor.kind '{self.kind}' is not one of {', '.join(SENSOR_KINDS)}")
         try:
@@ -228,6 +340,8 @@ class SensorConfig:
                 return sensors.POINT
             if self.kind == "pose":
                 return sensors.PoseSensor(self.position_sd_m, self.orientation_sd_deg)
+            if self.mounts:
+                return self._mounted()
             first = sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
                                     tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m)  # fmt: skip
             cameras = [first]
@@ -242,6 +356,20 @@ class SensorConfig:
                                         self.name)  # fmt: skip
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
+
+    def _mounted(self) -> sensors.CameraSensor:
+        """Cameras carried by the body: one pinhole per name in ``mounts`` (camera frames of the robot)."""
+        need = 2 if self.kind == "stereo" else 1
+        if len(self.mounts) != need:
+            raise ValueError(f"sensor.mounts must name {need} camera frame{'s' * (need > 1)} for sensor.kind "
+                             f"'{self.kind}', got {list(self.mounts)}")  # fmt: skip
+        if self.known_distance_m is not None:
+            raise ValueError("sensor.known_distance_m applies to fixed cameras; cameras on the body see the scale "
+                             "through the body's own geometry only if some of it is known")  # fmt: skip
+        cameras = [sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
+                                   tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m,
+                                   mount=str(name)) for name in self.mounts]  # fmt: skip
+        return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, None, self.name)
 
     def _known(self, truth, robot):
         if self.known_distance_m is None:
@@ -328,6 +456,7 @@ class RunConfig:
     init: InitConfig = field(default_factory=InitConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
+    head: HeadConfig = field(default_factory=HeadConfig)
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
     estimator: Any = None

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bodyschema.kinematics import joint_frames
+from bodyschema.body.kinematics import joint_frames
 from bodyschema.observations import NoiseModel
 from bodyschema.results import check_output_file
 from bodyschema.robots import Robot

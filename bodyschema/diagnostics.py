@@ -2,7 +2,7 @@
 
 The stacked Jacobian of every configuration used is taken at the final estimate
 and reduced to the 4 n + 3 observable coordinates (each axis and axis point
-only moves across its axis; see :func:`bodyschema.criteria.observable_basis`),
+only moves across its axis; see :meth:`bodyschema.body.layout.Layout.observable_basis`),
 so a full rank means every observable parameter is determined by the data.
 Observability indices follow Sun & Hollerbach (2008) on the unscaled reduced
 Jacobian with singular values σ_1 ≥ … ≥ σ_r over m measurements:
@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 
-from bodyschema.criteria import normal_plane_basis, observable_basis
+from bodyschema.body.kinematics import Chain
+from bodyschema.body.layout import normal_plane_basis, numerical_rank
 from bodyschema.estimators.batch import map_fit
-from bodyschema.kinematics import Chain, chain_from_params
 from bodyschema.sensors import POINT, Sensor
 
 __all__ = ["diagnose", "batch_comparison", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M", "MARKER_ON_AXIS_M",
@@ -42,37 +42,67 @@ def _normal_plane_sd(block: np.ndarray, basis: np.ndarray) -> float:
     return float(math.sqrt(max(np.linalg.eigvalsh(projected).max(), 0.0)))
 
 
-def _stacked_jacobian(chain: Chain, thetas: np.ndarray, sensor: Sensor) -> np.ndarray:
-    """The sensor's Jacobian (rows, p) at every configuration, each row divided by its coordinate's
-    standard deviation relative to the first's (the point sensor's rows are unscaled); a known distance
-    adds its row."""
-    _, H = sensor.measure(chain, thetas)
-    sd = sensor.sd_shape()
-    J = (H / sd[:, None]).reshape(-1, chain.n_params)
-    known = sensor.known_distance
-    if known is not None:
-        _, row = known.residual_and_jacobian(chain)
-        J = np.vstack([J, row[None, :] / (known.sd_m / sensor.first_sd())])
-    return J
+def _unseen_blocks(chain, sensor: Sensor, U: np.ndarray, generic: np.ndarray | None) -> list[str]:
+    """The free blocks of a tree no measurement depends on: rank(J U_b) below the block's reduced size at
+    generic configurations (a torso under head cameras). Directions spread over several blocks (the
+    world frame's gauge with every sensor on the body, a single camera's scale) are not blocks' own."""
+    layout = chain.layout
+    need = 3 * U.shape[1] // sensor.marker_dim + 3
+    thetas = generic if generic is not None else _generic(sensor, chain, need)
+    J = sensor.stacked_jacobian(chain, thetas, sensor.sees_markers(chain, thetas)) @ U
+    offsets = layout.reduced_offsets()
+    scale = np.abs(J).max() if J.size else 1.0
+    out = []
+    for b, start in zip(layout.blocks, offsets):
+        if b.reduced and numerical_rank(J[:, start : start + b.reduced] / scale) < b.reduced:
+            out.append(b.name)
+    return out
+
+
+def _generic(sensor: Sensor, chain, need: int) -> np.ndarray:
+    from bodyschema.sensors.base import _generic_configurations
+
+    return _generic_configurations(sensor, chain, need)
 
 
 def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, covariance: np.ndarray | None,
-             measurement_var_m2: float, sensor: Sensor = POINT) -> dict:  # fmt: skip
+             measurement_var_m2: float, sensor: Sensor = POINT, seen: np.ndarray | None = None,
+             generic: np.ndarray | None = None) -> dict:  # fmt: skip
     """Diagnostics of ``chain`` learned from configurations ``thetas`` (m, n) measured by ``sensor``, as a
-    JSON-ready dict. ``measurement_var_m2`` is the variance of the sensor's first coordinate."""
-    n = chain.n_joints
+    JSON-ready dict. ``measurement_var_m2`` is the variance of the sensor's first coordinate; ``seen``
+    (m, K) says which markers each observation had (None: all); ``generic`` (k, n) are configurations
+    for the identifiable rank (None: the sensor's own). A tree's joints are its twists (``chain.joint_names``)."""
+    tree = not isinstance(chain, Chain)
+    n = chain.n_actuated
+    if tree:
+        joint_names = chain.joint_names
     warnings: list[str] = []
+    layout = chain.layout
     basis = normal_plane_basis(chain.axes)
-    U = observable_basis(chain, basis)
+    U = chain.observable_basis(basis)
     thetas = np.asarray(thetas, dtype=float).reshape(-1, n)
-    identifiable = sensor.observable_rank(n)
+    identifiable = sensor.identifiable_rank(chain, generic)
     out: dict = {"n_measurements": int(thetas.shape[0]), "n_observable_parameters": U.shape[1],
                  "sensor": sensor.describe(), "identifiable_rank": identifiable}  # fmt: skip
-    if identifiable < U.shape[1]:
+    if identifiable < U.shape[1] and not tree:
         out["unobservable"] = ["global scale"]
         warnings.append(f"sensor '{sensor.name}' cannot identify the global scale (rank {identifiable} of "
                         f"{U.shape[1]}): one camera sees directions only; set sensor.known_distance_m")  # fmt: skip
-    if not sensor.oriented:  # a pose sees the last joint turn the marker frame, wherever the marker sits
+    elif identifiable < U.shape[1]:
+        unseen = _unseen_blocks(chain, sensor, U, generic)
+        lost = U.shape[1] - identifiable
+        spread = lost - sum(layout.block(b).reduced for b in unseen)
+        out["unobservable"] = {"blocks": unseen, "other_directions": spread}
+        if unseen:
+            warnings.append(f"sensor '{sensor.name}' cannot see {', '.join(unseen)}: no measurement depends on "
+                            "them (a camera carried by the body cannot see the joints that carry both it and the "
+                            "markers); they keep their prior")  # fmt: skip
+        if spread:
+            warnings.append(f"sensor '{sensor.name}' cannot determine {spread} more direction(s) of the body "
+                            f"(rank {identifiable} of {U.shape[1]}): with every camera on the body the base frame "
+                            "is free (6), and the global scale when no length seen is known (1); the prior "
+                            "keeps them")  # fmt: skip
+    if not sensor.oriented and not tree:  # a pose sees the last joint turn the marker frame, wherever it sits
         w = chain.axes[-1] / np.linalg.norm(chain.axes[-1])
         arm = chain.marker - chain.points[-1]
         off_axis = float(np.linalg.norm(arm - w * (arm @ w)))
@@ -81,13 +111,26 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
             warnings.append(f"the marker is {off_axis * 1e3:.1f} mm from the axis of the last joint "
                             f"'{joint_names[-1]}': turning that joint hardly moves it, so its axis cannot be "
                             "learned; move the marker off the axis (robot.marker)")  # fmt: skip
+    elif not sensor.oriented:
+        out["marker_off_last_axis_m"] = {}
+        for m in chain.markers:
+            if m.joint < 0:
+                continue
+            w = chain.axes[m.joint] / np.linalg.norm(chain.axes[m.joint])
+            arm = m.position - chain.points[m.joint]
+            off_axis = float(np.linalg.norm(arm - w * (arm @ w)))
+            out["marker_off_last_axis_m"][m.name] = off_axis
+            if off_axis < MARKER_ON_AXIS_M:
+                warnings.append(f"marker '{m.name}' is {off_axis * 1e3:.1f} mm from the axis of its joint "
+                                f"'{chain.joint_names[m.joint]}': turning that joint hardly moves it, so its axis "
+                                "cannot be learned; move the marker off the axis")  # fmt: skip
     if thetas.shape[0] == 0:
         out.update(rank=0, condition_number=None, observability={"O1": 0.0, "O2": 0.0, "O3": 0.0, "O4": 0.0})
         warnings.append("no measurements: nothing is identified beyond the prior")
     else:
-        J = _stacked_jacobian(chain, thetas, sensor) @ U
+        J = sensor.stacked_jacobian(chain, thetas, seen) @ U
         sv = np.linalg.svd(J, compute_uv=False)
-        rank = int(np.linalg.matrix_rank(J))
+        rank = numerical_rank(J)
         s_max = float(sv[0])
         s_min = float(sv[U.shape[1] - 1]) if sv.size >= U.shape[1] else 0.0
         out["rank"] = rank
@@ -104,11 +147,11 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
     else:
         P = None
     joints = []
-    for i, name in enumerate(joint_names):
+    for i, (name, block) in enumerate(zip(joint_names, layout.of_kind("twist"))):
         entry = {"joint": name, "axis_sd_deg": None, "location_sd_m": None}
         if P is not None:
-            entry["axis_sd_deg"] = math.degrees(_normal_plane_sd(P[6 * i : 6 * i + 3, 6 * i : 6 * i + 3], basis[i]))
-            entry["location_sd_m"] = _normal_plane_sd(P[6 * i + 3 : 6 * i + 6, 6 * i + 3 : 6 * i + 6], basis[i])
+            entry["axis_sd_deg"] = math.degrees(_normal_plane_sd(P[block.axis, block.axis], basis[i]))
+            entry["location_sd_m"] = _normal_plane_sd(P[block.point, block.point], basis[i])
             if entry["axis_sd_deg"] > AXIS_SD_WARN_DEG:
                 warnings.append(f"joint '{name}': axis not identifiable from the data collected "
                                 f"(posterior sd {entry['axis_sd_deg']:.1f} deg > {AXIS_SD_WARN_DEG} deg); collect "
@@ -126,7 +169,9 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
 def _whitened_rms(chain: Chain, thetas: np.ndarray, ys: np.ndarray, sensor: Sensor, sigma: np.ndarray) -> float:
     predicted = sensor.predict(chain, thetas)
     residual = ys - predicted if sensor.linear else sensor.residual(ys, predicted)
-    return float(np.sqrt(np.mean((residual / sigma) ** 2)))
+    seen = sensor.seen_entries(ys)
+    whitened = residual / sigma
+    return float(np.sqrt(np.mean(whitened**2 if seen.all() else whitened[seen] ** 2)))
 
 
 def batch_comparison(chain: Chain, prior: Chain, prior_var: np.ndarray, thetas: np.ndarray, ys: np.ndarray,
@@ -140,14 +185,14 @@ def batch_comparison(chain: Chain, prior: Chain, prior_var: np.ndarray, thetas: 
     rank: a fit of that few rows follows the noise).
     """
     thetas, ys = np.asarray(thetas, dtype=float), np.asarray(ys, dtype=float)
-    if ys.size < 2 * sensor.observable_rank(chain.n_joints):
+    if int(np.count_nonzero(sensor.seen_entries(ys))) < 2 * sensor.identifiable_rank(chain):
         return None
     prior_sd = np.sqrt(np.asarray(prior_var, dtype=float))
-    fits = [map_fit(x0, thetas, ys, sigma, prior.params(), prior_sd, max_nfev, covariance=False, sensor=sensor)
+    fits = [map_fit(x0, thetas, ys, sigma, prior, prior_sd, max_nfev, covariance=False, sensor=sensor)
             for x0 in (chain.params(), prior.params())]  # fmt: skip
     best = min(fits, key=lambda f: f.cost)
     online = _whitened_rms(chain, thetas, ys, sensor, sigma)
-    batch = _whitened_rms(chain_from_params(best.x), thetas, ys, sensor, sigma)
+    batch = _whitened_rms(prior.with_params(best.x), thetas, ys, sensor, sigma)
     ratio = online / max(batch, 1e-300)
     return {"n_rows": int(len(ys)), "estimate_rms_whitened": online, "batch_rms_whitened": batch, "ratio": ratio,
             "far_worse": bool(ratio > FAR_WORSE_RATIO)}  # fmt: skip

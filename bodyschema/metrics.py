@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bodyschema.kinematics import Chain, marker_orientation, rotvec_to_matrix
+from bodyschema.body.kinematics import Chain, marker_orientation, rotvec_to_matrix
 
 __all__ = [
     "JointErrors",
@@ -67,13 +67,19 @@ def location_error_m(true: Chain, est: Chain) -> float:
 
 
 def marker_error_m(true: Chain, est: Chain) -> float:
-    """‖p̂0 − p0‖, metres."""
-    return float(np.linalg.norm(est.marker - true.marker))
+    """‖p̂0 − p0‖, metres (a tree: the mean over its markers)."""
+    if isinstance(true, Chain):
+        return float(np.linalg.norm(est.marker - true.marker))
+    return float(np.mean(np.linalg.norm(est.marker_points(np.zeros(est.n_actuated)) -
+                                        true.marker_points(np.zeros(true.n_actuated)), axis=-1)))  # fmt: skip
 
 
 def prediction_error_m(est: Chain, theta: np.ndarray, y_true: np.ndarray) -> np.ndarray:
-    """Distances ‖h(x̂, θ_k) − y_k‖ (m,), metres, for held-out configurations (m, n)."""
-    return np.linalg.norm(est.forward(theta) - y_true, axis=1)
+    """Distances ‖h(x̂, θ_k) − y_k‖ (m,), metres, for held-out configurations (m, n); a tree's markers
+    (y_true (m, K, 3)): (m, K), NaN where a marker is not measured."""
+    if isinstance(est, Chain):
+        return np.linalg.norm(est.forward(theta) - y_true, axis=1)
+    return np.linalg.norm(est.marker_points(theta) - np.asarray(y_true).reshape(len(theta), -1, 3), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -111,13 +117,35 @@ def pose_errors(true: Chain | None, est: Chain, theta: np.ndarray, R_heldout: np
 
 def evaluate(true: Chain, est: Chain, theta_heldout: np.ndarray, y_heldout: np.ndarray) -> dict[str, float]:
     """All scalar metrics of ``est`` against ``true``; prediction on a noise-free held-out set."""
-    return {
+    out = {
         "orient_err_deg": relative_orientation_error_deg(true, est),
         "axis_err_deg": axis_error_deg(true, est),
         "loc_err_m": location_error_m(true, est),
         "marker_err_m": marker_error_m(true, est),
-        "pred_err_m": float(np.mean(prediction_error_m(est, theta_heldout, y_heldout))),
     }
+    errors = prediction_error_m(est, theta_heldout, y_heldout)
+    out["pred_err_m"] = float(np.mean(errors))
+    if errors.ndim == 2:  # a tree: each marker's too, and the relative orientation of its path's joints
+        for k, m in enumerate(est.markers):
+            out[f"pred_err_m_{m.name}"] = float(np.mean(errors[:, k]))
+            path = list(est.path(m.joint))
+            out[f"orient_err_deg_{m.name}"] = relative_orientation_error_deg(_sub(true, path), _sub(est, path))
+    return out
+
+
+def _sub(body, joints: list[int]) -> Chain:
+    """The joints ``joints`` of a tree as a chain (for the metrics over them)."""
+    return Chain(body.axes[joints], body.points[joints], np.zeros(3))
+
+
+def reprojection_error_px(sensor, est, theta: np.ndarray, z_true: np.ndarray | None) -> float | None:
+    """Mean pixel distance between ``est``'s predicted projections and ``z_true`` (m, d) (NaN where the
+    truth's marker is not seen), over every camera and marker seen; None without a held-out set."""
+    if z_true is None or len(theta) == 0:
+        return None
+    z = sensor.predict(est, theta).reshape(len(theta), -1, 2)
+    distances = np.linalg.norm(z - np.asarray(z_true).reshape(len(theta), -1, 2), axis=-1)
+    return float(np.nanmean(distances))
 
 
 def converged_at(steps: np.ndarray, errors: np.ndarray, threshold: float) -> int | None:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bodyschema import metrics
-from bodyschema.kinematics import Chain, forward, marker_orientation
+from bodyschema.body.kinematics import Chain, forward, marker_orientation
 from bodyschema.robots import Robot
 
 __all__ = ["NoiseModel", "SimulatedWorld", "DatasetWorld", "DATASET_METRICS", "PIXEL_METRICS"]
@@ -89,14 +89,27 @@ class SimulatedWorld:
         self.rng = rng
         self.theta_heldout = np.zeros((0, robot.n_joints)) if theta_heldout is None else theta_heldout
         self.y_heldout = robot.chain.forward(self.theta_heldout) if len(self.theta_heldout) else np.zeros((0, 3))
+        self.pixels = robot.sensor.unit == "px"
+        if robot.is_tree:  # each marker's held-out error, and the relative orientation of its path's joints
+            names = robot.chain.marker_names
+            self.metric_columns = tuple(f"pred_err_m_{n}" for n in names) + tuple(f"orient_err_deg_{n}" for n in names)
+        if self.pixels:  # the held-out reprojection error against the noise-free pixels the truth shows
+            self.metric_columns = self.metric_columns + ("pred_err_px",)
+            self.z_heldout = robot.sensor.predict(robot.chain, self.theta_heldout) if len(self.theta_heldout) else None
+            if self.z_heldout is not None:
+                seen = robot.sees_markers(robot.chain, self.theta_heldout)
+                self.z_heldout = robot.sensor.hide_unseen(self.z_heldout, seen)
         self.oriented = robot.sensor.oriented
         if self.oriented:
-            self.metric_columns = metrics.POSE_METRICS
+            self.metric_columns = self.metric_columns + metrics.POSE_METRICS
             self.R_heldout = marker_orientation(robot.chain, self.theta_heldout)
 
     def evaluate(self, est: Chain) -> dict:
         """docs/model.md errors of ``est`` against the truth and on the noise-free held-out set."""
         out = metrics.evaluate(self.robot.chain, est, self.theta_heldout, self.y_heldout)
+        if self.pixels:
+            out["pred_err_px"] = metrics.reprojection_error_px(self.robot.sensor, est, self.theta_heldout,
+                                                               self.z_heldout)  # fmt: skip
         if self.oriented:
             out.update(metrics.pose_errors(self.robot.chain, est, self.theta_heldout, self.R_heldout))
         return out
@@ -104,13 +117,22 @@ class SimulatedWorld:
     def joint_errors(self, est: Chain) -> metrics.JointErrors | None:
         return metrics.joint_errors(self.robot.chain, est)
 
+    def measure(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(the configuration reached, :meth:`observe` there): a servoing head first centres the marker on
+        what the true cameras see, starting from ``theta``'s head angles (the learner's prediction)."""
+        reached = self.robot.complete(self.robot.chain, theta)
+        return reached, self.observe(reached)
+
     def observe(self, theta: np.ndarray) -> np.ndarray | None:
         """The sensor's noisy measurement (d,) at configuration ``theta`` (n,); None if the camera or the
         sensor cannot see the marker (the noise is drawn either way: the noise stream stays aligned)."""
         y = self.robot.sensor.simulate(self.robot.chain, theta, self.rng, self.noise)
-        if self.robot.camera is not None and not self.robot.camera.visible(forward(self.robot.chain, theta)):
-            return None
-        return y
+        if self.robot.camera is None or y is None:
+            return y
+        if not self.robot.is_tree:
+            return y if self.robot.camera.visible(forward(self.robot.chain, theta)) else None
+        seen = self.robot.sees_markers(self.robot.chain, theta)  # the cone hides markers too
+        return self.robot.sensor.hide_unseen(y, seen) if seen.any() else None
 
 
 class DatasetWorld:
@@ -173,7 +195,7 @@ class DatasetWorld:
                "pred_max_m": float(errors.max()),
                "train_residual_m": None if residual is None else float(residual.mean())}  # fmt: skip
         if self.sensor.oriented:
-            from bodyschema.kinematics import rotvec_to_matrix
+            from bodyschema.body.kinematics import rotvec_to_matrix
 
             measured = rotvec_to_matrix(self.heldout.y[:, 3:])
             out.update(pred_orient_err_deg=metrics.pose_errors(None, est, self.heldout.theta, measured)[

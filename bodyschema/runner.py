@@ -21,8 +21,9 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
-from bodyschema import datasets, diagnostics, kinematics, metrics, robots, urdf
+from bodyschema import datasets, diagnostics, metrics, robots, urdf
 from bodyschema.alignment import MIN_ALIGN_ROWS, FrameAlignment, align_prior, check_units
+from bodyschema.body import kinematics
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
 from bodyschema.estimators import Estimator, NumericalError
 from bodyschema.observations import DatasetWorld, SimulatedWorld
@@ -120,9 +121,9 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
     camera = cfg.camera.build()
     if cfg.world.name == "sim":
         truth = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
-        truth = truth.with_sensor(cfg.sensor.build(truth.chain, truth))
+        truth = cfg.head.attach(truth.with_sensor(cfg.sensor.build(truth.chain, truth)))
         _check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
-        prior_chain = robots.perturb(truth.chain, streams.init, cfg.init.angle_rad, cfg.init.length_m, cfg.init.mode)
+        prior_chain = cfg.init.perturb(truth.chain, streams.init)
         if truth.chain.oriented:  # drawn after the chain's error, so no other draw moves
             prior_chain = _perturb_orientation(prior_chain.with_marker_rotation(truth.chain.marker_rotation), cfg,
                                                streams.init)  # fmt: skip
@@ -131,6 +132,9 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
     prior = prior.with_sensor(cfg.sensor.build(None, prior))
+    if cfg.head.name != "free":
+        raise ConfigError("head=servo moves the robot's head before each observation: simulation only (a recorded "
+                          "data set holds the head angles its robot reached)")  # fmt: skip
     data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names,
                                  prior.sensor, cfg.world.units)  # fmt: skip
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
@@ -294,7 +298,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
             else:
                 theta = selector.propose(estimator, learner_robot, streams.selector)
                 t1 = time.perf_counter()
-                y = world.observe(theta)
+                theta, y = world.measure(theta)  # a servoing head moves first: the angles it reached
             if y is not None:  # out of the camera's view: the step passes without an observation
                 estimator.update(theta, y)
                 state.observed.append(theta)
@@ -316,8 +320,13 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     final = learner_robot.with_chain(estimator.chain)
     write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, world.alignment))
     var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
+    seen = generic = None
+    if final.is_tree:  # which markers each observation had; the rank at configurations of the joint box
+        ys = np.array(state.observed_y, dtype=float).reshape(-1, sensor.dim)
+        seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, sensor.marker_dim)[:, :, 0]
+        generic = final.sample(np.random.default_rng(0), 3 * final.chain.layout.reduced_size // sensor.marker_dim + 3)
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
-                                  estimator.covariance, var_m2, sensor)  # fmt: skip
+                                  estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
     report["frame_alignment"] = None if world.alignment is None else world.alignment.to_dict()
     report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
                        "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),

@@ -21,14 +21,17 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from lxml import etree
 
-from bodyschema.kinematics import Chain, rotvec_to_matrix
+from bodyschema.body.kinematics import Chain, matrix_to_rotvec, rotvec_to_matrix
+from bodyschema.body.tree import BASE, Body, Marker, mount_from_matrix
 from bodyschema.robots import Robot
 
-__all__ = ["from_urdf", "to_urdf", "to_urdf_text", "calibrated_urdf_text", "MARKER_LINK", "MEASUREMENT_LINK"]
+__all__ = ["from_urdf", "body_from_urdf", "UrdfBody", "to_urdf", "to_urdf_text", "calibrated_urdf_text", "MARKER_LINK",
+           "MEASUREMENT_LINK"]
 
 #: the link :func:`calibrated_urdf_text` adds for the marker (a fixed child of the tip link)
 MARKER_LINK = "bodyschema_marker"
@@ -72,6 +75,13 @@ def _rotation_rpy(rpy) -> np.ndarray:
         [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
         [-sp, cp * sr, cp * cr],
     ])  # fmt: skip
+
+
+def _rpy(R: np.ndarray) -> list[float]:
+    """URDF roll, pitch, yaw of a rotation matrix (fixed axes: R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    from scipy.spatial.transform import Rotation
+
+    return [float(a) for a in Rotation.from_matrix(np.array(R, dtype=float)).as_euler("xyz")]
 
 
 def _origin(joint) -> np.ndarray:
@@ -158,10 +168,181 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
     return Robot(name or model.name, Chain(axes, points, p0), tuple(names), lower, upper, home)
 
 
-def to_urdf_text(robot: Robot) -> str:
-    """URDF of ``robot``: base link, one revolute joint per axis, the marker as fixed link 'marker'."""
+class UrdfBody(NamedTuple):
+    """What :func:`body_from_urdf` reads: the tree, and each actuated coordinate's limits (k,) radians."""
+
+    body: Body
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+def _frame(spec, where: str) -> np.ndarray:
+    """4 × 4 pose of a ``(link, xyz)`` or ``(link, xyz, rpy)`` spec's offset in its link's frame."""
+    T = np.eye(4)
+    xyz = np.asarray(spec[1] if len(spec) > 1 else (0.0, 0.0, 0.0), dtype=float)
+    if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
+        raise ValueError(f"{where}: the offset must be 3 finite numbers in the link frame, got {list(spec[1])}")
+    T[:3, 3] = xyz
+    if len(spec) > 2 and spec[2] is not None:
+        T[:3, :3] = _rotation_rpy(spec[2])
+    return T
+
+
+def body_from_urdf(path: str | Path, base_link: str, markers: dict, cameras: dict | None = None,
+                   oriented: tuple[str, ...] = ()) -> UrdfBody:  # fmt: skip
+    """The kinematic tree of a URDF that carries the named markers and cameras, in ``base_link``'s frame.
+
+    Parameters
+    ----------
+    path : URDF file
+    base_link : the link whose frame is the body's base frame
+    markers : {name: (link, xyz) or (link, xyz, rpy)} — each marker on a link, offset in that link's frame
+    cameras : {name: (link, xyz, rpy)} — camera frames (x right, y down, z along the view) on links
+    oriented : names of markers whose frame orientation is modelled too
+
+    The joints are those on the paths from ``base_link`` to every marker's and camera's link, parents
+    first; fixed joints only move frames. A ``<mimic>`` joint is coupled to the joint it follows
+    (θ = multiplier q + offset), which becomes an actuated coordinate even when it is off every path.
+    Limits come from the URDF (continuous joints: ±π).
+    """
+    path = Path(path)
+    model = _parse(path)
+    links = {link.name for link in model.links}
+    cameras = cameras or {}
+    targets = [("marker", name, spec) for name, spec in markers.items()] + [
+        ("camera", name, spec) for name, spec in cameras.items()]  # fmt: skip
+    if not markers:
+        raise ValueError(f"{path}: name at least one marker (name: link and offset)")
+    for link, where in [(base_link, "base_link")] + [(spec[0], f"{kind} '{name}'") for kind, name, spec in targets]:
+        if link not in links:
+            raise ValueError(f"{path}: {where} names link '{link}', which robot '{model.name}' does not define")
+    unknown = sorted(set(oriented) - set(markers))
+    if unknown:
+        raise ValueError(f"{path}: oriented names '{unknown[0]}', which is not a marker")
+    joints, seen = [], set()
+    for _, _, spec in targets:
+        for joint in _path(model, base_link, spec[0], path):
+            if joint.name not in seen:
+                seen.add(joint.name)
+                joints.append(joint)
+    by_name = {j.name: j for j in model.joints}
+    world: dict[str, np.ndarray] = {base_link: np.eye(4)}  # each link's pose at q = 0
+    moving_of: dict[str, int] = {base_link: BASE}  # each link's nearest moving joint (index in the body)
+    names, parents, axes, points, mimic = [], [], [], [], {}
+    for joint in joints:
+        if joint.type not in _SUPPORTED:
+            raise ValueError(f"{path}: joint '{joint.name}' is {joint.type}; only revolute, continuous and fixed "
+                             "joints can be learned")  # fmt: skip
+        T = world[joint.parent] @ _origin(joint)
+        world[joint.child] = T
+        if joint.type == "fixed":
+            moving_of[joint.child] = moving_of[joint.parent]
+            continue
+        axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+        if np.linalg.norm(axis) == 0.0:
+            raise ValueError(f"{path}: joint '{joint.name}' has a zero-length axis")
+        parents.append(moving_of[joint.parent])
+        moving_of[joint.child] = len(names)
+        names.append(joint.name)
+        axes.append(T[:3, :3] @ (axis / np.linalg.norm(axis)))
+        points.append(T[:3, 3].copy())
+        if joint.mimic is not None:
+            mimic[joint.name] = (joint.mimic.joint, float(joint.mimic.multiplier or 1.0),
+                                 float(joint.mimic.offset or 0.0))  # fmt: skip
+    if not names:
+        raise ValueError(f"{path}: no revolute or continuous joint between '{base_link}' and the markers' links")
+    actuated = [n for n in names if n not in mimic]
+    actuated += sorted({m[0] for m in mimic.values()} - set(actuated))
+    C = np.zeros((len(names), len(actuated)))
+    offset = np.zeros(len(names))
+    for k, name in enumerate(names):
+        if name in mimic:
+            source, multiplier, offset[k] = mimic[name]
+            C[k, actuated.index(source)] = multiplier
+        else:
+            C[k, actuated.index(name)] = 1.0
+    body_markers = []
+    for name, spec in markers.items():
+        T = world[spec[0]] @ _frame(spec, f"{path}: marker '{name}'")
+        rotation = matrix_to_rotvec(T[:3, :3]) if name in oriented else None
+        body_markers.append(Marker(name, moving_of[spec[0]], T[:3, 3], rotation))
+    mounts = [mount_from_matrix(name, moving_of[spec[0]], world[spec[0]] @ _frame(spec, f"{path}: camera '{name}'"))
+              for name, spec in cameras.items()]  # fmt: skip
+    lower, upper = [], []
+    for name in actuated:
+        joint = by_name[name]
+        if joint.type == "continuous" or joint.limit is None:
+            lo, hi = -math.pi, math.pi
+        else:
+            lo, hi = float(joint.limit.lower or 0.0), float(joint.limit.upper or 0.0)
+        lower.append(lo)
+        upper.append(hi)
+    body = Body(tuple(names), tuple(parents), np.array(axes), np.array(points), tuple(body_markers), tuple(mounts),
+                coupling=C, coupling_offset=offset, actuated=tuple(actuated))  # fmt: skip
+    return UrdfBody(body, np.array(lower), np.array(upper))
+
+
+def _tree_urdf_text(robot: Robot) -> str:
+    """URDF of a tree: one revolute joint per axis, each link's frame aligned with the base frame at
+    q = 0 (origin = the axis point relative to its parent's), markers and cameras as fixed links named
+    after them; a joint coupled to one coordinate gets ``<mimic>``. A joint coupled to several (a
+    parallelogram) has no URDF form: it is written as a joint of its own and a warning says so."""
     from urdf_parser_py import urdf as u
 
+    body: Body = robot.chain
+    model = u.URDF(name=robot.name)
+    model.add_link(u.Link(name="base_link"))
+    axes = body.axes / np.linalg.norm(body.axes, axis=1, keepdims=True)
+    limits = dict(zip(robot.joint_names, zip(robot.lower, robot.upper)))
+
+    def frame_of(joint: int) -> tuple[str, np.ndarray]:
+        return ("base_link", np.zeros(3)) if joint == BASE else (f"{body.joint_names[joint]}_link", body.points[joint])
+
+    for j, name in enumerate(body.joint_names):
+        parent, origin = frame_of(body.parents[j])
+        row = body.coupling[j]
+        sources = np.flatnonzero(row)
+        mimic = None
+        if name in limits and len(sources) == 1 and robot.joint_names[sources[0]] == name and row[sources[0]] == 1.0:
+            lo, hi = limits[name]
+        else:
+            lo, hi = -math.pi, math.pi
+            if len(sources) == 1:
+                mimic = u.JointMimic(joint_name=robot.joint_names[sources[0]], multiplier=float(row[sources[0]]),
+                                     offset=float(body.coupling_offset[j]))  # fmt: skip
+            else:
+                print(f"warning: URDF has no form for joint '{name}' coupled to "
+                      f"{', '.join(robot.joint_names[k] for k in sources)}; it is written as a joint of its own "
+                      "(model.yaml keeps the coupling)", file=sys.stderr)  # fmt: skip
+        model.add_link(u.Link(name=f"{name}_link"))
+        joint = u.Joint(name=name, parent=parent, child=f"{name}_link", joint_type="revolute",
+                        axis=[float(a) for a in axes[j]], origin=u.Pose(xyz=[float(o) for o in body.points[j] - origin]),
+                        limit=u.JointLimit(effort=0.0, velocity=0.0, lower=float(lo), upper=float(hi)))  # fmt: skip
+        if mimic is not None:
+            joint.mimic = mimic
+        model.add_joint(joint)
+    for m in body.markers:
+        parent, origin = frame_of(m.joint)
+        rpy = [0.0, 0.0, 0.0] if m.rotation is None else _rpy(rotvec_to_matrix(m.rotation))
+        model.add_link(u.Link(name=m.name))
+        model.add_joint(u.Joint(name=f"{m.name}_joint", parent=parent, child=m.name, joint_type="fixed",
+                                origin=u.Pose(xyz=[float(o) for o in m.position - origin], rpy=rpy)))  # fmt: skip
+    for c in body.mounts:
+        parent, origin = frame_of(c.joint)
+        model.add_link(u.Link(name=c.name))
+        model.add_joint(u.Joint(name=f"{c.name}_joint", parent=parent, child=c.name, joint_type="fixed",
+                                origin=u.Pose(xyz=[float(o) for o in c.translation - origin],
+                                              rpy=_rpy(rotvec_to_matrix(c.rotation)))))  # fmt: skip
+    return model.to_xml_string()
+
+
+def to_urdf_text(robot: Robot) -> str:
+    """URDF of ``robot``: base link, one revolute joint per axis, the marker as fixed link 'marker' (a tree:
+    see :func:`_tree_urdf_text`)."""
+    from urdf_parser_py import urdf as u
+
+    if robot.is_tree:
+        return _tree_urdf_text(robot)
     model = u.URDF(name=robot.name)
     chain = robot.chain
     axes = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
@@ -206,12 +387,10 @@ def _rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _set_origin(element, T: np.ndarray) -> None:
     """Write the transform T (4, 4) as the ``<origin xyz rpy>`` of a joint element, exactly (repr)."""
-    from scipy.spatial.transform import Rotation
-
     origin = element.find("origin")
     if origin is None:
         origin = etree.SubElement(element, "origin")
-    rpy = Rotation.from_matrix(T[:3, :3]).as_euler("xyz")  # URDF: fixed axes, R = Rz(yaw) Ry(pitch) Rx(roll)
+    rpy = _rpy(T[:3, :3])
     origin.set("xyz", " ".join(repr(float(v)) for v in T[:3, 3]))
     origin.set("rpy", " ".join(repr(float(v)) for v in rpy))
 

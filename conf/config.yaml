@@ -8,7 +8,8 @@ defaults:
   - noise: sim
   - init: sim
   - camera: none
-  - sensor: point                # what is measured: point, pixel, stereo, baltazar_stereo, pose
+  - sensor: point                # what is measured: point, pixel, stereo, baltazar_stereo, head_stereo, pose
+  - head: free                   # free: the selector chooses the head too; servo: it centres the marker
   - world: sim                   # or world=dataset world.path=data.csv (recorded data)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from bodyschema import kinematics, robots
+from bodyschema.body import kinematics, robots
 
 
 def plain_forward_and_jacobian(chain: kinematics.Chain, theta: np.ndarray):

@@ -19,10 +19,10 @@ import time
 import numpy as np
 
 from bodyschema import criteria, robots
+from bodyschema.body.kinematics import forward_and_jacobian, transform_chain
 from bodyschema.config import load_sensor_preset
 from bodyschema.criteria.reference import reference_gain
 from bodyschema.estimators.rls import RLS
-from bodyschema.kinematics import forward_and_jacobian, transform_chain
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.selectors.bayesopt import BayesOptSelector
 from bodyschema.selectors.direct import DirectSelector

@@ -34,8 +34,12 @@ PYTHON = sys.executable
 
 #: module -> the tests that hold it (run with -x: the first failure kills the mutant)
 MODULES = {
-    "kinematics": ("bodyschema/kinematics.py", ["test_kinematics", "test_sensors"]),
-    "sensors": ("bodyschema/sensors.py", ["test_sensors", "test_datasets"]),
+    "kinematics": ("bodyschema/body/kinematics.py", ["test_kinematics", "test_sensors"]),
+    "sensors": ("bodyschema/sensors/base.py", ["test_sensors", "test_datasets", "test_body"]),
+    "camera_sensor": ("bodyschema/sensors/camera.py", ["test_sensors", "test_datasets", "test_body"]),
+    "pose_sensor": ("bodyschema/sensors/pose.py", ["test_sensors", "test_datasets"]),
+    "layout": ("bodyschema/body/layout.py", ["test_body", "test_sensors", "test_kinematics", "test_criteria"]),
+    "tree": ("bodyschema/body/tree.py", ["test_body"]),
     "metrics": ("bodyschema/metrics.py", ["test_metrics", "test_sensors"]),
     "estimators": ("bodyschema/estimators/__init__.py", ["test_estimators", "test_rls", "test_sensors", "test_runner"]),
     "rls": ("bodyschema/estimators/rls.py", ["test_components", "test_rls", "test_estimators"]),
@@ -62,16 +66,16 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
-    ("bodyschema/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
+    ("bodyschema/body/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
      "a narrower or wider view of the (n, 6) row-major rows: the compiled kernel (no bounds check) reads w[2] "
      "from the same memory"),
-    ("bodyschema/sensors.py", r"_project_one\(cams\[k\], points\[i\], z\[i, 2 \* k : [^\]]+\], A\[i, 2 \* k : [^\]]+\]\)",
+    ("bodyschema/sensors/camera.py", r"_project_one\(cams\[k\], points\[i\], z\[i, 2 \* k : [^\]]+\], A\[i, 2 \* k : [^\]]+\]\)",
      "a shorter or longer view starting at the same place: the compiled kernel (no bounds check) writes "
      "both pixels and their Jacobian rows to the same memory"),
-    ("bodyschema/sensors.py", r"def look_at\(position_m, target_m, up=",
+    ("bodyschema/sensors/camera.py", r"def look_at\(position_m, target_m, up=",
      "up is a direction: the camera frame uses the normalised cross product (a longer up only makes the "
      "straight-up check stricter)"),
-    ("bodyschema/sensors.py", r"^ {20}continue$",
+    ("bodyschema/sensors/camera.py", r"^ {20}continue$",
      "Gauss-Newton after convergence: the further steps are below 1e-12 m"),
     ("bodyschema/metrics.py", r"return None if last >= steps\.size - 1",
      "an index is never beyond the last: == and >= agree"),

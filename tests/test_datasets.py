@@ -11,8 +11,8 @@ import pandas as pd
 import pytest
 
 from bodyschema import robots
+from bodyschema.body.kinematics import Chain
 from bodyschema.datasets import gravity_torque, main, read_dataset
-from bodyschema.kinematics import Chain
 
 DATA = Path(__file__).parent / "data"
 

@@ -13,7 +13,6 @@ from scipy.linalg import block_diag, null_space
 
 from bodyschema import robots
 from bodyschema.diagnostics import POINT_SD_WARN_M, diagnose
-from bodyschema.kinematics import chain_from_params
 
 
 def _reduced_fd_jacobian(chain, thetas):
@@ -23,7 +22,7 @@ def _reduced_fd_jacobian(chain, thetas):
     for j in range(x.size):
         step = np.zeros(x.size)
         step[j] = 1e-6
-        columns.append(((chain_from_params(x + step).forward(thetas) - chain_from_params(x - step).forward(thetas))
+        columns.append(((chain.with_params(x + step).forward(thetas) - chain.with_params(x - step).forward(thetas))
                         / 2e-6).ravel())  # fmt: skip
     J = np.column_stack(columns)
     planes = [null_space(axis[None, :] / np.linalg.norm(axis)) for axis in chain.axes]  # (3, 2) each

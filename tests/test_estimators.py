@@ -8,13 +8,13 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from bodyschema import metrics, robots
+from bodyschema.body.kinematics import canonicalize
 from bodyschema.config import ConfigError, RunConfig
 from bodyschema.estimators.batch import BatchMAP
 from bodyschema.estimators.hersch import Hersch, chain_from_links, links_from_chain
 from bodyschema.estimators.rls import RLS, rls_update
 from bodyschema.estimators.sgd import SGD
 from bodyschema.estimators.ukf import UKF, sigma_weights, ukf_update
-from bodyschema.kinematics import canonicalize
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.runner import SUMMARY_COLUMNS, run
 
@@ -27,7 +27,7 @@ def _start(estimator, robot, seed, angle_deg, length_m, noise):
     return estimator, SimulatedWorld(robot, noise, rng), rng
 
 
-@pytest.mark.parametrize("name", sorted(robots.BUILTIN))
+@pytest.mark.parametrize("name", sorted(n for n in robots.BUILTIN if not robots.load(n).is_tree))
 def test_hersch_parameterisation_round_trip_and_same_kinematics(name):
     rng = np.random.default_rng(0)
     robot = robots.load(name)
@@ -39,7 +39,7 @@ def test_hersch_parameterisation_round_trip_and_same_kinematics(name):
     thetas = robot.sample(rng, 50)
     # Hersch's nested form written out directly: ŷ = l_0 + R_0 (l_1 + R_1 (… + R_(n−1) l_n)),
     # each axis a_k expressed in the frame left by the joints before it (base frame at θ = 0).
-    from bodyschema.kinematics import rotation_matrix
+    from bodyschema.body.kinematics import rotation_matrix
 
     for theta in thetas[:10]:
         y, cum = links[0].copy(), np.eye(3)
@@ -402,7 +402,6 @@ def test_each_learned_axis_point_is_the_point_of_its_line_nearest_the_priors(est
 def test_one_sgd_step_is_the_gradient_step_of_the_documented_rate():
     """x ← x + η Hᵀ(y − ŷ) with η = 0.5 (conf/estimator/sgd.yaml), H by central differences here; a sample
     exactly at outlier_m is used (only those above it are skipped), as in Hersch's rule."""
-    from bodyschema.kinematics import chain_from_params
 
     robot = robots.load("baltazar4")
     rng = np.random.default_rng(6)
@@ -410,10 +409,10 @@ def test_one_sgd_step_is_the_gradient_step_of_the_documented_rate():
     theta = robot.sample(rng)
     y = robot.chain.forward(theta)
     x = prior.params()
-    H = np.column_stack([(chain_from_params(x + d).forward(theta) - chain_from_params(x - d).forward(theta)) / 2e-7
+    H = np.column_stack([(prior.with_params(x + d).forward(theta) - prior.with_params(x - d).forward(theta)) / 2e-7
                          for d in np.eye(x.size) * 1e-7])  # fmt: skip
     step = SGD().start(prior, np.ones(x.size), NoiseModel(1e-6)).update(theta, y)
-    expected = canonicalize(chain_from_params(x + 0.5 * H.T @ (y - prior.forward(theta))), prior.points)
+    expected = canonicalize(prior.with_params(x + 0.5 * H.T @ (y - prior.forward(theta))), prior.points)
     np.testing.assert_allclose(step.chain.params(), expected.params(), atol=1e-8)
     at_bound = float(np.linalg.norm(y - prior.forward(theta)))
     for est in (SGD(outlier_m=at_bound), Hersch(outlier_m=at_bound)):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from bodyschema import kinematics as K
 from bodyschema import robots
+from bodyschema.body import kinematics as K
 
-ROBOTS = sorted(robots.BUILTIN)
+ROBOTS = sorted(n for n in robots.BUILTIN if not robots.load(n).is_tree)  # serial chains (trees: test_body)
 
 
 def _hat(w):
@@ -69,7 +69,7 @@ def test_param_jacobian_matches_central_differences(name):
         for k in range(x.size):
             e = np.zeros_like(x)
             e[k] = h
-            J_fd[:, k] = (K.chain_from_params(x + e).forward(theta) - K.chain_from_params(x - e).forward(theta)) / (2 * h)
+            J_fd[:, k] = (chain.with_params(x + e).forward(theta) - chain.with_params(x - e).forward(theta)) / (2 * h)
         rel = np.abs(J - J_fd).max() / np.abs(J).max()
         assert rel <= 1e-6, rel
 
@@ -110,9 +110,14 @@ def test_unobservable_directions_leave_predictions_unchanged():
 def test_params_round_trip_and_validation():
     rng = np.random.default_rng(5)
     chain = random_chain(rng, 4)
-    assert K.chain_from_params(chain.params()).allclose(chain, atol=0.0)
-    with pytest.raises(ValueError, match="6 n \\+ 3"):
-        K.chain_from_params(np.zeros(10))
+    assert chain.with_params(chain.params()).allclose(chain, atol=0.0)
+    oriented = chain.with_marker_rotation([0.1, -0.2, 0.3])
+    assert oriented.with_params(oriented.params()).allclose(oriented, atol=0.0)
+    np.testing.assert_array_equal(oriented.with_params(oriented.params()).marker_rotation, [0.1, -0.2, 0.3])
+    with pytest.raises(ValueError, match=r"shape \(10,\), expected \(27,\) for a 4-joint chain"):
+        chain.with_params(np.zeros(10))
+    with pytest.raises(ValueError, match="expected \\(30,\\) for a 4-joint chain with the marker orientation"):
+        oriented.with_params(np.zeros(27))
     with pytest.raises(ValueError, match="joint 2 has zero length"):
         K.Chain([[1, 0, 0], [0, 0, 0]], np.zeros((2, 3)), np.zeros(3))
     with pytest.raises(ValueError, match="theta has shape"):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bodyschema import metrics, robots
-from bodyschema.kinematics import Chain, marker_orientation, matrix_to_rotvec, rotation_matrix, rotvec_to_matrix
+from bodyschema.body.kinematics import Chain, marker_orientation, matrix_to_rotvec, rotation_matrix, rotvec_to_matrix
 
 
 def test_truth_has_zero_error_even_in_unobservable_directions():

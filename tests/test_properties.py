@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from bodyschema import criteria, robots
+from bodyschema.body.kinematics import Chain, canonicalize, forward_and_jacobian, joint_frames, rotation_matrix
 from bodyschema.estimators.rls import rls_update
-from bodyschema.kinematics import Chain, canonicalize, forward_and_jacobian, joint_frames, rotation_matrix
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 finite = st.floats(-2.0, 2.0, allow_nan=False, allow_infinity=False)

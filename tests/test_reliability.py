@@ -15,12 +15,12 @@ import pandas as pd
 import pytest
 
 from bodyschema import criteria, robots
+from bodyschema.body.kinematics import Chain
 from bodyschema.collect import collect
 from bodyschema.config import ConfigError, check_group_choices
 from bodyschema.estimators import NumericalError, repair_covariance
 from bodyschema.estimators.rls import RLS
 from bodyschema.estimators.ukf import UKF
-from bodyschema.kinematics import Chain
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.runner import COMPLETE_MARKER, JOINT_COLUMNS, METRIC_COLUMNS
 
@@ -29,7 +29,7 @@ BIN = Path(sys.executable).parent
 
 @pytest.mark.parametrize(
     "args, message",
-    [(["robot=r2d2"], "robot=r2d2: no such robot; choose one of arm12, baltazar, baltazar4, file, urdf"),
+    [(["robot=r2d2"], "robot=r2d2: no such robot; choose one of arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm, file, urdf"),
      (["estimator=kalman"], "estimator=kalman: no such estimator; choose one of batch, hersch, rls"),
      (["selector=simplex"], "selector=simplex: no such selector; choose one of bayesopt, direct, pool, random"),
      (["hydra/launcher=slurmm"], "hydra/launcher=slurmm: no such hydra/launcher; choose one of basic, joblib"),

@@ -91,8 +91,8 @@ def _local_solution_case():
     ys = truth.chain.forward(thetas) + sigma * rng.standard_normal((100, 3))
     x_true = truth.chain.params()
     prior_sd = np.r_[np.tile([1.0, 1.0, 1.0, 0.8, 0.8, 0.8], 4), [0.8, 0.8, 0.8]]  # the doubled error's box
-    starts = box_starts(x_true, prior_sd, 40, np.random.default_rng(9))
-    fits = [map_fit(s, thetas, ys, sigma, x_true, prior_sd, 100) for s in starts]
+    starts = box_starts(truth.chain, prior_sd, 40, np.random.default_rng(9))
+    fits = [map_fit(s, thetas, ys, sigma, truth.chain, prior_sd, 100) for s in starts]
     costs = np.array([f.cost for f in fits])
     local_ids = np.flatnonzero(costs > 5 * costs.min())  # stationary points far above the optimum
     assert local_ids.size, "the seeded case has no local solution"
@@ -103,25 +103,21 @@ def _local_solution_case():
 def test_multistart_finds_the_optimum_where_a_single_start_fails():
     truth, thetas, ys, sigma, x_true, prior_sd, local, best_cost = _local_solution_case()
     assert local.cost > 5 * best_cost  # a genuine local solution: LM converged there from its start
-    single = multistart_map(local.x[None], thetas, ys, sigma, x_true, prior_sd)
+    single = multistart_map(local.x[None], thetas, ys, sigma, truth.chain, prior_sd)
     assert single.cost == pytest.approx(local.cost, rel=1e-3)  # one start stays in its basin
-    starts = np.vstack([local.x, box_starts(x_true, prior_sd, 23, np.random.default_rng(2))])
-    multi = multistart_map(starts, thetas, ys, sigma, x_true, prior_sd)
+    starts = np.vstack([local.x, box_starts(truth.chain, prior_sd, 23, np.random.default_rng(2))])
+    multi = multistart_map(starts, thetas, ys, sigma, truth.chain, prior_sd)
     assert multi.cost == pytest.approx(best_cost, rel=1e-3)
-    from bodyschema.kinematics import chain_from_params
-
-    learned = chain_from_params(multi.x)
+    learned = truth.chain.with_params(multi.x)
     # the global MAP of 100 observations at σ = 1 cm is itself 1.34° from the truth (noise, not the search)
     assert metrics.relative_orientation_error_deg(truth.chain, learned) < 2.0
-    assert metrics.relative_orientation_error_deg(truth.chain, chain_from_params(local.x)) > 4.0  # measured 5.14°
+    assert metrics.relative_orientation_error_deg(truth.chain, truth.chain.with_params(local.x)) > 4.0  # measured 5.14°
 
 
 def test_filter_started_in_a_local_solution_detects_it_and_recovers():
     """No scheduled re-solves: the NIS test alone must notice the wrong solution and trigger the re-solve."""
     truth, thetas, ys, sigma, x_true, prior_sd, local, _ = _local_solution_case()
-    from bodyschema.kinematics import chain_from_params
-
-    start = chain_from_params(local.x)
+    start = truth.chain.with_params(local.x)
     est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, seed=0)
     est.start(start, prior_sd**2, NoiseModel(sigma**2, 0.0))
     _drive(est, truth, 120, np.random.default_rng(11), sigma)
@@ -231,7 +227,7 @@ def test_box_starts_fill_the_prior_box_on_both_sides_with_unit_axes():
     # uniform over x ± √3 sd: the half-width of a uniform error of that standard deviation
     robot = robots.load("baltazar4")
     x, sd = robot.chain.params(), np.full(robot.chain.n_params, 0.01)
-    starts = box_starts(x, sd, 4000, np.random.default_rng(0))
+    starts = box_starts(robot.chain, sd, 4000, np.random.default_rng(0))
     points = np.r_[np.concatenate([np.arange(6 * j + 3, 6 * j + 6) for j in range(4)]), np.arange(24, 27)]
     offset = (starts[:, points] - x[points]) / (math.sqrt(3.0) * 0.01)
     assert offset.min() >= -1.0 and offset.max() <= 1.0
@@ -270,18 +266,17 @@ def test_the_iterated_update_converges_to_the_one_observation_map():
     theta = truth.sample(rng)
     y = truth.chain.forward(theta)
     sigma = 0.01
-    fit = map_fit(prior.params(), theta[None], y[None], sigma, prior.params(), prior_sd, max_nfev=200, tol=1e-14)
+    fit = map_fit(prior.params(), theta[None], y[None], sigma, prior, prior_sd, max_nfev=200, tol=1e-14)
 
     def one_update(iterations):
         est = RobustFilter(resolve_at=(), polish_until_obs=0, adapt_noise=False, iterations=iterations, canonical=False)
         est.start(prior, prior_sd**2, NoiseModel(sigma**2, 0.0))
         return est.update(theta, y).x
 
-    from bodyschema.estimators.batch import _unit_axes
-
+    unit_axes = prior.layout.unit_axes
     # the fit reports unit axes (predictions depend only on their directions): compare the same way
-    assert np.abs(_unit_axes(one_update(30)) - fit.x).max() < 1e-8
-    assert np.abs(_unit_axes(one_update(1)) - fit.x).max() > 2e-5  # measured 6.9e-5: the EKF stops short
+    assert np.abs(unit_axes(one_update(30)) - fit.x).max() < 1e-8
+    assert np.abs(unit_axes(one_update(1)) - fit.x).max() > 2e-5  # measured 6.9e-5: the EKF stops short
 
 
 def test_an_alarm_before_a_re_solve_is_possible_injects_the_noise_again():
@@ -300,13 +295,11 @@ def test_an_alarm_before_a_re_solve_is_possible_injects_the_noise_again():
 
 def test_the_stabilising_noise_is_the_decayed_nugget_on_the_observable_directions():
     # P + q0 (t0 / (t0 + t))² U Uᵀ, t the updates since the last (re)start: exactly, and nothing when q0 = 0
-    from bodyschema.criteria import observable_basis
-
     robot = robots.load("baltazar4")
     est = RobustFilter(decay_obs=20.0).start(robot.chain, np.full(robot.chain.n_params, 1e-4), NoiseModel(1e-4, 0.005))
     est.clock_ = 30.0
     P = np.eye(robot.chain.n_params) * 1e-6
-    U = observable_basis(est.chain_)
+    U = est.chain_.observable_basis()
     np.testing.assert_allclose(est.add_state_noise(P.copy()), P + 0.005 * (20.0 / 50.0) ** 2 * (U @ U.T), rtol=0,
                                atol=1e-15)  # fmt: skip
     quiet = RobustFilter().start(robot.chain, np.full(robot.chain.n_params, 1e-4), NoiseModel(1e-4, 0.0))

@@ -136,15 +136,16 @@ def test_a_finished_run_is_skipped_when_run_again_and_rerun_with_resume_false(tm
 def test_a_run_is_complete_only_for_exactly_its_own_config(tmp_path):
     from bodyschema.runner import is_complete
 
-    cfg = RunConfig.from_dictconfig(_compose("steps=3", "eval_every=3", "n_heldout=10", "robot=baltazar4"))
+    # the run under test is the seed whose digest is the median of nine: other seeds' digests sort both
+    # above and below it, so only equality counts (not an ordering)
+    cfgs = sorted((RunConfig.from_dictconfig(_compose("steps=3", "eval_every=3", "n_heldout=10", "robot=baltazar4",
+                                                      f"seed={s}")) for s in range(9)),
+                  key=lambda c: c.config_digest())  # fmt: skip
+    cfg, others = cfgs[4], cfgs[:4] + cfgs[5:]
     assert not is_complete(cfg, tmp_path)
     run(cfg, tmp_path)
     assert is_complete(cfg, tmp_path)
-    # other seeds' digests sort both above and below this one: only equality counts
-    others = [RunConfig.from_dictconfig(_compose("steps=3", "eval_every=3", "n_heldout=10", "robot=baltazar4",
-                                                 f"seed={s}")) for s in range(1, 6)]  # fmt: skip
-    digests = [o.config_digest() for o in others]
-    assert min(digests) < cfg.config_digest() < max(digests)
+    assert min(o.config_digest() for o in others) < cfg.config_digest() < max(o.config_digest() for o in others)
     assert not any(is_complete(o, tmp_path) for o in others)
 
 
@@ -180,7 +181,7 @@ def test_the_marker_orientations_initial_error_is_the_configured_turn(mode):
     components are exactly ±sd (init.mode=exact: a turn of √3 sd) or uniform in ±√3 sd (uniform)."""
     import math
 
-    from bodyschema import kinematics
+    from bodyschema.body import kinematics
     from bodyschema.runner import RunStreams, build_world
 
     angles = []

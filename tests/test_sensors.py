@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from bodyschema import criteria, kinematics, robots
+from bodyschema import criteria, robots
+from bodyschema.body import kinematics
 from bodyschema.config import ConfigError, load_sensor_preset
 from bodyschema.criteria.reference import reference_gain
 from bodyschema.datasets import read_dataset, write_dataset
@@ -62,12 +63,12 @@ def test_projection_jacobian_and_visibility_rules():
     assert not sensor.project(np.array([edge + 1e-4, 0.0, 0.6]))[2]
 
 
-@pytest.mark.parametrize("robot_name", sorted(robots.BUILTIN))
+@pytest.mark.parametrize("robot_name", sorted(n for n in robots.BUILTIN if not robots.load(n).is_tree))
 @pytest.mark.parametrize("preset", ["point", "pixel", "baltazar_stereo", "pose"])
 def test_measurement_jacobian_matches_central_differences(robot_name, preset):
     robot = placed(robot_name, preset, distortion=[0.05, -0.01, 0.001, 0.002, 0.0])
     rng = np.random.default_rng(3)
-    chain = kinematics.chain_from_params(robot.chain.params() + 0.02 * rng.standard_normal(robot.chain.n_params))
+    chain = robot.chain.with_params(robot.chain.params() + 0.02 * rng.standard_normal(robot.chain.n_params))
     sensor = robot.sensor
     for theta in robot.sample(rng, 3):
         z, H = sensor.measure(chain, theta)
@@ -76,8 +77,8 @@ def test_measurement_jacobian_matches_central_differences(robot_name, preset):
         for j in range(x.size):
             step = np.zeros(x.size)
             step[j] = 1e-6
-            plus = sensor.predict(kinematics.chain_from_params(x + step), theta)
-            minus = sensor.predict(kinematics.chain_from_params(x - step), theta)
+            plus = sensor.predict(chain.with_params(x + step), theta)
+            minus = sensor.predict(chain.with_params(x - step), theta)
             num[:, j] = (sensor.residual(plus, z) - sensor.residual(minus, z)) / 2e-6
         assert np.abs(H - num).max() < 1e-6 * max(1.0, np.abs(H).max()), (robot_name, preset)
 
@@ -85,14 +86,16 @@ def test_measurement_jacobian_matches_central_differences(robot_name, preset):
 @pytest.mark.parametrize("preset,expected", [("point", lambda n: 4 * n + 3), ("pixel", lambda n: 4 * n + 2),
                                              ("baltazar_stereo", lambda n: 4 * n + 3), ("pose", lambda n: 4 * n + 6)])
 def test_identifiable_rank_per_sensor(preset, expected):
-    """The rank of the stacked reduced Jacobian of 60 random configurations: one camera loses the scale,
-    the pose adds the marker orientation's three (derivation in docs/sensors.md)."""
+    """The rank of the stacked reduced Jacobian of 60 random configurations, and the sensor's numerical
+    identifiable rank (its own generic configurations), equal the closed forms: one camera loses the
+    scale, the pose adds the marker orientation's three (derivation in docs/sensors.md)."""
     from bodyschema.diagnostics import diagnose
 
     robot = placed("baltazar", preset)
     thetas = robot.sample(np.random.default_rng(0), 60)
     report = diagnose(robot.chain, robot.joint_names, thetas, None, 1.0, robot.sensor)
-    assert report["rank"] == expected(6) == robot.sensor.observable_rank(6)
+    assert report["rank"] == expected(6) == robot.sensor.identifiable_rank(robot.chain)
+    assert report["identifiable_rank"] == expected(6)
     scale_warned = any("global scale" in w for w in report["warnings"])
     assert scale_warned == (preset == "pixel")
 
@@ -124,11 +127,11 @@ def test_noise_free_measurements_recover_the_robot(preset):
     thetas = thetas[robot.sees(robot.chain, thetas)]
     ys = robot.sensor.predict(robot.chain, thetas)
     sd = robot.sensor.sd(NOISE)
-    fit = map_fit(prior.params(), thetas, ys, sd, prior.params(), np.full(prior.n_params, 100.0), 500,
+    fit = map_fit(prior.params(), thetas, ys, sd, prior, np.full(prior.n_params, 100.0), 500,
                   sensor=robot.sensor)  # fmt: skip
     from bodyschema import metrics
 
-    est = kinematics.chain_from_params(fit.x)
+    est = prior.with_params(fit.x)
     assert metrics.axis_error_deg(robot.chain, est) < 1e-6
     assert metrics.location_error_m(robot.chain, est) < 1e-8
     if robot.chain.oriented:
@@ -156,6 +159,29 @@ def test_stereo_pixels_teach_more_than_the_triangulated_point():
                 est.update(theta, y)
         errors[label] = metrics.relative_orientation_error_deg(robot.chain, est.chain)
     assert errors["raw"] < 0.8 * errors["tri"], errors
+
+
+@pytest.mark.parametrize("preset", ["point", "pixel", "baltazar_stereo", "pose"])
+@pytest.mark.parametrize("name", criteria.available())
+def test_every_criterion_with_every_sensor_agrees_with_the_oracle(preset, name):
+    """Each criterion's weight is laid out by the chain's parameter layout, so it fits every sensor's
+    parameters (the pose's marker orientation too: a_opt_weighted once built a 6 n + 3 weight for a
+    6 n + 6 covariance and crashed); its gains equal the Joseph-form oracle's."""
+    robot = placed("baltazar4", preset)
+    rng = np.random.default_rng(12)
+    chain = robots.perturb(robot.chain, rng, math.radians(10), 0.05)
+    chain = chain.with_marker_rotation(robot.chain.marker_rotation) if robot.chain.oriented else chain
+    A = rng.standard_normal((chain.n_params, chain.n_params))
+    P = A @ A.T * 1e-3
+    R = np.diag(robot.sensor.sd(NOISE) ** 2)
+    prepared = criteria.get(name).prepare(chain, P, R, robot, rng)
+    if prepared.G is not None:
+        assert prepared.G.shape == P.shape
+    thetas = robot.sample(rng, 12)
+    gains = prepared.gains(thetas)
+    oracle = np.array([reference_gain(chain, P, R, prepared.G, t, None, robot.sensor) for t in thetas])
+    assert np.abs(gains - oracle).max() < 1e-8 * max(1.0, np.abs(oracle).max()), (preset, name)
+    assert np.abs(oracle).max() > 0
 
 
 def test_compiled_pixel_gain_agrees_with_the_oracle():
@@ -451,22 +477,22 @@ def test_the_map_fits_whitened_jacobian_is_the_derivative_of_its_residual(preset
     thetas = robot.sample(rng, 4)
     # the rotation residual log(R_y R̂ᵀ) has slope −H only where it vanishes (Gauss–Newton drops the
     # inverse right Jacobian), so the pose is measured at x itself; the linear residuals at the truth
-    ys = robot.sensor.predict(kinematics.chain_from_params(x) if preset == "pose" else robot.chain, thetas)
+    ys = robot.sensor.predict(robot.chain.with_params(x) if preset == "pose" else robot.chain, thetas)
     sigma = 0.5 + np.arange(robot.sensor.dim)  # one per coordinate, all different
     x_prior, prior_sd = robot.chain.params(), 0.01 + 0.1 * rng.random(x.size)
-    r, J = _whitened(x, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)
+    r, J = _whitened(x, thetas, ys, sigma, robot.chain, prior_sd, robot.sensor)
     assert r.size == thetas.shape[0] * robot.sensor.dim + x.size + (preset == "pixel")
     num = np.empty_like(J)
     for j in range(x.size):
         step = np.zeros(x.size)
         step[j] = 1e-6
-        num[:, j] = (_whitened(x + step, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)[0]
-                     - _whitened(x - step, thetas, ys, sigma, x_prior, prior_sd, robot.sensor)[0]) / 2e-6  # fmt: skip
+        num[:, j] = (_whitened(x + step, thetas, ys, sigma, robot.chain, prior_sd, robot.sensor)[0]
+                     - _whitened(x - step, thetas, ys, sigma, robot.chain, prior_sd, robot.sensor)[0]) / 2e-6  # fmt: skip
     assert np.abs(J - num).max() < 1e-5 * np.abs(J).max()
     # the prior rows and the known-distance row hold their values, not only their slopes
     np.testing.assert_allclose(r[thetas.shape[0] * robot.sensor.dim :][: x.size], (x - x_prior) / prior_sd)
     if preset == "pixel":
-        value, _ = robot.sensor.known_distance.residual_and_jacobian(kinematics.chain_from_params(x))
+        value, _ = robot.sensor.known_distance.residual_and_jacobian(robot.chain.with_params(x))
         assert r[-1] == pytest.approx(value / 0.002, rel=1e-12)
 
 
@@ -540,7 +566,7 @@ def test_a_second_cameras_pose_moves_the_point_before_projection():
 
 
 def test_undistorting_a_distorted_pixel_gives_back_the_normalised_point():
-    from bodyschema.sensors import _undistort
+    from bodyschema.sensors.camera import _undistort
 
     cam = Pinhole(500.0, 510.0, 320.0, 240.0, 640, 480, (0.1, 0.01, 0.001, -0.002, 0.0))
     # the hand-computed case of the projection test: (x, y) = (0.2, −0.1) lands on (420.3525, 188.820225)

@@ -15,9 +15,9 @@ from scipy.spatial.transform import Rotation
 
 from bodyschema import robots, urdf
 from bodyschema.alignment import FrameAlignment
+from bodyschema.body.kinematics import transform_chain
 from bodyschema.config import RunConfig
 from bodyschema.datasets import write_dataset
-from bodyschema.kinematics import transform_chain
 from bodyschema.observations import NoiseModel
 from bodyschema.runner import run
 

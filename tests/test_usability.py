@@ -293,7 +293,7 @@ def test_bodyschema_dataset_takes_a_urdf_and_names_unknown_robots(tmp_path):
     np.testing.assert_allclose(table[["x", "y", "z"]].to_numpy(),
                                robot.chain.forward(table[["q1", "q2"]].to_numpy()), atol=0.1)  # fmt: skip
     res = _cli("bodyschema-dataset", "--robot", "baltazr", "--out", tmp_path / "x.csv")
-    assert res.returncode == 2 and "built-in robot (arm12, baltazar, baltazar4)" in res.stderr
+    assert res.returncode == 2 and "built-in robot (arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm)" in res.stderr
     res = _cli("bodyschema-dataset", "--robot", tmp_path / "panda.urdf", "--out", tmp_path / "x.csv")
     assert res.returncode == 2 and "needs --base-link and --tip-link" in res.stderr
 

@@ -1,7 +1,8 @@
-"""Weighted A-optimality: axis variances (rad²) weighted by a length scale² so they compare with m².
+"""Weighted A-optimality: angular variances (rad²) weighted by a length scale² so they compare with m².
 
-An axis error of δ radians moves a point at distance ``length_scale_m`` from the
-joint by about ``length_scale_m · δ`` metres, so G = diag(L², …, 1, …).
+An axis (or marker-orientation) error of δ radians moves a point at distance ``length_scale_m``
+by about ``length_scale_m · δ`` metres, so G = diag(L², …, 1, …): L² on every twist's axis numbers
+and on the marker orientation, 1 on lengths (axis points, the marker).
 """
 
 import numpy as np
@@ -16,8 +17,9 @@ class WeightedAOptimal(Criterion):
         self.length_scale_m = length_scale_m
 
     def weight(self, chain, robot, rng):
-        per_joint = [self.length_scale_m**2] * 3 + [1.0] * 3
-        return np.diag(per_joint * chain.n_joints + [1.0] * 3)
+        angular = self.length_scale_m**2
+        return np.diag(chain.layout.fill({"twist": (angular, 1.0), "marker": 1.0, "marker_rotation": angular,
+                                          "mount": np.r_[np.full(3, angular), np.ones(3)]}))  # fmt: skip
 
 
 CRITERION = WeightedAOptimal

@@ -9,9 +9,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import norm
 
+from bodyschema.body.kinematics import Chain, forward
 from bodyschema.camera import Camera
 from bodyschema.estimators.rls import rls_update
-from bodyschema.kinematics import Chain, forward
 from bodyschema.sensors import POINT, CameraSensor, Sensor
 
 

@@ -18,11 +18,11 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params
+from bodyschema.body.kinematics import Chain
 from bodyschema.observations import NoiseModel
 from bodyschema.sensors import POINT, Sensor
 
-__all__ = ["Estimator", "ParameterFilter", "NumericalError", "repair_covariance", "EIGEN_FLOOR"]
+__all__ = ["Estimator", "ParameterFilter", "NumericalError", "repair_covariance", "restrict", "EIGEN_FLOOR"]
 
 #: relative floor of the covariance eigenvalues after a repair (times the largest eigenvalue)
 EIGEN_FLOOR = 1e-12
@@ -52,6 +52,16 @@ def repair_covariance(P: np.ndarray) -> tuple[np.ndarray, bool]:
         return 0.5 * (fixed + fixed.T), True
 
 
+def restrict(rows: np.ndarray, y: np.ndarray, y_pred: np.ndarray, H: np.ndarray, R: np.ndarray,
+             innovation: np.ndarray | None = None):  # fmt: skip
+    """(y, y_pred, H, R, innovation) on the observed entries ``rows`` (d,) only: a marker not seen
+    contributes no row (the arrays themselves when every entry is there)."""
+    if rows.all():
+        return y, y_pred, H, R, innovation
+    return (y[rows], y_pred[rows], H[rows], R[np.ix_(rows, rows)],
+            None if innovation is None else innovation[rows])  # fmt: skip
+
+
 class Estimator(ABC):
     """Base class: learned state ends in ``_`` and exists after :meth:`start`.
 
@@ -70,11 +80,19 @@ class Estimator(ABC):
     n_rejected_: int = 0
 
     def _finite_observation(self, y: np.ndarray, *predicted: np.ndarray) -> bool:
-        """Count and refuse an observation whose innovation would not be finite."""
-        if np.all(np.isfinite(y)) and all(np.all(np.isfinite(a)) for a in predicted):
-            return True
+        """Count and refuse an observation with nothing in it (every entry NaN: no marker seen), or whose
+        innovation would not be finite on the entries that are there."""
+        return self._observed(y, *predicted) is not None
+
+    def _observed(self, y: np.ndarray, *predicted: np.ndarray) -> np.ndarray | None:
+        """The entries (d,) of ``y`` that are there (:meth:`Sensor.seen_entries`: the markers whose every entry
+        is finite), or None — counted as rejected — when none is, or the prediction (``predicted``: arrays
+        whose first axis is d) is not finite there."""
+        rows = self.sensor.seen_entries(y)
+        if rows.any() and all(np.all(np.isfinite(a[rows])) for a in predicted):
+            return rows
         self.n_rejected_ += 1
-        return False
+        return None
 
     def _check_estimate(self, x: np.ndarray) -> None:
         # the norm, not each entry: an estimate of 1e300 m is finite but its axes cannot be normalised
@@ -86,8 +104,12 @@ class Estimator(ABC):
         """The sensor to learn from (None: the 3-D point); a one-line error if this estimator cannot."""
         sensor = POINT if sensor is None else sensor
         if not self.any_sensor and not (sensor.dim == 3 and sensor.linear and sensor.unit == "m"):
+            what = f"{sensor.n_markers} markers" if sensor.n_markers > 1 else f"sensor '{sensor.name}'"
             raise ValueError(f"estimator {type(self).__name__} learns from 3-D marker positions only, not from "
-                             f"sensor '{sensor.name}'; use estimator=rls, robust, ukf or batch")  # fmt: skip
+                             f"{what}; use estimator=rls, robust, ukf or batch")  # fmt: skip
+        if tuple(sensor.markers) != tuple(prior.marker_names):
+            raise ValueError(f"sensor '{sensor.name}' measures markers {', '.join(sensor.markers)}, the model has "
+                             f"{', '.join(prior.marker_names)}")  # fmt: skip
         if sensor.oriented != prior.oriented:
             need = "needs" if sensor.oriented else "does not use"
             raise ValueError(f"sensor '{sensor.name}' {need} the marker orientation in the prior chain")
@@ -166,7 +188,7 @@ class ParameterFilter(Estimator):
             raise ValueError(f"prior_var has shape {prior_var.shape}, expected ({prior.n_params},)")
         self.noise_ = noise
         self.reference_ = np.array(prior.points)
-        self.chain_ = canonicalize(prior, self.reference_) if self.canonical else prior
+        self.chain_ = prior.canonical(self.reference_) if self.canonical else prior
         self.x = self.chain_.params()
         self.P = np.diag(prior_var)
         self.R = np.diag(self.sensor.sd(noise) ** 2)
@@ -210,8 +232,8 @@ class ParameterFilter(Estimator):
         self._check_estimate(x)
         self.P, repaired = repair_covariance(P)
         self.n_repairs_ += repaired
-        chain = chain_from_params(x)
-        self.chain_ = canonicalize(chain, self.reference_) if self.canonical else chain
+        chain = self.chain_.with_params(x)
+        self.chain_ = chain.canonical(self.reference_) if self.canonical else chain
         self.x = self.chain_.params()
 
     def add_state_noise(self, P: np.ndarray) -> np.ndarray:
@@ -237,7 +259,9 @@ def _to_plain(value):
     if isinstance(value, np.random.Generator):
         return {"__rng__": value.bit_generator.state}
     if isinstance(value, Chain):
-        return {"__chain__": value.params().tolist()}
+        return {"__chain__": {"axes": value.axes.tolist(), "points": value.points.tolist(),
+                              "marker": value.marker.tolist(),
+                              "marker_rotation": None if value.marker_rotation is None else value.marker_rotation.tolist()}}
     if isinstance(value, NoiseModel):
         return {"__noise__": [value.measurement_var_m2, value.state_noise_var, value.sensor_var_m2,
                               value.estimate_measurement_var]}
@@ -256,7 +280,7 @@ def _from_plain(value):
         rng.bit_generator.state = value["__rng__"]
         return rng
     if isinstance(value, dict) and "__chain__" in value:
-        return chain_from_params(np.array(value["__chain__"]))
+        return Chain(**value["__chain__"])
     if isinstance(value, dict) and "__noise__" in value:
         return NoiseModel(*value["__noise__"])
     if isinstance(value, dict) and "__array__" in value:

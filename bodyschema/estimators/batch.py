@@ -13,9 +13,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
+from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator, repair_covariance
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params
 from bodyschema.observations import NoiseModel
 from bodyschema.sensors import POINT, Sensor
 
@@ -32,13 +32,19 @@ class MapFit:
         self.x, self.P, self.cost, self.residual_ss_m2, self.nfev = x, P, cost, residual_ss_m2, nfev
 
 
-def _whitened(x, thetas, ys, sigma, x_prior, prior_sd, sensor=POINT):
-    chain = chain_from_params(x)
+def _whitened(x, thetas, ys, sigma, prior, prior_sd, sensor=POINT):
+    chain = prior.with_params(x)
+    x_prior = prior.params()
     y_pred, H = sensor.measure(chain, thetas)
     residual = ys - y_pred if sensor.linear else sensor.residual(ys, y_pred)
     # sigma is one number or one per measured coordinate (d,): as a column it divides H's rows either way
-    r = np.concatenate([(residual / sigma).ravel(), (x - x_prior) / prior_sd])
-    J = np.vstack([-(H / np.reshape(sigma, (-1, 1))).reshape(-1, x.size), np.diag(1.0 / prior_sd)])
+    r = (residual / sigma).ravel()
+    J = -(H / np.reshape(sigma, (-1, 1))).reshape(-1, x.size)
+    seen = sensor.seen_entries(ys).ravel()
+    if not seen.all():  # a marker not seen has no residual
+        r, J = r[seen], J[seen]
+    r = np.concatenate([r, (x - x_prior) / prior_sd])
+    J = np.vstack([J, np.diag(1.0 / prior_sd)])
     known = sensor.known_distance
     if known is not None:  # the known length as one more whitened residual
         value, jac = known.residual_and_jacobian(chain)
@@ -47,16 +53,17 @@ def _whitened(x, thetas, ys, sigma, x_prior, prior_sd, sensor=POINT):
     return r, J
 
 
-def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior: np.ndarray,
-            prior_sd: np.ndarray, max_nfev: int, tol: float = 1e-10, covariance: bool = True,
-            sensor: Sensor = POINT) -> MapFit:  # fmt: skip
-    """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖².
+def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: Chain, prior_sd: np.ndarray,
+            max_nfev: int, tol: float = 1e-10, covariance: bool = True, sensor: Sensor = POINT) -> MapFit:  # fmt: skip
+    """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖²,
+    ``x_prior = prior.params()``.
 
     Parameters
     ----------
     x0 : (p,) start; thetas : (m, n) radians; ys : (m, d) the sensor's measurements
     sigma_m : measurement standard deviation, one number or one per coordinate (d,), in the sensor's
-        units (metres for the point sensor); x_prior, prior_sd : (p,)
+        units (metres for the point sensor); prior : the prior model (its layout and values x_prior);
+        prior_sd : (p,)
     sensor : the measurement model (default the 3-D point); its known distance, if any, is one more row
 
     The prior rows keep the problem well posed along the unobservable directions and when
@@ -70,32 +77,23 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior
         key = x.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd, sensor)
+            cache[key] = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)
         return cache[key]
 
     res = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], method="lm", xtol=tol, ftol=tol,
                         gtol=tol, max_nfev=max_nfev)  # fmt: skip
-    m, d = len(ys), np.shape(ys)[1]
+    n_data = int(sensor.seen_entries(ys).sum())  # m d when every marker is seen
     scale = float(np.ravel(sigma_m)[0])  # the first coordinate's σ, whether one number or one per coordinate
-    residual_ss = float(np.sum((res.fun[: d * m] * scale) ** 2))
+    residual_ss = float(np.sum((res.fun[:n_data] * scale) ** 2))
     # Predictions depend only on each axis's direction, and LM is free to shrink an axis, where the
     # Jacobian's 1/‖w‖ swamps the prior rows in floating point: normalise the axes, then take the
     # Gauss–Newton covariance there.
-    x = _unit_axes(res.x)
+    x = prior.layout.unit_axes(res.x)
     P = None
     if covariance:
-        _, J = _whitened(x, thetas, ys, sigma_m, x_prior, prior_sd, sensor)
+        _, J = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)
         P = np.linalg.inv(J.T @ J)
     return MapFit(x, P, float(res.cost), residual_ss, int(res.nfev))
-
-
-def _unit_axes(x: np.ndarray) -> np.ndarray:
-    """Flat parameters (p,) with every axis scaled to unit length."""
-    x = x.copy()
-    n = chain_from_params(x).n_joints
-    axes = x[: 6 * n].reshape(-1, 6)[:, :3]
-    axes /= np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
-    return x
 
 
 class BatchMAP(Estimator):
@@ -111,6 +109,7 @@ class BatchMAP(Estimator):
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None) -> BatchMAP:
         self.sensor = self.check_sensor(sensor, prior)
         self.noise_ = noise
+        self.prior_ = prior
         self.x_prior_ = prior.params()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
         self.x_ = self.x_prior_.copy()
@@ -123,9 +122,8 @@ class BatchMAP(Estimator):
 
     def fit(self) -> BatchMAP:
         """Refit on every observation so far (warm-started from the last solution)."""
-        fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), self.sensor.sd(self.noise_), self.x_prior_,
-                      self.prior_sd_,
-                      self.max_nfev, self.tol, sensor=self.sensor)  # fmt: skip
+        fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), self.sensor.sd(self.noise_), self.prior_,
+                      self.prior_sd_, self.max_nfev, self.tol, sensor=self.sensor)  # fmt: skip
         self._check_estimate(fit.x)
         self.x_ = fit.x
         # Gauss-Newton covariance of the whitened problem (the prior rows keep JᵀJ invertible)
@@ -145,7 +143,7 @@ class BatchMAP(Estimator):
 
     @property
     def chain(self) -> Chain:
-        return canonicalize(chain_from_params(self.x_), self.reference_)
+        return self.prior_.with_params(self.x_).canonical(self.reference_)
 
     @property
     def covariance(self) -> np.ndarray:

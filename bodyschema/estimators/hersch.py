@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from bodyschema.body.kinematics import Chain, forward_and_jacobian
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
-from bodyschema.kinematics import Chain, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
 __all__ = ["Hersch", "links_from_chain", "chain_from_links"]
@@ -70,11 +70,11 @@ class Hersch(Estimator):
         self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.axes_, self.links_ = links_from_chain(prior)
+        self._layout = prior.layout
         self.n_skipped_ = 0
         return self
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> Hersch:
-        n = self.axes_.shape[0]
         if not self._finite_observation(y):
             return self
         for _ in range(self.repeats):
@@ -83,10 +83,11 @@ class Hersch(Estimator):
             if np.linalg.norm(e) > self.outlier_m:
                 self.n_skipped_ += 1
                 return self
-            blocks = H[:, : 6 * n].reshape(3, n, 6)
+            layout = self._layout
+            blocks = np.stack([H[:, b.slice] for b in layout.of_kind("twist")], axis=1)  # (3, n, 6)
             grad_w = np.einsum("rkc,r->kc", blocks[:, :, :3], e)  # (n, 3)
             grad_v = np.einsum("rkc,r->kc", blocks[:, :, 3:], e)
-            grad_marker = H[:, 6 * n :].T @ e
+            grad_marker = H[:, layout.block("marker").slice].T @ e
             # ∂ŷ/∂l_j = Σ_(k≥j) ∂ŷ/∂v_k + ∂ŷ/∂marker: a reversed cumulative sum
             grad_l = np.vstack([np.cumsum(grad_v[::-1], axis=0)[::-1], np.zeros((1, 3))]) + grad_marker
             norm_l, norm_a = np.linalg.norm(grad_l), np.linalg.norm(grad_w)

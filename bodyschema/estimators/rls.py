@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.estimators import ParameterFilter
+from bodyschema.estimators import ParameterFilter, restrict
 
 __all__ = ["RLS", "rls_update"]
 
@@ -64,7 +64,8 @@ class RLS(ParameterFilter):
 
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         y_pred, H = self.sensor.measure(self.chain_, theta)
-        if not self._finite_observation(y, y_pred, H):
+        rows = self._observed(y, y_pred, H)
+        if rows is None:
             return None
         innovation = None if self.sensor.linear else self.sensor.residual(y, y_pred)
-        return rls_update(self.x, self.P, y, y_pred, H, self.R, innovation)
+        return rls_update(self.x, self.P, *restrict(rows, y, y_pred, H, self.R, innovation))

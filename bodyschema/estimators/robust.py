@@ -33,12 +33,11 @@ import numpy as np
 from scipy.stats import chi2
 
 from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior
+from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
-from bodyschema.criteria import observable_basis
-from bodyschema.estimators import ParameterFilter
+from bodyschema.estimators import ParameterFilter, restrict
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
-from bodyschema.kinematics import Chain, chain_from_params
 from bodyschema.observations import NoiseModel
 from bodyschema.sensors import POINT, Sensor
 
@@ -62,19 +61,15 @@ def matched_noise_sample(residual: np.ndarray, H: np.ndarray, P_post: np.ndarray
     return float(residual @ residual + np.trace(H @ P_post @ H.T)) / residual.size
 
 
-def box_starts(x_prior: np.ndarray, prior_sd: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+def box_starts(prior: Chain, prior_sd: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` starts (n, p) drawn uniformly over the prior's box x_prior ± √3 sd (the half-width of a
     uniform error of that standard deviation), axes renormalised to unit length."""
+    x_prior = prior.params()
     half = math.sqrt(3.0) * prior_sd
-    starts = x_prior + rng.uniform(-1.0, 1.0, (n, x_prior.size)) * half
-    n_joints = (x_prior.size - 3) // 6
-    for j in range(n_joints):
-        axes = starts[:, 6 * j : 6 * j + 3]
-        starts[:, 6 * j : 6 * j + 3] = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
-    return starts
+    return prior.layout.unit_axes(x_prior + rng.uniform(-1.0, 1.0, (n, x_prior.size)) * half)
 
 
-def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, x_prior: np.ndarray,
+def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: Chain,
                    prior_sd: np.ndarray, start_max_nfev: int = 12, polish_max_nfev: int = 60,
                    sensor: Sensor = POINT):  # fmt: skip
     """The MAP fit (:func:`~bodyschema.estimators.batch.map_fit`) from the best of several starts.
@@ -84,10 +79,10 @@ def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma
     """
     best = starts[0]
     if len(starts) > 1:
-        screened = [map_fit(s, thetas, ys, sigma_m, x_prior, prior_sd, start_max_nfev, covariance=False,
+        screened = [map_fit(s, thetas, ys, sigma_m, prior, prior_sd, start_max_nfev, covariance=False,
                             sensor=sensor) for s in starts]  # fmt: skip
         best = screened[int(np.argmin([f.cost for f in screened]))].x
-    return map_fit(best, thetas, ys, sigma_m, x_prior, prior_sd, polish_max_nfev, sensor=sensor)
+    return map_fit(best, thetas, ys, sigma_m, prior, prior_sd, polish_max_nfev, sensor=sensor)
 
 
 class RobustFilter(ParameterFilter):
@@ -96,7 +91,7 @@ class RobustFilter(ParameterFilter):
     decay_obs : float — t0 of the stabilising-noise decay σ_Q² (t0 / (t0 + t))², in observations
     nis_window_obs : int — observations in the windowed consistency test
     nis_alpha : float — false-alarm probability of one test
-    resolve_at : list of float — early multi-start checkpoints, in units of (4n+3)/d observations
+    resolve_at : list of float — early multi-start checkpoints, in units of r/d observations (r: the identifiable rank)
     n_starts : int — starts of a multi-start re-solve
     start_max_nfev, polish_max_nfev : int — LM evaluations per start, and for the best start
     polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
@@ -156,6 +151,7 @@ class RobustFilter(ParameterFilter):
         else:
             start_var = self.configured_var_
         self.R = self._floored(start_var)
+        self.prior_ = self.chain_  # the canonical prior the MAP fits pull towards
         self.x_prior_ = self.x.copy()
         self.prior_sd_ = np.sqrt(np.asarray(prior_var, dtype=float))
         self.q0_ = float(noise.state_noise_var)
@@ -163,13 +159,15 @@ class RobustFilter(ParameterFilter):
         self.thetas_: list[np.ndarray] = []
         self.ys_: list[np.ndarray] = []
         self.nis_: list[float] = []
+        self.nis_dims_: list[int] = []  # the entries each of those observations had (markers seen × d)
         self.n_resolves_ = 0
         self.n_inconsistent_ = 0
         self.n_runaway_ = 0
         self.n_realigned_ = 0
         self.last_resolve_obs_ = 0
         self.rng_ = np.random.default_rng(self.seed)
-        r, d = self.sensor.observable_rank(prior.n_joints), self.sensor.dim
+        self.rank_ = self.sensor.identifiable_rank(self.chain_)
+        r, d = self.rank_, self.sensor.dim
         self.checkpoints_ = sorted({max(1, math.ceil(c * r / d)) for c in self.resolve_at})
         # a re-solve needs more residuals than observable parameters: 2 r / d observations
         self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else math.ceil(2 * r / d)
@@ -181,24 +179,36 @@ class RobustFilter(ParameterFilter):
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
         sensor = self.sensor
         y_pred, H = sensor.measure(self.chain_, theta)
-        if not self._finite_observation(y, y_pred, H):
+        rows = self._observed(y, y_pred, H)
+        if rows is None:
             return None
-        x_post, P_post, innovation, S, K = rls_update(self.x, self.P, y, y_pred, H, self.R, self._residual(y, y_pred))
+        x_post, P_post, innovation, S, K = rls_update(self.x, self.P, *restrict(rows, y, y_pred, H, self.R,
+                                                                                  self._residual(y, y_pred)))
+        seen = slice(None) if rows.all() else rows  # every entry (the usual case): the arrays untouched
+        R, y_seen = self.R[seen][:, seen], y[seen]
         for _ in range(self.iterations - 1):  # iterated EKF: the same update, linearised at the new estimate
-            y_i, H_i = sensor.measure(chain_from_params(x_post), theta)
-            step = H_i @ (self.x - x_post)
-            linear = None if sensor.linear else sensor.residual(y, y_i) - step
-            x_post, P_post, *_ = rls_update(self.x, self.P, y, y_i + step, H_i, self.R, linear)
+            y_i, H_i = sensor.measure(self.chain_.with_params(x_post), theta)
+            step = H_i[seen] @ (self.x - x_post)
+            linear = None if sensor.linear else sensor.residual(y, y_i)[seen] - step
+            x_post, P_post, *_ = rls_update(self.x, self.P, y_seen, y_i[seen] + step, H_i[seen], R, linear)
         self.nis_.append(nis(innovation, S))
-        del self.nis_[: -self.nis_window_obs]
+        self.nis_dims_.append(int(np.count_nonzero(rows)))
+        del self.nis_[: -self.nis_window_obs], self.nis_dims_[: -self.nis_window_obs]
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
-            y_after, H_after = sensor.measure(chain_from_params(x_post), theta)
-            e = y - y_after if sensor.linear else sensor.residual(y, y_after)
-            root = np.sqrt(self.shape_)  # in the first coordinate's units
-            sample = matched_noise_sample(e / root, H_after / root[:, None], P_post)
+            y_after, H_after = sensor.measure(self.chain_.with_params(x_post), theta)
+            e = (y - y_after if sensor.linear else sensor.residual(y, y_after))[seen]
+            root = np.sqrt(self.shape_[seen])  # in the first coordinate's units
+            sample = matched_noise_sample(e / root, H_after[seen] / root[:, None], P_post)
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
+
+    def _nis_bound(self) -> float:
+        """The window's NIS bound: χ²(Σ d_k) over the entries each observation had (every marker seen:
+        the bound for N d computed once)."""
+        if all(d == self.sensor.dim for d in self.nis_dims_):
+            return self.nis_bound_
+        return float(chi2.ppf(1.0 - self.nis_alpha, sum(self.nis_dims_)) / len(self.nis_dims_))
 
     def _residual(self, y: np.ndarray, y_pred: np.ndarray) -> np.ndarray | None:
         return None if self.sensor.linear else self.sensor.residual(y, y_pred)
@@ -208,7 +218,7 @@ class RobustFilter(ParameterFilter):
         q = self.q0_ * (self.decay_obs / (self.decay_obs + self.clock_)) ** 2
         if q == 0.0:
             return P
-        U = observable_basis(self.chain_)
+        U = self.chain_.observable_basis()
         return P + q * (U @ U.T)
 
     def after_update(self, theta: np.ndarray, y: np.ndarray) -> None:
@@ -217,7 +227,7 @@ class RobustFilter(ParameterFilter):
         self.ys_.append(y)
         self.clock_ += 1.0
         m = len(self.ys_)
-        inconsistent = (len(self.nis_) == self.nis_window_obs and float(np.mean(self.nis_)) > self.nis_bound_
+        inconsistent = (len(self.nis_) == self.nis_window_obs and float(np.mean(self.nis_)) > self._nis_bound()
                         and m - self.last_resolve_obs_ >= self.nis_window_obs)  # fmt: skip
         if inconsistent:
             self.n_inconsistent_ += 1
@@ -229,6 +239,7 @@ class RobustFilter(ParameterFilter):
         elif inconsistent:
             self.clock_ = 0.0  # too few observations to re-solve: inject noise again instead
             self.nis_.clear()
+            self.nis_dims_.clear()
         elif m > self.min_resolve_obs_ and m >= max(self.checkpoints_, default=0) and m <= self.polish_until_obs \
                 and (m & (m - 1)) == 0:
             self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
@@ -248,9 +259,10 @@ class RobustFilter(ParameterFilter):
         self.R = self._floored(self.configured_var_ if self.configured_var_ is not None else float(self.R[0, 0]))
         if self.sensor.position_columns and len(self.ys_) >= MIN_ALIGN_ROWS:
             ys = np.array(self.ys_)[:, :3]
-            alignment = align_prior(chain_from_params(self.x_prior_), np.array(self.thetas_), ys, seed=self.seed)
+            alignment = align_prior(self.prior_, np.array(self.thetas_), ys, seed=self.seed)
             if alignment.applied:
-                aligned = alignment.apply(chain_from_params(self.x_prior_))
+                aligned = alignment.apply(self.prior_)
+                self.prior_ = aligned
                 self.x_prior_ = aligned.params()
                 self.reference_ = np.array(aligned.points)
                 self.set_estimate(self.x_prior_, self.P)
@@ -262,18 +274,19 @@ class RobustFilter(ParameterFilter):
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
         starts = [self.x]
         if multistart:
-            starts += [self.x_prior_, *box_starts(self.x_prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
-        fit = multistart_map(np.array(starts), thetas, ys, self._sigma(), self.x_prior_, self.prior_sd_,
+            starts += [self.x_prior_, *box_starts(self.prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
+        fit = multistart_map(np.array(starts), thetas, ys, self._sigma(), self.prior_, self.prior_sd_,
                              self.start_max_nfev, self.polish_max_nfev, self.sensor)  # fmt: skip
-        m, d = len(ys), self.sensor.dim
-        r = self.sensor.observable_rank(self.chain_.n_joints)
-        if self.adapt_noise and d * m > 2 * r:  # residual variance of the fit, per coordinate
-            self.R = self._floored(fit.residual_ss_m2 / (d * m - r))
-            fit = map_fit(fit.x, thetas, ys, self._sigma(), self.x_prior_, self.prior_sd_, self.polish_max_nfev,
+        m, entries = len(ys), int(self.sensor.seen_entries(ys).sum())  # every marker seen: m d
+        r = self.rank_
+        if self.adapt_noise and entries > 2 * r:  # residual variance of the fit, per coordinate
+            self.R = self._floored(fit.residual_ss_m2 / (entries - r))
+            fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,
                           sensor=self.sensor)  # fmt: skip
         self.set_estimate(fit.x, fit.P)
         self.clock_ = float(m)  # the fit holds all m observations: the noise schedule continues from there
         self.nis_.clear()
+        self.nis_dims_.clear()
         self.n_resolves_ += 1
         self.last_resolve_obs_ = m
         return self

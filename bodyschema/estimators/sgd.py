@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bodyschema.body.kinematics import Chain, forward_and_jacobian
 from bodyschema.estimators import Estimator
-from bodyschema.kinematics import Chain, canonicalize, chain_from_params, forward_and_jacobian
 from bodyschema.observations import NoiseModel
 
 __all__ = ["SGD"]
@@ -30,7 +30,7 @@ class SGD(Estimator):
         self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.reference_ = np.array(prior.points)
-        self.chain_ = canonicalize(prior, self.reference_)
+        self.chain_ = prior.canonical(self.reference_)
         return self
 
     def update(self, theta: np.ndarray, y: np.ndarray) -> SGD:
@@ -41,7 +41,7 @@ class SGD(Estimator):
         if np.linalg.norm(e) <= self.outlier_m:
             x = self.chain_.params() + self.learning_rate * (H.T @ e)
             self._check_estimate(x)
-            self.chain_ = canonicalize(chain_from_params(x), self.reference_)
+            self.chain_ = self.chain_.with_params(x).canonical(self.reference_)
         return self
 
     @property

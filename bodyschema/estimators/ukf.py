@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from bodyschema.criteria import observable_basis
 from bodyschema.estimators import ParameterFilter
 
 __all__ = ["UKF", "sigma_weights", "ukf_update"]
@@ -73,22 +72,27 @@ class UKF(ParameterFilter):
 
     def start(self, prior, prior_var, noise, sensor=None) -> UKF:
         super().start(prior, prior_var, noise, sensor)
-        k = self.x.size if self.sigma_space == "full" else observable_basis(self.chain_).shape[1]
+        k = self.x.size if self.sigma_space == "full" else self.chain_.layout.reduced_size
         self.lam_, self.wm_, self.wc_ = sigma_weights(k, self.alpha, self.beta, self.kappa)
         if not k + self.lam_ > 0:
             raise ValueError(f"estimator: k + lambda must be > 0, got {k + self.lam_}")
         return self
 
     def measurement_update(self, theta: np.ndarray, y: np.ndarray):
-        if not self._finite_observation(y):
+        rows = self._observed(y)
+        if rows is None:
             return None
-        U = observable_basis(self.chain_) if self.sigma_space == "observable" else None
-        sensor = self.sensor
+        U = self.chain_.observable_basis() if self.sigma_space == "observable" else None
+        sensor, model = self.sensor, self.chain_
+        # only the entries of the markers seen; every entry (the usual case) untouched: with α = 1e-3 the
+        # weights are ~1e6 and even a copy's memory order moves the result in its tenth digit
+        seen = slice(None) if rows.all() else rows
+        R = self.R if rows.all() else self.R[np.ix_(rows, rows)]
         if sensor.linear:
-            return ukf_update(self.x, self.P, y, lambda X: sensor.predict_params(X, theta), self.R, self.lam_, self.wm_,
-                              self.wc_, U)  # fmt: skip
+            return ukf_update(self.x, self.P, y[seen], lambda X: sensor.predict_params(model, X, theta)[:, seen], R,
+                              self.lam_, self.wm_, self.wc_, U)  # fmt: skip
         # a rotation is averaged in the chart centred at the mean's prediction: residuals from it
-        z0 = sensor.predict(self.chain_, theta)
-        return ukf_update(self.x, self.P, sensor.residual(y, z0),
-                          lambda X: sensor.residual(sensor.predict_params(X, theta), z0), self.R, self.lam_, self.wm_,
-                          self.wc_, U)  # fmt: skip
+        z0 = sensor.predict(model, theta)
+        return ukf_update(self.x, self.P, sensor.residual(y, z0)[seen],
+                          lambda X: sensor.residual(sensor.predict_params(model, X, theta), z0)[:, seen], R, self.lam_,
+                          self.wm_, self.wc_, U)  # fmt: skip

@@ -50,7 +50,7 @@ class Selector(ABC):
         """A configuration uniform in the box, whatever the estimate predicts: for an estimate whose view
         has proved wrong (the run checked that the camera sees the true arm). Counted in ``n_lost_``."""
         self.n_lost_ = getattr(self, "n_lost_", 0) + 1
-        return robot.sample(rng)
+        return robot.sample_completed(rng, robot.chain)
 
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
         """Index of the next of a finite set of ``candidates`` (m, n), e.g. the rows of a recorded data set."""

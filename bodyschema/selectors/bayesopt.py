@@ -42,11 +42,18 @@ class BayesOptSelector(ActiveSelector):
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         prepared = self.prepared(estimator, robot, rng)
-        n = robot.n_joints
-        span = robot.upper - robot.lower
+        # the coordinates it chooses: all, or with a servoing head the others (the head where the servo
+        # would take it, as the estimate predicts)
+        free, model = robot.free_joints, estimator.chain
+        n = free.size
+        lower, span = robot.lower[free], robot.upper[free] - robot.lower[free]
+        pixels = robot.head_pixels(model) if robot.servo is not None else None
+
+        def configuration(u):
+            return robot.complete(model, robot.embed(lower + u * span), pixels)
 
         def gain(u):
-            value = prepared.gain(robot.lower + u * span)
+            value = prepared.gain(configuration(u))
             return value if np.isfinite(value) else 0.0
 
         U = qmc.LatinHypercube(d=n, seed=rng).random(self.n_initial)
@@ -61,4 +68,4 @@ class BayesOptSelector(ActiveSelector):
             )  # fmt: skip
             U.append(u_next)
             values.append(gain(u_next))
-        return self.ensure_visible(robot.lower + U[int(np.argmax(values))] * span, estimator, robot, rng)
+        return self.ensure_visible(configuration(U[int(np.argmax(values))]), estimator, robot, rng)

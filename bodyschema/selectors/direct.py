@@ -100,7 +100,18 @@ class DirectSelector(ActiveSelector):
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         prepared = self.prepared(estimator, robot, rng)
         seed = int(rng.integers(2**31 - 1))
-        theta, _, self.last_evals_ = maximise_in_box(
-            prepared.gain, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
-        )
-        return self.ensure_visible(theta, estimator, robot, rng)
+        if robot.servo is None:
+            theta, _, self.last_evals_ = maximise_in_box(
+                prepared.gain, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
+            )
+            return self.ensure_visible(theta, estimator, robot, rng)
+        # a servoing head: search the other coordinates, each candidate's head where the servo would take it
+        free, model = robot.free_joints, estimator.chain
+        pixels = robot.head_pixels(model)
+
+        def gain(values):
+            return prepared.gain(robot.complete(model, robot.embed(values), pixels))
+
+        best, _, self.last_evals_ = maximise_in_box(gain, robot.lower[free], robot.upper[free], self.max_evals,
+                                                    self.algorithm, seed, self.box_map)  # fmt: skip
+        return self.ensure_visible(robot.complete(model, robot.embed(best), pixels), estimator, robot, rng)

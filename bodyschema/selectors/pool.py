@@ -36,5 +36,5 @@ class PoolSelector(ActiveSelector):
         return int(np.argmax(np.where(usable, gains, -np.inf)))
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
-        candidates = robot.sample(rng, self.n_candidates)
+        candidates = robot.sample_completed(rng, estimator.chain, self.n_candidates)
         return candidates[self.choose(estimator, robot, candidates, rng)]

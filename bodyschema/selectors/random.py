@@ -29,14 +29,14 @@ class RandomSelector(Selector):
 
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         if not robot.view_limited:
-            return robot.sample(rng)
+            return robot.sample_completed(rng, estimator.chain)
         # under a camera sensor (not a cone: that is a fixed rule of the setup), an estimate whose view
         # has failed LOST_AFTER times in a row, or that sees the marker nowhere, is lost, not the camera
         lost_allowed = robot.camera is None
         if lost_allowed and self.unseen_streak(estimator) >= self.LOST_AFTER:
             return self.lost_proposal(robot, rng)
         for _ in range(self.max_tries):
-            thetas = robot.sample(rng, 256)
+            thetas = robot.sample_completed(rng, estimator.chain, 256)
             seen = np.flatnonzero(robot.sees(estimator.chain, thetas))
             if seen.size:
                 return thetas[seen[0]]

@@ -8,7 +8,8 @@ joint ``i`` rotates points about the line through ``points[i]`` along
     y(theta) = g_1 ∘ g_2 ∘ … ∘ g_n (marker)
 
 The flat parameter vector is ``x = [w_1, v_1, …, w_n, v_n, marker]``
-(``6 n + 3`` numbers). Axes are normalised inside the rotation, so the
+(``6 n + 3`` numbers; :func:`bodyschema.body.layout.chain_layout` names its blocks and is where every
+offset comes from). Axes are normalised inside the rotation, so the
 Jacobian with respect to ``w_i`` carries the projection ``(I - ŵŵᵀ)/‖w‖``.
 
 A chain may also carry the marker frame's orientation at ``theta = 0`` as a
@@ -31,9 +32,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from bodyschema.body.layout import Layout, chain_layout
+
 __all__ = [
     "Chain",
-    "chain_from_params",
     "params_from_chain",
     "canonicalize",
     "forward",
@@ -42,20 +44,16 @@ __all__ = [
     "forward_many",
     "joint_frames",
     "rotation_matrix",
-    "n_params",
     "marker_orientation",
     "orientation_jacobian",
     "orientation_and_jacobian",
     "rotvec_to_matrix",
     "matrix_to_rotvec",
     "left_jacobian",
+    "path_rotation",
     "transform_chain",
 ]
 
-
-def n_params(n_joints: int) -> int:
-    """Number of parameters ``6 n + 3`` of an ``n``-joint chain."""
-    return 6 * n_joints + 3
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,8 +114,56 @@ class Chain:
         return self.marker_rotation is not None
 
     @property
+    def n_actuated(self) -> int:
+        """Entries of a configuration: every joint is actuated in a chain."""
+        return self.n_joints
+
+    #: the chain's one marker (the name of its layout block)
+    marker_names = ("marker",)
+
+    def marker_points(self, theta: np.ndarray, want_jac: bool = False):
+        """Every marker's position, (…, 1, 3) metres, and with ``want_jac`` the Jacobian (…, 1, 3, p): the
+        model interface a :class:`~bodyschema.body.tree.Body` shares (one marker here)."""
+        if not want_jac:
+            return forward(self, theta)[..., None, :]
+        y, jac = forward_and_jacobian(self, theta)
+        return y[..., None, :], jac[..., None, :, :]
+
+    def marker_rotations(self, theta: np.ndarray, want_jac: bool = False):
+        """Every marker frame's orientation (…, 1, 3, 3), and with ``want_jac`` its Jacobian as a spatial
+        rotation vector (…, 1, 3, p) (the chain must carry the marker orientation)."""
+        R, jac = _orientation(self, theta, want_jac)
+        return (R[..., None, :, :], jac[..., None, :, :]) if want_jac else R[..., None, :, :]
+
+    def canonical(self, reference: np.ndarray | None = None) -> Chain:
+        """:func:`canonicalize` (unit axes, axis points nearest ``reference``)."""
+        return canonicalize(self, reference)
+
+    @property
+    def layout(self) -> Layout:
+        """The parameter layout: ``joint1 … jointN`` twists, ``marker`` (and ``marker.rotation``)."""
+        return chain_layout(self.n_joints, self.oriented)
+
+    @property
     def n_params(self) -> int:
-        return n_params(self.n_joints) + (3 if self.oriented else 0)
+        return self.layout.size
+
+    def observable_basis(self, basis: np.ndarray | None = None) -> np.ndarray:
+        """U (p, r) of :meth:`Layout.observable_basis` at this chain's axes (``basis``: their normal planes)."""
+        return self.layout.observable_basis(self.axes, basis)
+
+    def with_params(self, x: np.ndarray) -> Chain:
+        """The chain of the same shape (joints, orientation or not) with the parameters ``x`` (p,)."""
+        x = np.asarray(x, dtype=float)
+        layout = self.layout
+        if x.shape != (layout.size,):
+            raise ValueError(f"parameter vector has shape {x.shape}, expected ({layout.size},) for a "
+                             f"{self.n_joints}-joint chain{' with the marker orientation' if self.oriented else ''}")
+        twists = layout.of_kind("twist")
+        axes = np.array([x[b.axis] for b in twists])
+        points = np.array([x[b.point] for b in twists])
+        rotation = x[layout.block("marker.rotation").slice] if self.oriented else None
+        return Chain(axes, points, x[layout.block("marker").slice], rotation)
 
     def with_marker_rotation(self, rotation: np.ndarray | None) -> Chain:
         """The same chain with the marker orientation ``rotation`` (3,) rotation vector (None: none)."""
@@ -132,7 +178,7 @@ class Chain:
         return param_jacobian(self, theta)
 
     def params(self) -> np.ndarray:
-        """Flat parameter vector, shape (6 n + 3,) or (6 n + 6,) when oriented."""
+        """Flat parameter vector (p,) in the order of :attr:`layout`."""
         return params_from_chain(self)
 
     def allclose(self, other: Chain, atol: float = 1e-12) -> bool:
@@ -140,26 +186,15 @@ class Chain:
 
 
 def params_from_chain(chain: Chain) -> np.ndarray:
-    """Flat parameter vector ``[w_1, v_1, …, w_n, v_n, marker(, ρ)]``, shape (6 n + 3,) or (6 n + 6,)."""
-    per_joint = np.concatenate([chain.axes, chain.points], axis=1).ravel()
+    """Flat parameter vector in the order of :attr:`Chain.layout`: ``[w_1, v_1, …, w_n, v_n, marker(, ρ)]``."""
+    layout = chain.layout
+    x = np.empty(layout.size)
+    for b, axis, point in zip(layout.of_kind("twist"), chain.axes, chain.points):
+        x[b.axis], x[b.point] = axis, point
+    x[layout.block("marker").slice] = chain.marker
     if chain.oriented:
-        return np.concatenate([per_joint, chain.marker, chain.marker_rotation])
-    return np.concatenate([per_joint, chain.marker])
-
-
-def chain_from_params(x: np.ndarray) -> Chain:
-    """Chain from a flat parameter vector of shape (6 n + 3,), or (6 n + 6,) with the marker orientation.
-
-    The two lengths never collide: 6 n + 3 is an odd multiple of 3, 6 n + 6 a multiple of 6.
-    """
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1 or x.size % 3 != 0 or x.size < 9:
-        raise ValueError(f"parameter vector of length {x.size} is not 6 n + 3 (or 6 n + 6) for any n >= 1")
-    if x.size % 6 == 0:
-        per_joint = x[:-6].reshape(-1, 6)
-        return Chain(per_joint[:, :3], per_joint[:, 3:], x[-6:-3], x[-3:])
-    per_joint = x[:-3].reshape(-1, 6)
-    return Chain(per_joint[:, :3], per_joint[:, 3:], x[-3:])
+        x[layout.block("marker.rotation").slice] = chain.marker_rotation
+    return x
 
 
 def canonicalize(chain: Chain, reference: np.ndarray | None = None) -> Chain:
@@ -205,11 +240,13 @@ def _rotation(w: np.ndarray, theta: float, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
-def _fk_jac_one(axes, points, marker, theta, y_out, jac_out, want_jac):
-    """Forward kinematics (and parameter Jacobian) for one configuration.
+def _fk_jac_one(axes, points, marker, theta, cols, marker_col, y_out, jac_out, want_jac):
+    """Forward kinematics (and parameter Jacobian) for one configuration of a serial path.
 
     axes, points : (n, 3); marker : (3,); theta : (n,)
-    y_out : (3,) written; jac_out : (3, 6 n + 3) written when ``want_jac``.
+    cols : (n,) int — the layout's offset of each joint's twist block; marker_col : the marker block's
+    y_out : (3,) written; jac_out : (3, p) — those columns written when ``want_jac`` (others untouched,
+    so one path of a tree fills its own blocks of the tree's Jacobian).
     """
     n = axes.shape[0]
     unit = np.empty((n, 3))
@@ -271,7 +308,7 @@ def _fk_jac_one(axes, points, marker, theta, y_out, jac_out, want_jac):
         for r in range(3):
             for c in range(3):
                 nxt[r, c] = cum[r, 0] * rots[i, 0, c] + cum[r, 1] * rots[i, 1, c] + cum[r, 2] * rots[i, 2, c]
-        col = 6 * i
+        col = cols[i]
         for r in range(3):
             for c in range(3):
                 jac_out[r, col + c] = cum[r, 0] * blk[0, c] + cum[r, 1] * blk[1, c] + cum[r, 2] * blk[2, c]
@@ -280,35 +317,42 @@ def _fk_jac_one(axes, points, marker, theta, y_out, jac_out, want_jac):
         for r in range(3):
             for c in range(3):
                 cum[r, c] = nxt[r, c]
-    col = 6 * n
     for r in range(3):
         for c in range(3):
-            jac_out[r, col + c] = cum[r, c]
+            jac_out[r, marker_col + c] = cum[r, c]
 
 
 @numba.njit(cache=True)
-def _fk_jac_batch(axes, points, marker, thetas, y_out, jac_out, want_jac):
+def _fk_jac_batch(axes, points, marker, thetas, cols, marker_col, y_out, jac_out, want_jac):
     """Batch driver over :func:`_fk_jac_one`; thetas (m, n), y_out (m, 3), jac_out (m, 3, p)."""
     for k in range(thetas.shape[0]):
-        _fk_jac_one(axes, points, marker, thetas[k], y_out[k], jac_out[k], want_jac)
+        _fk_jac_one(axes, points, marker, thetas[k], cols, marker_col, y_out[k], jac_out[k], want_jac)
 
 
 @numba.njit(cache=True)
-def _forward_params_batch(params, theta, y_out):
-    """Marker position (k, 3) of k flat parameter vectors (k, 6 n + 3) at one configuration (n,)."""
+def _forward_params_batch(params, theta, cols, marker_col, y_out):
+    """Marker position (k, 3) of k flat parameter vectors (k, p) at one configuration (n,); ``cols``
+    and ``marker_col`` are the layout's offsets of the twist blocks and the marker."""
     n = theta.shape[0]
     dummy = np.empty((1, 1))
+    axes = np.empty((n, 3))
+    points = np.empty((n, 3))
     for k in range(params.shape[0]):
-        per_joint = params[k, : 6 * n].reshape(n, 6)
-        _fk_jac_one(per_joint[:, :3], per_joint[:, 3:], params[k, 6 * n :], theta, y_out[k], dummy, False)
+        for i in range(n):
+            for c in range(3):
+                axes[i, c] = params[k, cols[i] + c]
+                points[i, c] = params[k, cols[i] + 3 + c]
+        _fk_jac_one(axes, points, params[k, marker_col : marker_col + 3], theta, cols, marker_col, y_out[k], dummy,
+                    False)  # fmt: skip
 
 
-def forward_many(params: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """Marker positions of many parameter vectors at one configuration.
+def forward_many(chain: Chain, params: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Marker positions of many parameter vectors of ``chain``'s layout at one configuration.
 
     Parameters
     ----------
-    params : array, shape (k, 6 n + 3) — flat parameter vectors (see :func:`params_from_chain`)
+    chain : Chain — whose :attr:`Chain.layout` the vectors follow
+    params : array, shape (k, p) — flat parameter vectors (see :func:`params_from_chain`)
     theta : array, shape (n,), radians
 
     Returns
@@ -317,10 +361,13 @@ def forward_many(params: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """
     params = np.ascontiguousarray(params, dtype=float)
     theta = np.ascontiguousarray(theta, dtype=float)
-    if params.ndim != 2 or params.shape[1] != n_params(theta.size):
-        raise ValueError(f"params has shape {params.shape}, expected (k, {n_params(theta.size)})")
+    layout = chain.layout
+    if params.ndim != 2 or params.shape[1] != layout.size:
+        raise ValueError(f"params has shape {params.shape}, expected (k, {layout.size})")
+    if theta.shape != (chain.n_joints,):
+        raise ValueError(f"theta has shape {theta.shape}, expected ({chain.n_joints},)")
     y = np.empty((params.shape[0], 3))
-    _forward_params_batch(params, theta, y)
+    _forward_params_batch(params, theta, layout.twist_offsets(), layout.block("marker").offset, y)
     return y
 
 
@@ -339,11 +386,11 @@ def _evaluate(chain: Chain, theta: np.ndarray, want_jac: bool):
     theta2, single = _as_theta(chain, theta)
     m = theta2.shape[0]
     y = np.empty((m, 3))
-    p = n_params(chain.n_joints)
-    jac = np.empty((m, 3, p) if want_jac else (m, 1, 1))
-    _fk_jac_batch(chain.axes, chain.points, chain.marker, theta2, y, jac, want_jac)
-    if want_jac and chain.oriented:  # the position does not depend on the marker orientation
-        jac = np.concatenate([jac, np.zeros((m, 3, 3))], axis=2)
+    layout = chain.layout
+    # zeros: the kernel writes the twist and marker columns; the marker orientation's stay 0
+    jac = (np.zeros if chain.oriented else np.empty)((m, 3, layout.size) if want_jac else (m, 1, 1))
+    _fk_jac_batch(chain.axes, chain.points, chain.marker, theta2, layout.twist_offsets(),
+                  layout.block("marker").offset, y, jac, want_jac)  # fmt: skip
     if single:
         return y[0], jac[0]
     return y, jac
@@ -369,8 +416,8 @@ def param_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    jac : array, shape (3, 6 n + 3) or (m, 3, 6 n + 3)
-        Columns ordered as :func:`params_from_chain`.
+    jac : array, shape (3, p) or (m, 3, p)
+        Columns ordered as :attr:`Chain.layout`.
     """
     return _evaluate(chain, theta, True)[1]
 
@@ -464,12 +511,6 @@ def left_jacobian(rotvec: np.ndarray) -> np.ndarray:
             + (angle - math.sin(angle)) / angle**3 * (K @ K))  # fmt: skip
 
 
-def _joint_rotations(chain: Chain, theta2: np.ndarray) -> np.ndarray:
-    """Joint rotations (m, n, 3, 3) at configurations (m, n)."""
-    unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
-    return rotvec_to_matrix(unit[None, :, :] * theta2[:, :, None])
-
-
 def marker_orientation(chain: Chain, theta: np.ndarray) -> np.ndarray:
     """Orientation of the marker frame in the measurement frame.
 
@@ -495,7 +536,7 @@ def orientation_jacobian(chain: Chain, theta: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    jac : array, shape (3, 6 n + 6) or (m, 3, 6 n + 6)
+    jac : array, shape (3, p) or (m, 3, p), columns ordered as :attr:`Chain.layout`
     """
     return _orientation(chain, theta, True)[1]
 
@@ -509,26 +550,51 @@ def _orientation(chain: Chain, theta: np.ndarray, want_jac: bool):
     if not chain.oriented:
         raise ValueError("the chain has no marker orientation (marker_rotation is None)")
     theta2, single = _as_theta(chain, theta)
-    m, n = theta2.shape
-    unit = chain.axes / np.linalg.norm(chain.axes, axis=1, keepdims=True)
-    norms = np.linalg.norm(chain.axes, axis=1)
-    rots = _joint_rotations(chain, theta2)
-    jac = np.zeros((m, 3, 6 * n + 6)) if want_jac else None
+    layout = chain.layout
+    R, jac = path_rotation(chain.axes, theta2, layout.twist_offsets(), chain.marker_rotation,
+                           layout.block("marker.rotation").offset, layout.size, want_jac)  # fmt: skip
+    if single:
+        return R[0], None if jac is None else jac[0]
+    return R, jac
+
+
+def path_rotation(axes: np.ndarray, thetas: np.ndarray, cols: np.ndarray, rotvec: np.ndarray, rotvec_col: int,
+                  p: int, want_jac: bool = True) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """Orientation ``R = R(w_1, θ_1) … R(w_k, θ_k) exp([ρ]×)`` of a frame carried by a serial path of joints,
+    and its Jacobian as a spatial rotation vector (a change dx turns R by ``[J dx]× R``).
+
+    Parameters
+    ----------
+    axes : (k, 3) the path's joint axes (any length); thetas : (m, k) radians
+    cols : (k,) int — the layout offsets of the path's twist blocks (the axis numbers are the first 3)
+    rotvec : (3,) the frame's orientation at θ = 0 (rotation vector); rotvec_col : its block's offset
+        (−1: fixed, no columns)
+    p : the layout's size
+
+    Returns
+    -------
+    R : (m, 3, 3); jac : (m, 3, p) or None — joint i contributes ``R_<i θ_i J_l(ŵ_i θ_i) (I − ŵŵᵀ)/‖w_i‖``
+    in its axis columns, the rotation ``R_path J_l(ρ)`` in its own; axis points contribute nothing.
+    """
+    axes = np.asarray(axes, dtype=float).reshape(-1, 3)
+    m, k = thetas.shape
+    norms = np.linalg.norm(axes, axis=1)
+    unit = axes / norms[:, None]
+    rots = rotvec_to_matrix(unit[None, :, :] * thetas[:, :, None])  # (m, k, 3, 3)
+    jac = np.zeros((m, 3, p)) if want_jac else None
     cum = np.broadcast_to(np.eye(3), (m, 3, 3)).copy()  # R_<i
-    for i in range(n):
+    for i in range(k):
         if want_jac:
             K = _skew(unit[i])
-            t = theta2[:, i][:, None, None]
+            t = thetas[:, i][:, None, None]
             # θ J_l(ŵθ) = θ I + (1 − cos θ)[ŵ]× + (θ − sin θ)[ŵ]×², regular at θ = 0
             theta_jl = t * np.eye(3) + (1.0 - np.cos(t)) * K + (t - np.sin(t)) * (K @ K)
             proj = (np.eye(3) - np.outer(unit[i], unit[i])) / norms[i]
-            jac[:, :, 6 * i : 6 * i + 3] = cum @ theta_jl @ proj
+            jac[:, :, cols[i] : cols[i] + 3] = cum @ theta_jl @ proj
         cum = cum @ rots[:, i]
-    R = cum @ rotvec_to_matrix(chain.marker_rotation)
-    if want_jac:
-        jac[:, :, 6 * n + 3 :] = cum @ left_jacobian(chain.marker_rotation)
-    if single:
-        return R[0], None if jac is None else jac[0]
+    R = cum @ rotvec_to_matrix(rotvec)
+    if want_jac and rotvec_col >= 0:
+        jac[:, :, rotvec_col : rotvec_col + 3] = cum @ left_jacobian(rotvec)
     return R, jac
 
 
