@@ -38,18 +38,19 @@ run: $(VENV)/.installed-run
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q -n auto $(PYTEST_ARGS)
 
-## test-slow: the tests marked slow (real sweeps, kills, every documented command; CI runs them),
-## one at a time: they start sweeps of their own on every core
+## test-slow: the tests marked slow (real sweeps, kills, every documented command; CI runs them), on
+## two workers; the tests that time signals run one after another on one of them (xdist_group)
 test-slow: $(VENV)/.installed-test
-	$(PY) -m pytest -q -m slow $(PYTEST_ARGS)
+	$(PY) -m pytest -q -m slow -n 2 --dist loadgroup $(PYTEST_ARGS)
 
 ## lint: ruff over the package, tests and scripts (CI runs it)
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .
 
-## wheel-check: build the wheel, install it in a clean venv, run smoke + collect + plot from it (CI runs it)
-wheel-check:
-	bash scripts/check_wheel.sh $(PYTHON)
+## wheel-check: build the wheel, install it in a clean venv (dependencies from $(VENV)), run smoke + collect +
+## plot from it (CI runs it)
+wheel-check: $(VENV)/.installed-run
+	bash scripts/check_wheel.sh $(PY)
 
 ## mutation: which plausible bugs the tests let through (cosmic-ray, sampled per module; not in CI;
 ## MUTATION_ARGS="--per-module 40 --modules metrics kinematics"); writes outputs/mutation/

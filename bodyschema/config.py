@@ -20,7 +20,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from bodyschema import robots, sensors
+from bodyschema import robots, sensors, urdf
 from bodyschema.alignment import ALIGN_MODES
 from bodyschema.body.layout import Layout, chain_layout
 from bodyschema.camera import Camera
@@ -51,15 +51,32 @@ class ConfigError(ValueError):
 @dataclass
 class RobotConfig:
     """``name``: a built-in robot; ``file`` with ``path`` to a YAML robot file; or ``urdf`` with
-    ``path``, ``base_link``, ``tip_link`` and ``marker`` (in the tip link's frame, metres)."""
+    ``path``, ``base_link``, ``tip_link`` and ``marker`` (in the tip link's frame, metres). ``known``:
+    a tree's parameter blocks that are known (fnmatch patterns of block names, e.g. the paper's known
+    head ``[neck_*, '*_eye', '*.mount']``)."""
 
     name: str = "baltazar"
     path: str | None = None
     base_link: str | None = None
     tip_link: str | None = None
     marker: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    known: list[str] | None = None  # a tree's parameter blocks that are known, not learned (fnmatch patterns)
 
     def load(self) -> robots.Robot:
+        robot = self._load()
+        if not self.known:
+            return robot
+        if not robot.is_tree:
+            raise ConfigError(f"robot.known fixes blocks of a tree; robot '{robot.name}' is a serial chain")
+        names = robot.chain.layout.names
+        fixed = [n for n in names if any(fnmatch.fnmatchcase(n, str(p)) for p in self.known)]
+        unmatched = [p for p in self.known if not any(fnmatch.fnmatchcase(n, str(p)) for n in names)]
+        if unmatched:
+            raise ConfigError(f"robot.known: '{unmatched[0]}' matches no parameter block of robot '{robot.name}'; "
+                              f"its blocks: {', '.join(names)}")  # fmt: skip
+        return robot.with_chain(robot.chain.with_fixed(fixed))
+
+    def _load(self) -> robots.Robot:
         if self.name == "file":
             if not self.path:
                 raise ConfigError("robot.path must name a YAML robot file when robot=file")
@@ -68,7 +85,7 @@ class RobotConfig:
             for key in ("path", "base_link", "tip_link"):
                 if not getattr(self, key):
                     raise ConfigError(f"robot.{key} must be set when robot=urdf")
-            return robots.from_urdf(self.path, self.base_link, self.tip_link, self.marker)
+            return urdf.from_urdf(self.path, self.base_link, self.tip_link, self.marker)
         if self.name not in robots.BUILTIN:
             raise ConfigError(
                 f"robot.name '{self.name}' is not a built-in robot; choose one of "

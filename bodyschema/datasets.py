@@ -228,7 +228,7 @@ def main(argv: list[str] | None = None) -> None:
     """``bodyschema-dataset``: write a simulated data set (and the truth and a perturbed prior) to try the tool."""
     import argparse
 
-    from bodyschema import robots
+    from bodyschema import robots, urdf
 
     parser = argparse.ArgumentParser(prog="bodyschema-dataset", description=main.__doc__.split(":", 1)[1].strip())
     parser.add_argument("--robot", default="baltazar",
@@ -262,7 +262,7 @@ def main(argv: list[str] | None = None) -> None:
             if path is not None:
                 check_output_file(path, option)
                 path.parent.mkdir(parents=True, exist_ok=True)
-        robot = robots.load_any(args.robot, args.base_link, args.tip_link, args.marker)
+        robot = urdf.load_any(args.robot, args.base_link, args.tip_link, args.marker)
         if args.rows < 1:
             raise ValueError(f"--rows must be >= 1, got {args.rows}")
         if args.build_error_deg < 0 or args.build_error_m < 0:

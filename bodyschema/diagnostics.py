@@ -49,7 +49,9 @@ def _unseen_blocks(chain, sensor: Sensor, U: np.ndarray, generic: np.ndarray | N
     layout = chain.layout
     need = 3 * U.shape[1] // sensor.marker_dim + 3
     thetas = generic if generic is not None else _generic(sensor, chain, need)
-    J = sensor.stacked_jacobian(chain, thetas, sensor.sees_markers(chain, thetas)) @ U
+    seen = sensor.sees_markers(chain, thetas)
+    thetas, seen = thetas[seen.any(axis=-1)][: 4 * need], seen[seen.any(axis=-1)][: 4 * need]
+    J = sensor.stacked_jacobian(chain, thetas, seen) @ U
     offsets = layout.reduced_offsets()
     scale = np.abs(J).max() if J.size else 1.0
     out = []

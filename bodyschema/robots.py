@@ -27,7 +27,7 @@ from bodyschema.camera import Camera
 from bodyschema.sensors import POINT, Sensor
 from bodyschema.servo import Servo
 
-__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "from_urdf", "to_urdf", "load_any", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
 
 _DEG40 = math.radians(40.0)
 
@@ -413,24 +413,6 @@ def from_yaml(path: str | Path) -> Robot:
     return robot_from_dict(doc, str(path), default_name=path.stem)
 
 
-def load_any(spec: str | Path, base_link: str | None = None, tip_link: str | None = None,
-             marker=(0.0, 0.0, 0.0)) -> Robot:  # fmt: skip
-    """A robot from a built-in name, a YAML robot file or (``.urdf``, with ``base_link`` and ``tip_link``)
-    a URDF — what the command-line tools accept for ``--robot``; one-line errors that list the choices."""
-    spec = str(spec)
-    if spec in BUILTIN:
-        return load(spec)
-    path = Path(spec)
-    if path.suffix.lower() == ".urdf":
-        if not (base_link and tip_link):
-            raise ValueError(f"{spec}: a URDF needs --base-link and --tip-link (and --marker, in the tip frame)")
-        return from_urdf(path, base_link, tip_link, marker)
-    if not path.exists():
-        raise ValueError(f"{spec}: neither a built-in robot ({', '.join(sorted(BUILTIN))}) nor an existing "
-                         "YAML or URDF file")  # fmt: skip
-    return from_yaml(path)
-
-
 def _rotation_of(value, where: str) -> np.ndarray:
     """The rotation vector of a unit quaternion [w, x, y, z] in a robot file."""
     from bodyschema.sensors import QUATERNION_TOLERANCE, quaternion_to_rotvec
@@ -728,17 +710,3 @@ def prior_variance(n_joints: int, angle_rad: float, length_m: float, mode: str) 
     box (:func:`box_variances`): axis components, axis points and the marker."""
     axis_var, point_var = box_variances(angle_rad, length_m, mode)
     return chain_layout(n_joints).prior_variance({"twist": (axis_var, point_var), "marker": point_var})
-
-
-def from_urdf(path, base_link: str, tip_link: str, marker=(0.0, 0.0, 0.0), name: str | None = None) -> Robot:
-    """A robot from a URDF file: the joints from ``base_link`` to ``tip_link`` (see :mod:`bodyschema.urdf`)."""
-    from bodyschema import urdf
-
-    return urdf.from_urdf(path, base_link, tip_link, marker, name)
-
-
-def to_urdf(robot: Robot, path) -> None:
-    """Write ``robot`` as URDF (see :func:`bodyschema.urdf.to_urdf`)."""
-    from bodyschema import urdf
-
-    urdf.to_urdf(robot, path)

@@ -324,7 +324,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     if final.is_tree:  # which markers each observation had; the rank at configurations of the joint box
         ys = np.array(state.observed_y, dtype=float).reshape(-1, sensor.dim)
         seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, sensor.marker_dim)[:, :, 0]
-        generic = final.sample(np.random.default_rng(0), 3 * final.chain.layout.reduced_size // sensor.marker_dim + 3)
+        generic = final.sample(np.random.default_rng(0), 20 * (3 * final.chain.layout.reduced_size // sensor.marker_dim + 3))
     report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                   estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
     report["frame_alignment"] = None if world.alignment is None else world.alignment.to_dict()

@@ -26,11 +26,12 @@ from typing import NamedTuple
 import numpy as np
 from lxml import etree
 
+from bodyschema import robots
 from bodyschema.body.kinematics import Chain, matrix_to_rotvec, rotvec_to_matrix
 from bodyschema.body.tree import BASE, Body, Marker, mount_from_matrix
 from bodyschema.robots import Robot
 
-__all__ = ["from_urdf", "body_from_urdf", "UrdfBody", "to_urdf", "to_urdf_text", "calibrated_urdf_text", "MARKER_LINK",
+__all__ = ["from_urdf", "body_from_urdf", "load_any", "UrdfBody", "to_urdf", "to_urdf_text", "calibrated_urdf_text", "MARKER_LINK",
            "MEASUREMENT_LINK"]
 
 #: the link :func:`calibrated_urdf_text` adds for the marker (a fixed child of the tip link)
@@ -90,6 +91,17 @@ def _origin(joint) -> np.ndarray:
         T[:3, :3] = _rotation_rpy(joint.origin.rpy)
         T[:3, 3] = joint.origin.xyz
     return T
+
+
+def _limits(joint, path: Path) -> tuple[float, float]:
+    """(lower, upper) radians of a moving URDF joint: its <limit>, ±π for a continuous joint or one without
+    (a revolute joint without <limit> is warned about)."""
+    if joint.type == "revolute" and joint.limit is None:
+        print(f"warning: {path}: revolute joint '{joint.name}' has no <limit>; its range is taken as ±π",
+              file=sys.stderr)  # fmt: skip
+    if joint.type == "continuous" or joint.limit is None:
+        return -math.pi, math.pi
+    return float(joint.limit.lower or 0.0), float(joint.limit.upper or 0.0)
 
 
 def _path(model, base_link: str, tip_link: str, path: Path) -> list:
@@ -152,13 +164,7 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         axes.append(T[:3, :3] @ (axis / np.linalg.norm(axis)))
         points.append(T[:3, 3].copy())
         names.append(joint.name)
-        if joint.type == "revolute" and joint.limit is None:
-            print(f"warning: {path}: revolute joint '{joint.name}' has no <limit>; its range is taken as ±π",
-                  file=sys.stderr)  # fmt: skip
-        if joint.type == "continuous" or joint.limit is None:
-            lo, hi = -math.pi, math.pi
-        else:
-            lo, hi = float(joint.limit.lower or 0.0), float(joint.limit.upper or 0.0)
+        lo, hi = _limits(joint, path)
         lower.append(lo)
         upper.append(hi)
     if not names:
@@ -268,18 +274,10 @@ def body_from_urdf(path: str | Path, base_link: str, markers: dict, cameras: dic
         body_markers.append(Marker(name, moving_of[spec[0]], T[:3, 3], rotation))
     mounts = [mount_from_matrix(name, moving_of[spec[0]], world[spec[0]] @ _frame(spec, f"{path}: camera '{name}'"))
               for name, spec in cameras.items()]  # fmt: skip
-    lower, upper = [], []
-    for name in actuated:
-        joint = by_name[name]
-        if joint.type == "continuous" or joint.limit is None:
-            lo, hi = -math.pi, math.pi
-        else:
-            lo, hi = float(joint.limit.lower or 0.0), float(joint.limit.upper or 0.0)
-        lower.append(lo)
-        upper.append(hi)
+    lower, upper = np.array([_limits(by_name[name], path) for name in actuated]).reshape(-1, 2).T
     body = Body(tuple(names), tuple(parents), np.array(axes), np.array(points), tuple(body_markers), tuple(mounts),
                 coupling=C, coupling_offset=offset, actuated=tuple(actuated))  # fmt: skip
-    return UrdfBody(body, np.array(lower), np.array(upper))
+    return UrdfBody(body, lower, upper)
 
 
 def _tree_urdf_text(robot: Robot) -> str:
@@ -334,6 +332,25 @@ def _tree_urdf_text(robot: Robot) -> str:
                                 origin=u.Pose(xyz=[float(o) for o in c.translation - origin],
                                               rpy=_rpy(rotvec_to_matrix(c.rotation)))))  # fmt: skip
     return model.to_xml_string()
+
+
+def load_any(spec: str | Path, base_link: str | None = None, tip_link: str | None = None,
+             marker=(0.0, 0.0, 0.0)) -> Robot:  # fmt: skip
+    """A robot from a built-in name, a YAML robot file or (``.urdf``, with ``base_link`` and ``tip_link``)
+    a URDF — what the command-line tools accept for ``--robot``; one-line errors that list the choices."""
+    spec = str(spec)
+    if spec in robots.BUILTIN:
+        return robots.load(spec)
+    path = Path(spec)
+    if path.suffix.lower() == ".urdf":
+        if not (base_link and tip_link):
+            raise ValueError(f"{spec}: a URDF needs --base-link and --tip-link (and --marker, in the tip frame)")
+        return from_urdf(path, base_link, tip_link, marker)
+    if not path.exists():
+        raise ValueError(f"{spec}: neither a built-in robot ({', '.join(sorted(robots.BUILTIN))}) nor an existing "
+                         "YAML or URDF file")  # fmt: skip
+    return robots.from_yaml(path)
+
 
 
 def to_urdf_text(robot: Robot) -> str:

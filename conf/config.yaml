@@ -20,6 +20,7 @@ init:            # keys every init option takes (init=sim, real, doubled, nomina
   axis_sd: null             # override the prior standard deviation of each axis component
   point_sd_m: null          # override the prior standard deviation of each point coordinate (m)
   orientation_sd_deg: 10.0  # the marker orientation's initial error and prior sd (sensor=pose), degrees
+  blocks: null              # a tree's blocks with their own box: {pattern: [angle_deg, length_m]} (docs/body.md)
 
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
 steps: 200       # observations to learn from

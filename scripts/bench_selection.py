@@ -4,7 +4,7 @@ Filter states are taken from real RLS runs (ten steps from 5 to 300 of three ran
 runs, seeds 0-2, from the sim initial error: 30 states), so the criterion sees realistic covariances. For baltazar and arm12
 it prints, in one run:
   - criterion evaluations per second: compiled single call (nlopt's path) and batch (pool), next
-    to a plain numpy closed form and the Joseph-form oracle (criteria/reference.py);
+    to a plain numpy closed form and the Joseph-form oracle (tests/oracles.py);
   - DIRECT-L selection time at budgets 500, 1000 (default) and 2000; pool of 10,000; BO;
   - quality: gain of the chosen configuration / best gain among 100,000 random candidates.
 Times are medians over the states (and repeats); quality is the median and the minimum.
@@ -14,19 +14,23 @@ from __future__ import annotations
 
 import math
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from bodyschema import criteria, robots
 from bodyschema.body.kinematics import forward_and_jacobian, transform_chain
 from bodyschema.config import load_sensor_preset
-from bodyschema.criteria.reference import reference_gain
 from bodyschema.estimators.rls import RLS
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.selectors.bayesopt import BayesOptSelector
 from bodyschema.selectors.direct import DirectSelector
 from bodyschema.selectors.pool import PoolSelector
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the test oracle, not part of the package
+from oracles import reference_gain  # noqa: E402
 
 STATE_STEPS = (5, 10, 20, 30, 50, 75, 100, 150, 200, 300)
 RUN_SEEDS = (0, 1, 2)

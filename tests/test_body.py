@@ -649,3 +649,25 @@ def test_head_servo_needs_cameras_on_the_body_and_names_what_is_wrong():
         HeadConfig(name="servo", marker="foot").attach(robot)
     with pytest.raises(ConfigError, match="head 'wobble' is not one of free, servo"):
         HeadConfig(name="wobble").attach(robot)
+
+
+@pytest.mark.parametrize("robot_name", ["dual_arm", "baltazar_humanoid"])
+def test_a_learned_tree_exports_to_urdf_and_reimports_to_the_same_kinematics(robot_name, tmp_path):
+    """model.urdf of a (perturbed, non-aligned) tree: one link per joint, markers and cameras as fixed links;
+    importing it with those links gives every marker and camera frame back to 1e-12."""
+    from bodyschema import robots, urdf
+
+    robot = robots.load(robot_name)
+    body = robots.perturb(robot.chain, np.random.default_rng(24), math.radians(8), 0.03)
+    path = tmp_path / "model.urdf"
+    path.write_text(urdf.to_urdf_text(robot.with_chain(body)))
+    markers = {m.name: (m.name, (0.0, 0.0, 0.0)) for m in body.markers}
+    cameras = {c.name: (c.name, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for c in body.mounts}
+    back, lower, upper = urdf.body_from_urdf(path, "base_link", markers, cameras)
+    assert back.actuated == robot.joint_names
+    np.testing.assert_allclose(lower, robot.lower) and np.testing.assert_allclose(upper, robot.upper)
+    q = robot.sample(np.random.default_rng(25), 20)
+    np.testing.assert_allclose(back.marker_points(q), body.marker_points(q), rtol=0, atol=1e-12)
+    for c in body.mounts:
+        for got, want in zip(back.camera_pose(q, c.name), body.camera_pose(q, c.name)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

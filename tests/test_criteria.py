@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
+from oracles import reference_gain
 
 from bodyschema import criteria, robots
 from bodyschema.body.kinematics import forward_and_jacobian
 from bodyschema.camera import Camera
-from bodyschema.criteria.reference import reference_gain
 from bodyschema.estimators.rls import rls_update
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bodyschema import robots
+from bodyschema import robots, urdf
 from bodyschema.body.kinematics import Chain
 from bodyschema.datasets import gravity_torque, main, read_dataset
 
@@ -112,7 +112,7 @@ def test_bodyschema_dataset_writes_rows_of_the_robot_it_names(tmp_path, capsys):
           "--sensor-var-m2", "1e-6", "--out", str(tmp_path / "d.csv"), "--truth-out", str(tmp_path / "truth.yaml"),
           "--prior-out", str(tmp_path / "prior.yaml")])  # fmt: skip
     assert capsys.readouterr().out.split() == [str(tmp_path / n) for n in ("d.csv", "truth.yaml", "prior.yaml")]
-    truth = robots.from_urdf(DATA / "two_link.urdf", "base", "fore")
+    truth = urdf.from_urdf(DATA / "two_link.urdf", "base", "fore")
     np.testing.assert_allclose(robots.from_yaml(tmp_path / "truth.yaml").chain.params(), truth.chain.params(), atol=1e-12)
     data = read_dataset(tmp_path / "d.csv", 2)
     residual = np.linalg.norm(data.y - truth.chain.forward(data.theta), axis=1)

@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 from hydra import compose, initialize_config_module
 
-from bodyschema import Learner, robots
+from bodyschema import Learner, robots, urdf
 from bodyschema.config import RunConfig
 from bodyschema.datasets import read_dataset, write_dataset
 from bodyschema.observations import NoiseModel, SimulatedWorld
@@ -47,7 +47,7 @@ def _pinocchio_marker(path, base, tip, marker, names, theta):
 def test_from_urdf_matches_pinocchio(relpath, base, tip, n):
     path = ROBOTS_DIR / relpath
     marker = np.array([0.02, -0.01, 0.08])
-    robot = robots.from_urdf(path, base, tip, marker)
+    robot = urdf.from_urdf(path, base, tip, marker)
     assert robot.n_joints == n
     rng = np.random.default_rng(0)
     for theta in robot.sample(rng, 100):
@@ -81,7 +81,7 @@ def test_from_urdf_errors_name_the_joint_or_link(tmp_path):
       <joint name="j2" type="fixed"><parent link="a"/><child link="b"/><origin xyz="0.3 0 0" rpy="0 0 1.5708"/></joint>
       <joint name="j3" type="revolute"><parent link="b"/><child link="tip"/><axis xyz="1 0 0"/>
         <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>"""
-    robot = robots.from_urdf(_urdf(tmp_path, good), "base", "tip")
+    robot = urdf.from_urdf(_urdf(tmp_path, good), "base", "tip")
     assert robot.joint_names == ("j1", "j3")  # the fixed joint is folded in
     np.testing.assert_allclose(robot.lower, [-math.pi, -1])
     np.testing.assert_allclose(robot.upper, [math.pi, 1])
@@ -89,33 +89,33 @@ def test_from_urdf_errors_name_the_joint_or_link(tmp_path):
     np.testing.assert_allclose(robot.chain.points[1], [0.3, 0, 0])
     prismatic = good.replace('name="j3" type="revolute"', 'name="j3" type="prismatic"')
     with pytest.raises(ValueError, match="joint 'j3' is prismatic"):
-        robots.from_urdf(_urdf(tmp_path, prismatic), "base", "tip")
+        urdf.from_urdf(_urdf(tmp_path, prismatic), "base", "tip")
     with pytest.raises(ValueError, match="tip_link 'hand' is not a link"):
-        robots.from_urdf(_urdf(tmp_path, good), "base", "hand")
+        urdf.from_urdf(_urdf(tmp_path, good), "base", "hand")
     with pytest.raises(ValueError, match="tip_link 'loose' is not below base_link 'base'"):
-        robots.from_urdf(_urdf(tmp_path, good), "base", "loose")
+        urdf.from_urdf(_urdf(tmp_path, good), "base", "loose")
     with pytest.raises(ValueError, match="tip_link 'base' is not below base_link 'tip'"):
-        robots.from_urdf(_urdf(tmp_path, good), "tip", "base")
+        urdf.from_urdf(_urdf(tmp_path, good), "tip", "base")
     with pytest.raises(ValueError, match="cannot read URDF file"):
-        robots.from_urdf(tmp_path / "nope.urdf", "base", "tip")
+        urdf.from_urdf(tmp_path / "nope.urdf", "base", "tip")
     (tmp_path / "broken.urdf").write_text("<robot name='toy'><link name='base'>")
     with pytest.raises(ValueError, match=r"broken.urdf: not valid XML \("):
-        robots.from_urdf(tmp_path / "broken.urdf", "base", "tip")
+        urdf.from_urdf(tmp_path / "broken.urdf", "base", "tip")
     for marker in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [0.0, float("nan"), 0.0]):
         with pytest.raises(ValueError, match="marker must be 3 finite numbers in the 'tip' frame"):
-            robots.from_urdf(_urdf(tmp_path, good), "base", "tip", marker)
+            urdf.from_urdf(_urdf(tmp_path, good), "base", "tip", marker)
 
 
 def test_urdf_export_round_trip_reproduces_the_learned_kinematics(tmp_path):
     rng = np.random.default_rng(1)
     truth = robots.load("arm12")
     learned = truth.with_chain(robots.perturb(truth.chain, rng, 0.5, 0.2))
-    robots.to_urdf(learned, tmp_path / "learned.urdf")
+    urdf.to_urdf(learned, tmp_path / "learned.urdf")
     # the export claims no effort or velocity limit it does not know: URDF's required attributes, zero
     text = (tmp_path / "learned.urdf").read_text()
     limits = re.findall(r'<limit effort="([^"]+)" lower="([^"]+)" upper="([^"]+)" velocity="([^"]+)"/>', text)
     assert [(e, v) for e, _, _, v in limits] == [("0.0", "0.0")] * learned.n_joints
-    back = robots.from_urdf(tmp_path / "learned.urdf", "base_link", "marker")
+    back = urdf.from_urdf(tmp_path / "learned.urdf", "base_link", "marker")
     thetas = learned.sample(rng, 200)
     np.testing.assert_allclose(back.chain.forward(thetas), learned.chain.forward(thetas), rtol=0, atol=1e-9)
     assert back.joint_names == learned.joint_names
@@ -242,7 +242,7 @@ def test_learner_refuses_unknown_or_unfit_pairs():
 def test_learner_choose_picks_the_candidate_of_largest_gain():
     """Learner.choose among given configurations (a planner's reachable set) is the argmax of the
     criterion, computed here by the Joseph-form oracle."""
-    from bodyschema.criteria.reference import reference_gain
+    from oracles import reference_gain
 
     truth = robots.load("baltazar4")
     prior = truth.with_chain(robots.perturb(truth.chain, np.random.default_rng(0), 0.1, 0.03))

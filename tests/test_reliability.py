@@ -82,6 +82,7 @@ def _check_files_whole(out: Path) -> None:
         robots.from_yaml(out / "model.yaml")
 
 
+@pytest.mark.xdist_group("signals")  # signal timing: one at a time, on one worker
 @pytest.mark.slow  # kills real sweeps: about 17 s
 def test_sigkill_at_random_moments_leaves_only_complete_rows_and_resume_finishes(tmp_path):
     rng = np.random.default_rng(0)

@@ -9,11 +9,11 @@ import math
 
 import numpy as np
 import pytest
+from oracles import reference_gain
 
 from bodyschema import criteria, robots
 from bodyschema.body import kinematics
 from bodyschema.config import ConfigError, load_sensor_preset
-from bodyschema.criteria.reference import reference_gain
 from bodyschema.datasets import read_dataset, write_dataset
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import RLS

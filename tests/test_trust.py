@@ -40,7 +40,7 @@ def _frame(seed):
 def _tracker_data(tmp_path, rows=300, frame_seed=7, scale=1.0, build_error_deg=0.0):
     """UR5 data (σ = 0.5 mm, marker off the tool flange; the arm built off its URDF by up to
     ``build_error_deg`` and 4 cm) in a tracker frame; returns (path, R, t)."""
-    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    robot = urdf.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
     if build_error_deg:
         robot = robot.with_chain(robots.perturb(robot.chain, np.random.default_rng(1), math.radians(build_error_deg),
                                                 0.04))  # fmt: skip
@@ -133,7 +133,7 @@ def test_the_calibrated_urdf_keeps_the_users_file_and_matches_the_learned_model(
     from lxml import etree
 
     source = ROBOTS_DIR / relpath
-    robot = robots.from_urdf(source, base, tip, [0.03, 0.02, 0.1])
+    robot = urdf.from_urdf(source, base, tip, [0.03, 0.02, 0.1])
     rng = np.random.default_rng(4)
     learned = robots.perturb(robot.chain, rng, math.radians(3.0), 0.02)  # a calibration that moved every joint
     R, t = _frame(4)
@@ -147,7 +147,7 @@ def test_the_calibrated_urdf_keeps_the_users_file_and_matches_the_learned_model(
             _pinocchio_position(written, robot.joint_names, theta, urdf.MARKER_LINK, urdf.MEASUREMENT_LINK),
             in_tracker.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
     # importing it back gives the learned chain in the base frame
-    back = robots.from_urdf(written, base, urdf.MARKER_LINK)
+    back = urdf.from_urdf(written, base, urdf.MARKER_LINK)
     np.testing.assert_allclose(back.chain.forward(theta), learned.forward(theta), rtol=0, atol=1e-9)
     np.testing.assert_allclose(back.lower, robot.lower) and np.testing.assert_allclose(back.upper, robot.upper)
     # every original link, joint, limit, visual, collision and inertial is still there, unchanged but the origins
@@ -166,7 +166,7 @@ def test_the_calibrated_urdf_keeps_the_users_file_and_matches_the_learned_model(
 
 def test_the_calibrated_urdf_loads_in_pybullet_with_every_link_limit_and_visual(tmp_path):
     pybullet = pytest.importorskip("pybullet")
-    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    robot = urdf.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
     rng = np.random.default_rng(6)
     learned = robots.perturb(robot.chain, rng, math.radians(3.0), 0.02)
     R, t = _frame(6)
@@ -390,10 +390,10 @@ def test_urdf_errors_name_the_joint_and_link_and_a_missing_limit_warns(tmp_path,
     path = tmp_path / "bad.urdf"
     path.write_text(text)
     with pytest.raises(ValueError) as err:
-        robots.from_urdf(path, "base", "l1")
+        urdf.from_urdf(path, "base", "l1")
     assert str(err.value) == f"{path}: joint 'j2' names child link 'l2', which robot 'bad' does not define"
     path.write_text(text.replace('<link name="l1"/>', '<link name="l1"/><link name="l2"/>'))
-    robot = robots.from_urdf(path, "base", "l2", [0.1, 0.0, 0.0])
+    robot = urdf.from_urdf(path, "base", "l2", [0.1, 0.0, 0.0])
     assert robot.lower[0] == -math.pi and robot.upper[0] == math.pi
     assert capsys.readouterr().err.strip() == (f"warning: {path}: revolute joint 'j1' has no <limit>; its range is "
                                                "taken as ±π")  # fmt: skip
@@ -441,6 +441,7 @@ def whole_sweep(tmp_path_factory):
     return folder
 
 
+@pytest.mark.xdist_group("signals")  # signal timing: one at a time, on one worker
 @pytest.mark.slow
 @pytest.mark.parametrize("sig, code", [("SIGINT", 130), ("SIGTERM", 143)])
 def test_an_interrupted_sweep_stops_at_once_leaves_nothing_and_resumes_to_the_same_tables(tmp_path, whole_sweep, sig,
@@ -462,6 +463,7 @@ def test_an_interrupted_sweep_stops_at_once_leaves_nothing_and_resumes_to_the_sa
             assert (tmp_path / "split" / job.name / name).read_bytes() == (job / name).read_bytes(), (job.name, name)
 
 
+@pytest.mark.xdist_group("signals")  # signal timing: one at a time, on one worker
 @pytest.mark.slow
 def test_a_single_run_stops_on_sigterm_and_resumes_from_its_checkpoint(tmp_path):
     import signal
@@ -485,7 +487,7 @@ def test_a_single_run_stops_on_sigterm_and_resumes_from_its_checkpoint(tmp_path)
 def test_the_learner_aligns_after_its_first_observations_and_continues_exactly_after_load(tmp_path):
     from bodyschema import Learner
 
-    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    robot = urdf.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
     R, t = _frame(9)
     rng = np.random.default_rng(9)
     thetas = robot.sample(rng, 160)
@@ -515,7 +517,7 @@ def test_the_learner_aligns_after_its_first_observations_and_continues_exactly_a
 def test_the_learner_refuses_millimetres_given_as_metres():
     from bodyschema import Learner
 
-    robot = robots.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
+    robot = urdf.from_urdf(UR5, "base_link", "tool0", [0.05, 0.03, 0.1])
     thetas = robot.sample(np.random.default_rng(0), 10)
     learner = Learner(robot, estimator="rls", selector="random", seed=0)
     with pytest.raises(ValueError) as err:
@@ -552,7 +554,7 @@ def test_a_joint_without_an_axis_element_is_calibrated_about_x(tmp_path):
                     '<origin xyz="0 0 0.1" rpy="0.1 0.2 0.3"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
                     '<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.3 0 0"/>'
                     '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>')  # fmt: skip
-    robot = robots.from_urdf(path, "base", "l2", [0.1, 0.05, 0.0])
+    robot = urdf.from_urdf(path, "base", "l2", [0.1, 0.05, 0.0])
     learned = robots.perturb(robot.chain, np.random.default_rng(2), math.radians(4.0), 0.02)
     written = tmp_path / "model.urdf"
     written.write_text(urdf.calibrated_urdf_text(path, "base", "l2", learned))

@@ -16,7 +16,7 @@ import yaml
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-from bodyschema import Learner, datasets, robots
+from bodyschema import Learner, datasets, robots, urdf
 from bodyschema.collect import collect, default_out_dir
 from bodyschema.collect import main as collect_main
 from bodyschema.config import RunConfig, build_component
@@ -289,7 +289,7 @@ def test_bodyschema_dataset_takes_a_urdf_and_names_unknown_robots(tmp_path):
                "--marker", "0.25", "0", "0", "--rows", "5", "--out", tmp_path / "d.csv")  # fmt: skip
     assert res.returncode == 0, res.stderr
     table = pd.read_csv(tmp_path / "d.csv")
-    robot = robots.from_urdf(DATA / "two_link.urdf", "base", "fore", (0.25, 0, 0))
+    robot = urdf.from_urdf(DATA / "two_link.urdf", "base", "fore", (0.25, 0, 0))
     np.testing.assert_allclose(table[["x", "y", "z"]].to_numpy(),
                                robot.chain.forward(table[["q1", "q2"]].to_numpy()), atol=0.1)  # fmt: skip
     res = _cli("bodyschema-dataset", "--robot", "baltazr", "--out", tmp_path / "x.csv")
@@ -307,7 +307,7 @@ def test_yaml_error_names_line_and_column(tmp_path):
 
 def test_wrong_tip_link_lists_the_links():
     with pytest.raises(ValueError, match=r"tip_link 'hand' is not a link of robot .*; its links: base, fore, upper"):
-        robots.from_urdf(DATA / "two_link.urdf", "base", "hand")
+        urdf.from_urdf(DATA / "two_link.urdf", "base", "hand")
 
 
 def test_learner_refuses_a_configuration_outside_the_limits():

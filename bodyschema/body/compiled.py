@@ -16,7 +16,7 @@ import math
 import numba
 import numpy as np
 
-from bodyschema.body.kinematics import _rotation
+from bodyschema.body.kinematics import _unit_rotation
 
 __all__: list[str] = []
 
@@ -26,11 +26,7 @@ def _frames(axes, points, parents, theta, unit, norms, rots, cum, shift):
     """Each joint's unit axis, rotation and the map after it, p -> cum[j] p + shift[j] (parents first)."""
     n = axes.shape[0]
     for j in range(n):
-        nrm = math.sqrt(axes[j, 0] ** 2 + axes[j, 1] ** 2 + axes[j, 2] ** 2)
-        norms[j] = nrm
-        for c in range(3):
-            unit[j, c] = axes[j, c] / nrm
-        _rotation(unit[j], theta[j], rots[j])
+        _unit_rotation(axes[j], theta[j], unit[j], norms, j, rots[j])
         par = parents[j]
         for r in range(3):
             # v − R v, then the parent's map

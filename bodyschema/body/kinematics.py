@@ -240,6 +240,16 @@ def _rotation(w: np.ndarray, theta: float, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def _unit_rotation(axis, theta, unit, norms, i, rot):
+    """unit = axis / ‖axis‖ (its norm into norms[i]) and rot its rotation by theta (the start of every kernel)."""
+    nrm = np.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2)
+    norms[i] = nrm
+    for k in range(3):
+        unit[k] = axis[k] / nrm
+    _rotation(unit, theta, rot)
+
+
+@numba.njit(cache=True)
 def _fk_jac_one(axes, points, marker, theta, cols, marker_col, y_out, jac_out, want_jac):
     """Forward kinematics (and parameter Jacobian) for one configuration of a serial path.
 
@@ -253,11 +263,7 @@ def _fk_jac_one(axes, points, marker, theta, cols, marker_col, y_out, jac_out, w
     norms = np.empty(n)
     rots = np.empty((n, 3, 3))
     for i in range(n):
-        nrm = np.sqrt(axes[i, 0] ** 2 + axes[i, 1] ** 2 + axes[i, 2] ** 2)
-        norms[i] = nrm
-        for k in range(3):
-            unit[i, k] = axes[i, k] / nrm
-        _rotation(unit[i], theta[i], rots[i])
+        _unit_rotation(axes[i], theta[i], unit[i], norms, i, rots[i])
     # Backward pass: inner[i] = g_(i+1) ∘ … ∘ g_n (marker), inner[n] = marker.
     inner = np.empty((n + 1, 3))
     for k in range(3):

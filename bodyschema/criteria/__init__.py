@@ -194,8 +194,8 @@ class Criterion(ABC):
         return Prepared(chain, P, R, self.weight(chain, robot, rng), robot.camera, robot.sensor)
 
 
-#: modules of this package that are not criteria: the compiled kernels, the test oracle
-_NOT_CRITERIA = ("kernel", "reference")
+#: modules of this package that are not criteria: the compiled kernels
+_NOT_CRITERIA = ("kernel",)
 
 
 def available() -> list[str]:

@@ -212,12 +212,17 @@ class Sensor(ABC):
 
     def identifiable_rank(self, model, thetas: np.ndarray | None = None) -> int:
         """How many of the layout's reduced coordinates this sensor determines, numerically: the rank of
-        the stacked Jacobian at configurations ``thetas`` (m, k) (None: seeded generic ones, uniform in
-        ±π, kept where the sensor sees a marker). For a chain: 4 n + 3 (point, stereo), 4 n + 2 (one
+        the stacked Jacobian at configurations ``thetas`` (m, k) — of those, the ones where the sensor sees a
+        marker — (None: seeded generic ones, uniform in ±π, kept where the sensor sees a marker). For a chain: 4 n + 3 (point, stereo), 4 n + 2 (one
         camera: no scale), 4 n + 6 (pose)."""
         U = model.observable_basis()
         need = 3 * U.shape[1] // self.marker_dim + 3
-        thetas = _generic_configurations(self, model, need) if thetas is None else np.asarray(thetas, dtype=float)
+        if thetas is None:
+            thetas = _generic_configurations(self, model, need)
+        else:  # the given configurations where a marker is seen (a camera's rows elsewhere say nothing)
+            thetas = np.asarray(thetas, dtype=float)
+            seen = np.atleast_1d(self.sees(model, thetas))
+            thetas = thetas[seen][: 4 * need] if seen.sum() >= need else thetas
         return identifiable_rank(lambda t: self.stacked_jacobian(model, t, self.sees_markers(model, t)), U, thetas,
                                  self.marker_dim)  # fmt: skip
 

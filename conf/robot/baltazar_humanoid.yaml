@@ -3,3 +3,4 @@
 # the eyes with sensor=head_stereo (and head=servo, as the paper's robot did).
 name: baltazar_humanoid
 path: null
+known: null              # tree blocks that are known, not learned: fnmatch patterns, e.g. [neck_*, '*_eye', '*.mount']

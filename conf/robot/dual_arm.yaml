@@ -2,3 +2,4 @@
 # every observation measures whichever hands are seen.
 name: dual_arm
 path: null
+known: null              # tree blocks that are known, not learned: fnmatch patterns, e.g. [neck_*, '*_eye', '*.mount']
