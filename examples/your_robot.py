@@ -20,7 +20,7 @@ out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("outputs/your_robot")
 out.mkdir(parents=True, exist_ok=True)
 
 # 1. The nominal model from the URDF: the chain base -> tool, the marker 3 cm / 4 cm off the tool frame.
-nominal = robots.from_urdf(here / "data" / "arm4.urdf", "base", "tool", marker=(0.03, 0.04, 0.0))
+nominal = urdf.from_urdf(here / "data" / "arm4.urdf", "base", "tool", marker=(0.03, 0.04, 0.0))
 print(f"nominal model: {nominal.n_joints} joints {', '.join(nominal.joint_names)}")
 
 # Stand-in for the real arm and its log: 400 measurements with 1 mm tracker noise.
@@ -53,6 +53,6 @@ print(f"held-out error: nominal URDF {heldout_mm(nominal.chain):.2f} mm, learned
 # 4. Export: the learned robot as a URDF (and a YAML robot file); the URDF re-imports exactly.
 (out / "learned.urdf").write_text(urdf.to_urdf_text(learner.robot))
 robots.to_yaml(learner.robot, out / "learned.yaml")
-again = robots.from_urdf(out / "learned.urdf", "base_link", "marker")
+again = urdf.from_urdf(out / "learned.urdf", "base_link", "marker")
 gap = np.abs(again.chain.forward(heldout.theta) - learner.robot.chain.forward(heldout.theta)).max()
 print(f"wrote {out / 'learned.urdf'} and {out / 'learned.yaml'} (re-import differs by {gap:.1e} m)")
