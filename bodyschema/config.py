@@ -335,6 +335,9 @@ class SensorConfig:
         """The sensor of every marker of ``robot``'s model; ``truth`` (a Chain in the measurement frame)
         measures ``known_distance_m=true``, ``robot`` gives the joint count the known configurations must
         have."""
+        if self.mounts and robot is not None and not robot.is_tree:
+            raise ConfigError(f"sensor.mounts names cameras carried by the body; robot '{robot.name}' is a serial "
+                              "chain with none (use a tree with camera frames, e.g. robot=baltazar_humanoid)")  # fmt: skip
         sensor = self._build(truth, robot)
         if robot is None or not robot.is_tree:
             return sensor

@@ -78,6 +78,9 @@ class Learner:
         from bodyschema.config import load_sensor_preset
         from bodyschema.datasets import UNITS
 
+        if robot.is_tree:
+            raise ValueError(f"Learner: robot '{robot.name}' is a tree; the Learner learns serial robots for now "
+                             "(trees learn with bodyschema-run in simulation)")  # fmt: skip
         self.sensor_name, self.sensor_params = sensor, sensor_params
         sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
         chain = robot.chain

@@ -108,6 +108,12 @@ POSE_METRICS = ("pred_orient_err_deg", "marker_orient_err_deg")
 def pose_errors(true: Chain | None, est: Chain, theta: np.ndarray, R_heldout: np.ndarray) -> dict[str, float | None]:
     """Held-out orientation error of an oriented ``est`` against orientations ``R_heldout`` (m, 3, 3), and
     the marker orientation's error at θ = 0 against ``true`` (None without a truth)."""
+    if not isinstance(est, Chain):  # a tree: every marker's orientation, (m, K, 3, 3)
+        pred = orientation_error_deg(R_heldout, est.marker_rotations(theta))
+        marker = None if true is None else float(np.mean([
+            orientation_error_deg(rotvec_to_matrix(t.rotation), rotvec_to_matrix(e.rotation))
+            for t, e in zip(true.markers, est.markers)]))  # fmt: skip
+        return {"pred_orient_err_deg": float(np.nanmean(pred)), "marker_orient_err_deg": marker}
     pred = orientation_error_deg(R_heldout, marker_orientation(est, theta))
     marker = None
     if true is not None:

@@ -102,7 +102,8 @@ class SimulatedWorld:
         self.oriented = robot.sensor.oriented
         if self.oriented:
             self.metric_columns = self.metric_columns + metrics.POSE_METRICS
-            self.R_heldout = marker_orientation(robot.chain, self.theta_heldout)
+            self.R_heldout = (robot.chain.marker_rotations(self.theta_heldout) if robot.is_tree
+                              else marker_orientation(robot.chain, self.theta_heldout))  # fmt: skip
 
     def evaluate(self, est: Chain) -> dict:
         """docs/model.md errors of ``est`` against the truth and on the noise-free held-out set."""

@@ -12,7 +12,7 @@ import os
 import pickle
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import hydra
@@ -106,14 +106,17 @@ def _check_camera_sees_something(robot: robots.Robot, name: str) -> None:
                           "the camera sensor's sensor.position_m, sensor.look_at_m and image size")  # fmt: skip
 
 
-def _perturb_orientation(chain, cfg: RunConfig, rng: np.random.Generator):
-    """The marker orientation's initial error: a turn with each rotation-vector component uniform in
-    ±√3 sd (``uniform``) or exactly ±sd (``exact``), sd = init.orientation_sd_deg."""
+def _turned(rotation: np.ndarray, cfg: RunConfig, rng: np.random.Generator) -> np.ndarray:
+    """A marker orientation's initial error: ``rotation`` turned with each rotation-vector component
+    uniform in ±√3 sd (``uniform``) or exactly ±sd (``exact``), sd = init.orientation_sd_deg."""
     sd = math.radians(cfg.init.orientation_sd_deg)
     turn = (rng.uniform(-1.0, 1.0, 3) * math.sqrt(3.0) if cfg.init.mode == "uniform" else rng.choice([-1.0, 1.0], 3)) * sd
-    rotation = kinematics.matrix_to_rotvec(kinematics.rotvec_to_matrix(turn)
-                                           @ kinematics.rotvec_to_matrix(chain.marker_rotation))  # fmt: skip
-    return chain.with_marker_rotation(rotation)
+    return kinematics.matrix_to_rotvec(kinematics.rotvec_to_matrix(turn) @ kinematics.rotvec_to_matrix(rotation))
+
+
+def _perturb_orientation(chain, cfg: RunConfig, rng: np.random.Generator):
+    """The chain's marker orientation with its initial error (:func:`_turned`)."""
+    return chain.with_marker_rotation(_turned(chain.marker_rotation, cfg, rng))
 
 
 def build_world(cfg: RunConfig, noise, streams: RunStreams):
@@ -124,13 +127,19 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         truth = cfg.head.attach(truth.with_sensor(cfg.sensor.build(truth.chain, truth)))
         _check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
         prior_chain = cfg.init.perturb(truth.chain, streams.init)
-        if truth.chain.oriented:  # drawn after the chain's error, so no other draw moves
+        if truth.chain.oriented and not truth.is_tree:  # drawn after the chain's error, so no other draw moves
             prior_chain = _perturb_orientation(prior_chain.with_marker_rotation(truth.chain.marker_rotation), cfg,
                                                streams.init)  # fmt: skip
+        elif truth.chain.oriented:  # a tree: each marker's orientation, in marker order
+            prior_chain = prior_chain._replace(markers=tuple(
+                replace(m, rotation=_turned(m.rotation, cfg, streams.init)) for m in prior_chain.markers))
         world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
         learner = truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
         return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
+    if prior.is_tree:
+        raise ConfigError(f"world=dataset: recorded data of a tree (robot '{prior.name}': {len(prior.chain.markers)} "
+                          "markers) is not read yet; learn a tree in simulation, or a serial robot from data")  # fmt: skip
     prior = prior.with_sensor(cfg.sensor.build(None, prior))
     if cfg.head.name != "free":
         raise ConfigError("head=servo moves the robot's head before each observation: simulation only (a recorded "

@@ -671,3 +671,40 @@ def test_a_learned_tree_exports_to_urdf_and_reimports_to_the_same_kinematics(rob
     for c in body.mounts:
         for got, want in zip(back.camera_pose(q, c.name), body.camera_pose(q, c.name)):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_what_trees_cannot_do_yet_is_refused_by_name():
+    """A camera mount on a chain, recorded data of a tree, the Learner on a tree: one-line refusals."""
+    from bodyschema import robots
+    from bodyschema.config import ConfigError, load_sensor_preset
+    from bodyschema.learner import Learner
+
+    with pytest.raises(ConfigError, match="sensor.mounts names cameras carried by the body; robot 'baltazar' is a "
+                                          "serial chain"):  # fmt: skip
+        load_sensor_preset("head_stereo").build(None, robots.load("baltazar"))
+    with pytest.raises(ValueError, match="Learner: robot 'dual_arm' is a tree"):
+        Learner(robots.load("dual_arm"))
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["robot=dual_arm", "world=dataset", "world.path=examples/arm_data.csv"],
+     "bodyschema-run: error: world=dataset: recorded data of a tree (robot 'dual_arm': 2 markers) is not read yet"),
+    (["robot=dual_arm", "sensor=pose", "selector=direct", "steps=3", "n_heldout=10"], None),
+])  # fmt: skip
+def test_tree_command_lines_run_or_are_refused_in_one_line(args, expected, tmp_path):
+    import subprocess
+    import sys
+
+    bin_dir = Path(sys.executable).parent
+    res = subprocess.run([str(bin_dir / "bodyschema-run"), *args, f"hydra.run.dir={tmp_path / 'out'}", "progress=false"],
+                         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=300)  # fmt: skip
+    if expected is None:
+        assert res.returncode == 0, res.stderr[-1500:]
+        import pandas as pd
+
+        last = pd.read_csv(tmp_path / "out" / "metrics.csv").iloc[-1]
+        assert {"pred_orient_err_deg", "marker_orient_err_deg", "pred_err_m_left_hand"} <= set(last.index)
+        assert 0 < last["pred_orient_err_deg"] < 30
+    else:
+        assert res.returncode == 2 and res.stderr.strip().splitlines() == [res.stderr.strip()], res.stderr
+        assert res.stderr.startswith(expected)
