@@ -24,6 +24,14 @@ from bodyschema.results import COMPLETE_MARKER
 
 __all__ = ["RunProgress", "SweepProgress", "format_duration", "count_sweep_jobs"]
 
+
+def _say(line: str, stream=None) -> None:
+    """One whole line in one write: a Ctrl-C between a print's text and its newline would leave the
+    interrupt message glued to this line."""
+    stream = sys.stderr if stream is None else stream
+    stream.write(line + "\n")
+    stream.flush()
+
 _STATE_FILE = ".sweep-progress.json"
 
 
@@ -68,7 +76,7 @@ class RunProgress:
         now = time.monotonic()
         if now - self.last_line >= self.every_s:
             self.last_line = now
-            print(self._text(row), file=self.stream, flush=True)
+            _say(self._text(row), self.stream)
 
     def close(self) -> None:
         if self.tty:
@@ -104,11 +112,9 @@ class SweepProgress(Callback):
         state = {"start": time.time(), "total": total, "already_complete": already}
         (sweep_dir / _STATE_FILE).write_text(json.dumps(state) + "\n")
         jobs = f"{total} jobs" if total is not None else "jobs"
-        print(f"sweep: {jobs} into {sweep_dir}" + (f" ({already} already complete)" if already else ""),
-              file=sys.stderr, flush=True)  # fmt: skip
+        _say(f"sweep: {jobs} into {sweep_dir}" + (f" ({already} already complete)" if already else ""))
         if re.search(r"\d{4}-\d{2}-\d{2}", str(sweep_dir)):  # Hydra's dated default: a rerun would start afresh
-            print(f"sweep: to resume it if interrupted, rerun the same command with hydra.sweep.dir={sweep_dir}",
-                  file=sys.stderr, flush=True)  # fmt: skip
+            _say(f"sweep: to resume it if interrupted, rerun the same command with hydra.sweep.dir={sweep_dir}")
 
     def on_job_end(self, config: DictConfig, job_return=None, **kwargs) -> None:
         if str(config.hydra.get("mode")) != "RunMode.MULTIRUN":
@@ -126,4 +132,4 @@ class SweepProgress(Callback):
         line += f", {format_duration(elapsed)} elapsed"
         if total and 0 < new and done < total:
             line += f", about {format_duration(elapsed / new * (total - done))} left"
-        print(line, file=sys.stderr, flush=True)
+        _say(line)
