@@ -48,10 +48,8 @@ def _unseen_blocks(chain, sensor: Sensor, U: np.ndarray, generic: np.ndarray | N
     world frame's gauge with every sensor on the body, a single camera's scale) are not blocks' own."""
     layout = chain.layout
     need = 3 * U.shape[1] // sensor.marker_dim + 3
-    thetas = generic if generic is not None else _generic(sensor, chain, need)
-    seen = sensor.sees_markers(chain, thetas)
-    thetas, seen = thetas[seen.any(axis=-1)][: 4 * need], seen[seen.any(axis=-1)][: 4 * need]
-    J = sensor.stacked_jacobian(chain, thetas, seen) @ U
+    thetas = sensor.seen_configurations(chain, generic, need)
+    J = sensor.stacked_jacobian(chain, thetas, sensor.sees_markers(chain, thetas)) @ U
     offsets = layout.reduced_offsets()
     scale = np.abs(J).max() if J.size else 1.0
     out = []
@@ -59,12 +57,6 @@ def _unseen_blocks(chain, sensor: Sensor, U: np.ndarray, generic: np.ndarray | N
         if b.reduced and numerical_rank(J[:, start : start + b.reduced] / scale) < b.reduced:
             out.append(b.name)
     return out
-
-
-def _generic(sensor: Sensor, chain, need: int) -> np.ndarray:
-    from bodyschema.sensors.base import _generic_configurations
-
-    return _generic_configurations(sensor, chain, need)
 
 
 def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, covariance: np.ndarray | None,

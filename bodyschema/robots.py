@@ -110,20 +110,20 @@ class Robot:
         """The same robot whose head servos on marker ``marker`` before every observation (None: it does not)."""
         return replace(self, servo=servo, servo_marker=marker)
 
-    def head_pixels(self, chain):
+    def servo_tree(self, chain):
         """The compiled tree (:class:`~bodyschema.sensors.tree.CompiledTree`) whose pixels the servo follows,
         as ``chain`` predicts them: build it once per model, call :meth:`complete` often."""
         from bodyschema.sensors.tree import CompiledTree
 
         return CompiledTree.for_sensor(chain, self.sensor)
 
-    def complete(self, chain, theta: np.ndarray, pixels=None) -> np.ndarray:
+    def complete(self, chain, theta: np.ndarray, tree=None) -> np.ndarray:
         """``theta`` (n,) or (m, n) with the head where the servo would take it as ``chain`` predicts (the
-        learner's estimate, or in simulation the truth; ``pixels``: :meth:`head_pixels` of it, reused);
+        learner's estimate, or in simulation the truth; ``tree``: :meth:`servo_tree` of it, reused);
         ``theta`` itself without a servo."""
         if self.servo is None:
             return theta
-        return self.servo.run(self.head_pixels(chain) if pixels is None else pixels, theta, self.servo_marker)
+        return self.servo.run(self.servo_tree(chain) if tree is None else tree, theta, self.servo_marker)
 
     @property
     def free_joints(self) -> np.ndarray:

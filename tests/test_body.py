@@ -594,7 +594,7 @@ def test_the_compiled_tree_measures_what_the_numpy_body_does(robot_name, preset)
         np.testing.assert_array_equal(seen, sensor.sees_markers(body, q))
 
 
-@pytest.mark.parametrize("criterion", ["a_opt", "d_opt", "a_opt_weighted"])
+@pytest.mark.parametrize("criterion", ["a_opt", "a_opt_weighted", "d_opt", "v_opt"])  # every criterion
 def test_a_trees_compiled_gain_equals_the_masked_numpy_gain(criterion):
     """The criterion's gain of a tree, compiled, against the numpy form that zeroes the rows of the markers
     not seen (and is 0 where none is), on the humanoid's moving stereo head."""
@@ -611,7 +611,7 @@ def test_a_trees_compiled_gain_equals_the_masked_numpy_gain(criterion):
     assert prepared._tree is not None
     thetas = robot.sample(rng, 60)
     fast = prepared.gains(thetas)
-    slow = prepared._tree_gains(thetas)
+    slow = prepared._gains_numpy(thetas)
     np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-12)
     assert 0.2 < np.mean(fast != 0) < 0.9  # some configurations are out of view, some in
 

@@ -135,28 +135,10 @@ class Prepared:
         return out
 
     def _gains_numpy(self, thetas: np.ndarray) -> np.ndarray:
-        """Gains (m,) from the sensor's measurement Jacobian in numpy (any sensor, e.g. the pose; any body)."""
-        if not isinstance(self.chain, Chain):
-            return self._tree_gains(thetas)
-        _, H = self.sensor.measure(self.chain, thetas)
-        jr = H @ self._U  # (m, d, r)
-        r = jr.shape[2]
-        Qr = self.Q[:, :r]
-        S = jr @ Qr @ np.swapaxes(jr, 1, 2) + self.R
-        if self.kind == LOGDET:
-            out = np.linalg.slogdet(S)[1] - self.logdet_R
-        else:
-            T = jr @ self.Q[:, r:] @ np.swapaxes(jr, 1, 2)
-            out = np.trace(np.linalg.solve(S, T), axis1=1, axis2=2)
-        seen = self.sensor.sees(self.chain, thetas)
-        if self.camera is not None:
-            seen = seen & self.camera.visible(self.chain.forward(thetas))
-        return np.where(seen, out, 0.0)
-
-    def _tree_gains(self, thetas: np.ndarray) -> np.ndarray:
-        """A tree's gains (m,): the information of every marker the configuration would show, and of no
-        other. An unseen marker's rows of H are zero and its block of R the identity, so it adds nothing to
-        S⁻¹T, nor to log det S − log det R."""
+        """Gains (m,) from the sensor's measurement Jacobian in numpy (any sensor, e.g. the pose; any body):
+        the information of every marker the configuration would show, and of no other. An unseen marker's
+        rows of H are zero and its block of R the identity, so it adds nothing to S⁻¹T, nor to
+        log det S − log det R; a configuration that shows none is worth 0."""
         sensor, model = self.sensor, self.chain
         _, H = sensor.measure(model, thetas)
         seen = sensor.sees_markers(model, thetas)  # (m, K)

@@ -1,7 +1,7 @@
 """V-/I-optimality: G = mean of H_refᵀ H_ref over a reference set of configurations.
 
 The gain is then the expected reduction of the prediction variance
-tr(H_ref P H_refᵀ), averaged over the workspace. The reference set is drawn once
+tr(H_ref P H_refᵀ) of every marker's position, averaged over the workspace. The reference set is drawn once
 (first call) from the joint box; G is recomputed at every estimate.
 """
 
@@ -17,7 +17,8 @@ class VOptimal(Criterion):
     def weight(self, chain, robot, rng):
         if getattr(self, "reference_", None) is None or self.reference_.shape[1] != robot.n_joints:
             self.reference_ = robot.sample(rng, self.n_reference)
-        H = chain.param_jacobian(self.reference_).reshape(-1, chain.n_params)
+        # every marker's position Jacobian (a chain's one marker; a tree's all): the prediction variance
+        H = chain.marker_points(self.reference_, want_jac=True)[1].reshape(-1, chain.n_params)
         return H.T @ H / self.n_reference
 
 

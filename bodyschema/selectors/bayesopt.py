@@ -47,10 +47,10 @@ class BayesOptSelector(ActiveSelector):
         free, model = robot.free_joints, estimator.chain
         n = free.size
         lower, span = robot.lower[free], robot.upper[free] - robot.lower[free]
-        pixels = robot.head_pixels(model) if robot.servo is not None else None
+        tree = robot.servo_tree(model) if robot.servo is not None else None
 
         def configuration(u):
-            return robot.complete(model, robot.embed(lower + u * span), pixels)
+            return robot.complete(model, robot.embed(lower + u * span), tree)
 
         def gain(u):
             value = prepared.gain(configuration(u))

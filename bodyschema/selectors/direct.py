@@ -107,11 +107,11 @@ class DirectSelector(ActiveSelector):
             return self.ensure_visible(theta, estimator, robot, rng)
         # a servoing head: search the other coordinates, each candidate's head where the servo would take it
         free, model = robot.free_joints, estimator.chain
-        pixels = robot.head_pixels(model)
+        tree = robot.servo_tree(model)
 
         def gain(values):
-            return prepared.gain(robot.complete(model, robot.embed(values), pixels))
+            return prepared.gain(robot.complete(model, robot.embed(values), tree))
 
         best, _, self.last_evals_ = maximise_in_box(gain, robot.lower[free], robot.upper[free], self.max_evals,
                                                     self.algorithm, seed, self.box_map)  # fmt: skip
-        return self.ensure_visible(robot.complete(model, robot.embed(best), pixels), estimator, robot, rng)
+        return self.ensure_visible(robot.complete(model, robot.embed(best), tree), estimator, robot, rng)

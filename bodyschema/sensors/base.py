@@ -217,14 +217,18 @@ class Sensor(ABC):
         camera: no scale), 4 n + 6 (pose)."""
         U = model.observable_basis()
         need = 3 * U.shape[1] // self.marker_dim + 3
-        if thetas is None:
-            thetas = _generic_configurations(self, model, need)
-        else:  # the given configurations where a marker is seen (a camera's rows elsewhere say nothing)
-            thetas = np.asarray(thetas, dtype=float)
-            seen = np.atleast_1d(self.sees(model, thetas))
-            thetas = thetas[seen][: 4 * need] if seen.sum() >= need else thetas
+        thetas = self.seen_configurations(model, thetas, need)
         return identifiable_rank(lambda t: self.stacked_jacobian(model, t, self.sees_markers(model, t)), U, thetas,
                                  self.marker_dim)  # fmt: skip
+
+    def seen_configurations(self, model, thetas: np.ndarray | None, need: int) -> np.ndarray:
+        """Configurations for a rank: of ``thetas`` (m, k) those where a marker is seen, at most 4 ``need``
+        (all of them if fewer than ``need`` are seen); None: seeded generic ones (uniform in ±π, seen)."""
+        if thetas is None:
+            return _generic_configurations(self, model, need)
+        thetas = np.asarray(thetas, dtype=float)  # a camera's rows where it sees nothing say nothing
+        seen = np.atleast_1d(self.sees(model, thetas))
+        return thetas[seen][: 4 * need] if seen.sum() >= need else thetas
 
     # --- recorded data ---------------------------------------------------------------------------
 
