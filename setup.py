@@ -16,5 +16,5 @@ conf_packages = ["bodyschema.conf"] + [f"bodyschema.conf.{p}" for p in find_name
 setup(
     packages=find_packages(include=["bodyschema", "bodyschema.*"]) + conf_packages,
     package_dir={"bodyschema": "bodyschema", "bodyschema.conf": "conf"},
-    package_data={package: ["*.yaml"] for package in conf_packages},
+    package_data={"bodyschema": ["data/*.yaml"]} | {package: ["*.yaml"] for package in conf_packages},
 )

@@ -141,11 +141,16 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
     else:
         P = None
     joints = []
+    # A block no sensor sees already has its warning; more data would not help it.
+    unseen = set(out["unobservable"]["blocks"]) if isinstance(out.get("unobservable"), dict) else set()
     for i, (name, block) in enumerate(zip(joint_names, layout.of_kind("twist"))):
         entry = {"joint": name, "axis_sd_deg": None, "location_sd_m": None}
+        if block.name in unseen:
+            entry["unobservable"] = True
         if P is not None:
             entry["axis_sd_deg"] = math.degrees(_normal_plane_sd(P[block.axis, block.axis], basis[i]))
             entry["location_sd_m"] = _normal_plane_sd(P[block.point, block.point], basis[i])
+        if P is not None and block.name not in unseen:
             if entry["axis_sd_deg"] > AXIS_SD_WARN_DEG:
                 warnings.append(f"joint '{name}': axis not identifiable from the data collected "
                                 f"(posterior sd {entry['axis_sd_deg']:.1f} deg > {AXIS_SD_WARN_DEG} deg); collect "

@@ -154,6 +154,15 @@ def reprojection_error_px(sensor, est, theta: np.ndarray, z_true: np.ndarray | N
     return float(np.nanmean(distances))
 
 
+def camera_frame_error_m(est, theta: np.ndarray, camera: str, p_true: np.ndarray) -> float | None:
+    """Mean distance (m) between every marker in camera ``camera``'s frame as ``est`` predicts it at
+    ``theta`` (m, n) and ``p_true`` (m, K, 3): what a head camera's owner can check (the torso that carries
+    head and hands alike drops out); None without a held-out set."""
+    if len(theta) == 0:
+        return None
+    return float(np.mean(np.linalg.norm(est.markers_in_camera(theta, camera) - p_true, axis=-1)))
+
+
 def converged_at(steps: np.ndarray, errors: np.ndarray, threshold: float) -> int | None:
     """First step after which ``errors`` stays below ``threshold`` to the end, or None.
 

@@ -99,6 +99,11 @@ class SimulatedWorld:
             if self.z_heldout is not None:
                 seen = robot.sees_markers(robot.chain, self.theta_heldout)
                 self.z_heldout = robot.sensor.hide_unseen(self.z_heldout, seen)
+        mounts = [c.mount for c in getattr(robot.sensor, "cameras", ()) if c.mount is not None]
+        self.head_camera = mounts[0] if mounts else None
+        if self.head_camera is not None:  # the held-out markers in the (first) head camera's frame
+            self.metric_columns = self.metric_columns + ("pred_err_cam_m",)
+            self.cam_heldout = robot.chain.markers_in_camera(self.theta_heldout, self.head_camera)
         self.oriented = robot.sensor.oriented
         if self.oriented:
             self.metric_columns = self.metric_columns + metrics.POSE_METRICS
@@ -111,6 +116,9 @@ class SimulatedWorld:
         if self.pixels:
             out["pred_err_px"] = metrics.reprojection_error_px(self.robot.sensor, est, self.theta_heldout,
                                                                self.z_heldout)  # fmt: skip
+        if self.head_camera is not None:
+            out["pred_err_cam_m"] = metrics.camera_frame_error_m(est, self.theta_heldout, self.head_camera,
+                                                                 self.cam_heldout)  # fmt: skip
         if self.oriented:
             out.update(metrics.pose_errors(self.robot.chain, est, self.theta_heldout, self.R_heldout))
         return out
@@ -159,12 +167,16 @@ class DatasetWorld:
         self.remaining = list(range(len(train)))
         self.used: list[int] = []
         self.pixels = self.sensor.unit == "px"
+        self.tree = self.sensor.n_markers > 1
         if self.pixels:
             self.metric_columns = PIXEL_METRICS
-        elif self.sensor.oriented:
+        elif self.sensor.oriented and not self.tree:
             self.metric_columns = DATASET_METRICS + ("pred_orient_err_deg",)
         else:
             self.metric_columns = DATASET_METRICS
+        if self.tree:  # each marker's held-out error over the rows that see it
+            unit = "px" if self.pixels else "m"
+            self.metric_columns = self.metric_columns + tuple(f"pred_err_{unit}_{m}" for m in self.sensor.markers)
 
     def candidates(self) -> np.ndarray:
         """Configurations (m, n) of the training rows not used yet."""
@@ -177,16 +189,37 @@ class DatasetWorld:
         return self.train.theta[row], self.train.y[row]
 
     def _errors(self, est: Chain, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Per-row prediction errors: pixel distances, or the position part's distances in metres."""
+        """Per-row prediction errors: pixel distances, or the position part's distances in metres; several
+        markers: (rows, K) per marker (pixels: the mean over the cameras), NaN where a marker was not seen."""
+        if self.tree:
+            return self._marker_errors(est, theta, y)
         if self.pixels:
             return np.linalg.norm(self.sensor.predict(est, theta) - y, axis=1)
         return metrics.prediction_error_m(est, theta, y[:, :3])
+
+    def _marker_errors(self, est, theta: np.ndarray, y: np.ndarray) -> np.ndarray:
+        K, width = self.sensor.n_markers, self.sensor.marker_dim
+        predicted = self.sensor.predict(est, theta).reshape(len(theta), K, -1)
+        measured = np.asarray(y, dtype=float).reshape(len(theta), K, width)
+        if self.pixels:  # (rows, K, cameras): the distance in each camera, averaged
+            distances = np.linalg.norm((predicted - measured).reshape(len(theta), K, -1, 2), axis=-1)
+            return distances.mean(axis=-1)
+        return np.linalg.norm(predicted[..., :3] - measured[..., :3], axis=-1)
 
     def evaluate(self, est: Chain) -> dict:
         """Held-out prediction errors against the measured values, and the training residual."""
         errors = self._errors(est, self.heldout.theta, self.heldout.y)
         used = np.array(self.used, dtype=int)
         residual = self._errors(est, self.train.theta[used], self.train.y[used]) if used.size else None
+        if self.tree:  # over every marker seen; and each marker's own mean
+            unit = "px" if self.pixels else "m"
+            per_marker = {f"pred_err_{unit}_{m}": _nan_mean(errors[:, k]) for k, m in enumerate(self.sensor.markers)}
+            errors = errors[np.isfinite(errors)]
+            residual = None if residual is None else residual[np.isfinite(residual)]
+            return {**self._summary(est, errors, residual), **per_marker}
+        return self._summary(est, errors, residual)
+
+    def _summary(self, est, errors: np.ndarray, residual: np.ndarray | None) -> dict:
         none = {k: None for k in ("orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m")}
         if self.pixels:
             return {**none, "pred_err_m": None, "pred_err_px": float(errors.mean()),
@@ -195,7 +228,7 @@ class DatasetWorld:
         out = {**none, "pred_err_m": float(errors.mean()), "pred_median_m": float(np.median(errors)),
                "pred_max_m": float(errors.max()),
                "train_residual_m": None if residual is None else float(residual.mean())}  # fmt: skip
-        if self.sensor.oriented:
+        if self.sensor.oriented and not self.tree:
             from bodyschema.body.kinematics import rotvec_to_matrix
 
             measured = rotvec_to_matrix(self.heldout.y[:, 3:])
@@ -205,3 +238,9 @@ class DatasetWorld:
 
     def joint_errors(self, est: Chain) -> None:
         return None  # no ground truth on recorded data
+
+
+def _nan_mean(values: np.ndarray) -> float | None:
+    """The mean of the finite values, None if there is none (a marker no held-out row sees)."""
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if values.size else None

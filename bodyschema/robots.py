@@ -272,11 +272,14 @@ BUILTIN = {
     "arm12": lambda: _builtin("arm12", _ARM12_ROWS, _ARM12_MARKER),
     "dual_arm": _dual_arm,
     "baltazar_humanoid": _baltazar_humanoid,
+    # iCub's upper body from its URDF (torso 3, neck 3, two 7-joint arms, a stereo pair on the head),
+    # written by scripts/make_icub_upper.py; docs/body.md.
+    "icub_upper": lambda: from_yaml(Path(__file__).parent / "data" / "icub_upper.yaml"),
 }
 
 
 def load(name: str) -> Robot:
-    """A built-in robot by name (``baltazar``, ``baltazar4``, ``arm12``)."""
+    """A built-in robot by name (one of :data:`BUILTIN`: ``baltazar``, ``arm12``, ``icub_upper``, …)."""
     try:
         return BUILTIN[name]()
     except KeyError:
