@@ -152,6 +152,8 @@ class FrameAlignment:
 
     def apply(self, chain: Chain) -> Chain:
         """``chain`` expressed in the measurement frame."""
+        if not isinstance(chain, Chain):  # a tree moves its markers and cameras too
+            return chain.transformed(self.rotation, self.translation)
         return transform_chain(chain, self.rotation, self.translation)
 
     def to_dict(self) -> dict:
@@ -181,6 +183,14 @@ class FrameAlignment:
                 "would not halve the residual: not applied; world.align=true applies it)")  # fmt: skip
 
 
+def seen_points(predicted: np.ndarray, positions_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs (k, 3), (k, 3) of a tree's predicted (m, K, 3) and measured positions (m, K·3, NaN: not seen)
+    where the marker was seen."""
+    measured = np.asarray(positions_m, dtype=float).reshape(predicted.shape)
+    seen = np.all(np.isfinite(measured), axis=-1)
+    return predicted[seen], measured[seen]
+
+
 def align_prior(chain: Chain, thetas: np.ndarray, positions_m: np.ndarray, mode: str = "auto",
                 seed: int = 0) -> FrameAlignment:  # fmt: skip
     """The frame of measured marker ``positions_m`` (m, 3) at configurations ``thetas`` (m, n) relative to
@@ -195,6 +205,8 @@ def align_prior(chain: Chain, thetas: np.ndarray, positions_m: np.ndarray, mode:
     if len(positions_m) < MIN_ALIGN_ROWS:
         raise ValueError(f"aligning the measurement frame needs at least {MIN_ALIGN_ROWS} rows, got {len(positions_m)}")
     predicted = chain.forward(np.asarray(thetas, dtype=float))
+    if predicted.ndim == 3:  # a tree: every marker seen, (m, K, 3) with NaN where not, as one point set
+        predicted, positions_m = seen_points(predicted, positions_m)
     R, t = robust_rigid_fit(predicted, positions_m, seed=seed)
     before = float(np.median(np.linalg.norm(predicted - positions_m, axis=1)))
     after = float(np.median(_residuals(R, t, predicted, positions_m)))

@@ -38,7 +38,8 @@ UNITS = {"m": 1.0, "mm": 1e-3}
 
 
 def _column_rule(column: str, units: str = "m") -> tuple[float, str]:
-    """(largest |value|, what the unit is) of a measurement column."""
+    """(largest |value|, what the unit is) of a measurement column (``MARKER.COLUMN`` too)."""
+    column = column.rsplit(".", 1)[-1]
     if column.startswith(("u", "v")):
         return MAX_ABS_PIXEL, "px (|u|,|v| must be <= 1e5)"
     if column.startswith("q"):
@@ -94,12 +95,14 @@ def _check_field_counts(path: Path, n_fields: int) -> None:
 
 def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
                  joint_names: list[str] | tuple[str, ...] | None = None, sensor: Sensor = POINT,
-                 units: str = "m") -> Dataset:  # fmt: skip
+                 units: str = "m", named: bool = False) -> Dataset:  # fmt: skip
     """Read and validate a recorded data set for a robot of ``n_joints`` joints measured by ``sensor``.
 
     The joint columns are ``q1 … qn`` or, if those are absent, the robot's ``joint_names``
-    (in any column order; the chain order is the names' order). ``units`` (``m`` or ``mm``) is the
-    unit of the sensor's position columns; they are returned in metres.
+    (in any column order; the chain order is the names' order); ``named`` (a tree) requires the names.
+    ``units`` (``m`` or ``mm``) is the unit of the sensor's position columns; they are returned in metres.
+    With several markers (columns ``MARKER.COLUMN``) a marker whose cells are all empty is not seen in
+    that row (NaN); a row that sees no marker is dropped with a warning.
     """
     if units not in UNITS:
         raise ValueError(f"world.units must be one of {', '.join(UNITS)}, got {units!r}")
@@ -122,7 +125,10 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     joints = _joint_columns(columns)
     expected = [f"q{i}" for i in range(1, n_joints + 1)]
     names = list(joint_names or [])
-    if joints != expected and not joints and names and all(n in columns for n in names):
+    if named:
+        _check_joint_names(path, columns, names)
+        expected = names
+    elif joints != expected and not joints and names and all(n in columns for n in names):
         expected = names  # the user's own joint names instead of q1 … qn
     elif joints != expected:
         found = ", ".join(joints) or "none"
@@ -134,13 +140,17 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     values = {}
     bad = np.zeros(len(table), dtype=bool)
     first_problem = None
+    several = sensor.n_markers > 1  # then a marker's empty cells say it was not seen
+    empty = {}
     for column in expected + measured:
-        numbers = pd.to_numeric(table[column].str.strip(), errors="coerce").to_numpy(dtype=float)
+        cells = table[column].str.strip()
+        numbers = pd.to_numeric(cells, errors="coerce").to_numpy(dtype=float)
         if column in sensor.position_columns:
             numbers = numbers * UNITS[units]
         is_joint = column not in measured
         limit, unit = (MAX_ABS_ANGLE_RAD, "rad (|q| must be <= 4π)") if is_joint else _column_rule(column, units)
-        problem = ~np.isfinite(numbers) | (np.abs(numbers) > limit)
+        empty[column] = (cells == "").to_numpy() if several and not is_joint else np.zeros(len(table), bool)
+        problem = (~np.isfinite(numbers) & ~empty[column]) | (np.abs(numbers) > limit)
         if problem.any() and first_problem is None:
             row = int(np.flatnonzero(problem)[0])
             raw = table[column].iloc[row]
@@ -148,12 +158,16 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
             first_problem = f"{path}: line {row + 2}, column '{column}': value {raw!r} {reason}"
         bad |= problem
         values[column] = numbers
-    if "qw" in measured:  # a pose row's quaternion must be of unit length
-        norm = np.linalg.norm(np.column_stack([values[c] for c in ("qw", "qx", "qy", "qz")]), axis=1)
+    if several:
+        bad, first_problem = _check_marker_cells(path, sensor, empty, bad, first_problem)
+    quaternions = [measured[i : i + 4] for i, c in enumerate(measured) if c.rsplit(".", 1)[-1] == "qw"]
+    for quaternion in quaternions:  # each pose's quaternion must be of unit length
+        norm = np.linalg.norm(np.column_stack([values[c] for c in quaternion]), axis=1)
         problem = np.isfinite(norm) & (np.abs(norm - 1.0) > QUATERNION_TOLERANCE) & ~bad
         if problem.any() and first_problem is None:
             row = int(np.flatnonzero(problem)[0])
-            first_problem = (f"{path}: line {row + 2}, columns 'qw', 'qx', 'qy', 'qz': the quaternion has norm "
+            named = ", ".join(f"'{c}'" for c in quaternion)
+            first_problem = (f"{path}: line {row + 2}, columns {named}: the quaternion has norm "
                              f"{norm[row]:.6g}, not 1 (within {QUATERNION_TOLERANCE:g}); write it as w, x, y, z")  # fmt: skip
         bad |= problem
     if bad.any():
@@ -165,9 +179,47 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
         if bad.all():
             raise ValueError(f"{path}: every row has a bad value")
     keep = ~bad
+    if several:  # a row that sees no marker teaches nothing
+        blind = keep & np.all(np.column_stack([empty[c] for c in measured]), axis=1)
+        if blind.all() or blind[keep].all():
+            raise ValueError(f"{path}: no row sees any marker (every marker column is empty)")
+        if blind.any():
+            print(f"warning: {path}: dropped {int(blind.sum())} of {len(table)} rows that see no marker "
+                  f"(first: line {int(np.flatnonzero(blind)[0]) + 2})", file=sys.stderr)  # fmt: skip
+        keep &= ~blind
     theta = np.column_stack([values[c] for c in expected])[keep]
     y = sensor.parse(np.column_stack([values[c] for c in measured])[keep])
     return Dataset(theta, y, np.flatnonzero(keep) + 2, str(path))
+
+
+def _check_joint_names(path: Path, columns: list[str], names: list[str]) -> None:
+    """Every joint of a tree has its named column; a missing one names the closest header column."""
+    import difflib
+
+    missing = [n for n in names if n not in columns]
+    if not missing:
+        return
+    close = difflib.get_close_matches(missing[0], [c for c in columns if c not in names], n=1, cutoff=0.6)
+    hint = (f"; line 1, column {columns.index(close[0]) + 1} is '{close[0]}', which is not a joint of the robot"
+            if close else "")  # fmt: skip
+    raise ValueError(f"{path}: no column for joint '{missing[0]}' ({len(missing)} of the robot's {len(names)} joints "
+                     f"missing; a tree's data set names every joint){hint}")  # fmt: skip
+
+
+def _check_marker_cells(path: Path, sensor: Sensor, empty: dict, bad: np.ndarray, first_problem: str | None):
+    """A marker is seen (every cell a number) or not (every cell empty), never half: (bad rows, first problem)."""
+    width = len(sensor.marker_columns)
+    measured = list(sensor.columns)
+    for k, marker in enumerate(sensor.markers):
+        block = np.column_stack([empty[c] for c in measured[k * width : (k + 1) * width]])
+        half = block.any(axis=1) & ~block.all(axis=1)
+        if half.any() and first_problem is None:
+            row = int(np.flatnonzero(half)[0])
+            column = measured[k * width + int(np.flatnonzero(block[row])[0])]
+            first_problem = (f"{path}: line {row + 2}, column '{column}': empty while marker '{marker}' has other "
+                             "values in that row (a marker not seen leaves every one of its cells empty)")  # fmt: skip
+        bad = bad | half
+    return bad, first_problem
 
 
 def gravity_torque(chain, theta: np.ndarray) -> np.ndarray:
@@ -207,18 +259,22 @@ def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int
     while sum(len(t) for t in thetas) < n_rows:
         theta = robot.sample(rng, n_rows)
         reached = deflected(robot.chain, theta, deflection_rad, scale) if deflection_rad else theta
-        if robot.sensor.name == "point":
+        if robot.sensor.name == "point" and not robot.is_tree:
             y_true = robot.chain.forward(reached)
             seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
             thetas.append(theta[seen])
             ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
             continue
         measured = [robot.sensor.simulate(robot.chain, t, rng, noise) for t in reached]
+        if robot.is_tree:  # a marker the cameras cannot see is left empty
+            shown = robot.sees_markers(robot.chain, reached)
+            measured = [None if y is None else robot.sensor.hide_unseen(y, k) for y, k in zip(measured, shown)]
         seen = np.array([y is not None for y in measured]) & robot.sees(robot.chain, reached)
         thetas.append(theta[seen])
         ys.append(np.array([y for y, ok in zip(measured, seen) if ok]).reshape(-1, robot.sensor.dim))
     theta, y = np.vstack(thetas)[:n_rows], np.vstack(ys)[:n_rows]
-    table = pd.DataFrame(theta, columns=[f"q{i + 1}" for i in range(robot.n_joints)])
+    names = list(robot.joint_names) if robot.is_tree else [f"q{i + 1}" for i in range(robot.n_joints)]
+    table = pd.DataFrame(theta, columns=names)  # a tree's data set names every joint
     table[list(robot.sensor.columns)] = robot.sensor.to_columns(y) if len(y) else np.zeros((0, len(robot.sensor.columns)))
     table.to_csv(path, index=False, float_format="%.17g")
     return Dataset(theta, y, np.arange(n_rows) + 2, str(path))
@@ -268,8 +324,9 @@ def main(argv: list[str] | None = None) -> None:
         if args.build_error_deg < 0 or args.build_error_m < 0:
             raise ValueError("--build-error-deg and --build-error-m must be >= 0")
         rng = np.random.default_rng(args.seed)
+        perturb = robots.perturb_body if robot.is_tree else robots.perturb
         if args.build_error_deg or args.build_error_m:  # the arm as built, not as drawn
-            built = robots.perturb(robot.chain, rng, math.radians(args.build_error_deg), args.build_error_m)
+            built = perturb(robot.chain, rng, math.radians(args.build_error_deg), args.build_error_m)
             robot = robot.with_chain(built)
         if args.gravity_deflection_deg < 0:
             raise ValueError("--gravity-deflection-deg must be >= 0")
@@ -286,7 +343,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.truth_out:
             robots.to_yaml(robot, args.truth_out)
         if args.prior_out:
-            prior = robots.perturb(robot.chain, rng, math.radians(args.prior_angle_deg), args.prior_length_m)
+            prior = perturb(robot.chain, rng, math.radians(args.prior_angle_deg), args.prior_length_m)
             robots.to_yaml(robot.with_chain(prior), args.prior_out)
     except ValueError as exc:
         print(f"bodyschema-dataset: error: {exc}", file=sys.stderr)

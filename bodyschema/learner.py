@@ -26,7 +26,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from bodyschema import robots
-from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units
+from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units, seen_points
 from bodyschema.config import ConfigError, build_component
 from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
 from bodyschema.estimators import Estimator
@@ -78,16 +78,14 @@ class Learner:
         from bodyschema.config import load_sensor_preset
         from bodyschema.datasets import UNITS
 
-        if robot.is_tree:
-            raise ValueError(f"Learner: robot '{robot.name}' is a tree; the Learner learns serial robots for now "
-                             "(trees learn with bodyschema-run in simulation)")  # fmt: skip
         self.sensor_name, self.sensor_params = sensor, sensor_params
         sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
         chain = robot.chain
+        orient = chain.with_marker_rotations if robot.is_tree else chain.with_marker_rotation
         if sensor_cfg.kind == "pose" and not chain.oriented:  # the marker orientation starts at identity
-            chain = chain.with_marker_rotation(np.zeros(3))
+            chain = orient(np.zeros(3))
         elif sensor_cfg.kind != "pose" and chain.oriented:
-            chain = chain.with_marker_rotation(None)
+            chain = orient(None)
         robot = robot.with_chain(chain)  # in the sensor's measurement frame: camera 1 for cameras
         robot = robot.with_sensor(sensor_cfg.build(None, robot).calibrated(chain, robot.home))
         self.estimator_name, self.selector_name = estimator, selector
@@ -154,8 +152,9 @@ class Learner:
         if theta.shape != (self.prior_robot_.n_joints,) or y.shape != (width,):
             raise ValueError(f"observe takes theta ({self.prior_robot_.n_joints},) and y ({width},) "
                              f"({', '.join(sensor.columns)}), got {theta.shape} and {y.shape}")  # fmt: skip
-        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(y))):
-            raise ValueError("observe: theta and y must be finite")
+        if not np.all(np.isfinite(theta)):
+            raise ValueError("observe: theta must be finite")
+        self._check_markers(y)
         robot = self.prior_robot_
         outside = np.flatnonzero((theta < robot.lower - LIMIT_TOLERANCE_RAD) | (theta > robot.upper + LIMIT_TOLERANCE_RAD))
         if outside.size:
@@ -167,11 +166,33 @@ class Learner:
         measured = sensor.parse(y[None, :])[0]
         self.estimator_.update(theta, measured)
         self.n_observations_ += 1
-        if sensor.position_columns and self.align != "false" and self.alignment_ is None:
+        if self._positioned and self.align != "false" and self.alignment_ is None:
             self.observations_.append((theta, measured))
             if len(self.observations_) == self.align_after_obs:
                 self._align()
         return self
+
+    @property
+    def _positioned(self) -> bool:
+        """Whether the measurements hold marker positions in the tracker's frame (what alignment uses)."""
+        sensor = self.prior_robot_.sensor
+        return bool(sensor.position_columns) and (sensor.n_markers == 1 or sensor.marker_dim == 3)
+
+    def _check_markers(self, y: np.ndarray) -> None:
+        """Finite, or with several markers NaN for every column of a marker not seen (at least one seen)."""
+        sensor = self.prior_robot_.sensor
+        if sensor.n_markers == 1 or np.all(np.isfinite(y)):
+            if not np.all(np.isfinite(y)):
+                raise ValueError("observe: y must be finite")
+            return
+        blocks = np.isfinite(y).reshape(sensor.n_markers, -1)
+        half = np.flatnonzero(blocks.any(axis=1) & ~blocks.all(axis=1))
+        if half.size:
+            k = int(half[0])
+            raise ValueError(f"observe: marker '{sensor.markers[k]}' is partly NaN; a marker not seen is NaN in "
+                             "every one of its columns")  # fmt: skip
+        if not blocks.any():
+            raise ValueError("observe: y sees no marker (every column is NaN)")
 
     def _in_metres(self, y: np.ndarray) -> np.ndarray:
         """``y`` with its position columns in metres; a position beyond 100 m is another unit."""
@@ -190,9 +211,12 @@ class Learner:
         """Find the tracker's frame from the observations so far; where it applies, start again from the
         prior in that frame and learn the same observations again."""
         thetas = np.array([t for t, _ in self.observations_])
-        positions = np.array([y[:3] for _, y in self.observations_])
         prior = self.prior_robot_
-        check_units(prior.chain.forward(thetas), positions, "observe", self.units, "units=")
+        positions = np.array([y if prior.is_tree else y[:3] for _, y in self.observations_])
+        predicted, measured = prior.chain.forward(thetas), positions
+        if prior.is_tree:  # every marker seen, as one point set
+            predicted, measured = seen_points(predicted, positions)
+        check_units(predicted, measured, "observe", self.units, "units=")
         found = align_prior(prior.chain, thetas, positions, self.align, seed=self.seed)
         self.alignment_ = found.to_dict()
         if found.applied:

@@ -22,7 +22,7 @@ from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
 from bodyschema import datasets, diagnostics, metrics, robots, urdf
-from bodyschema.alignment import MIN_ALIGN_ROWS, FrameAlignment, align_prior, check_units
+from bodyschema.alignment import MIN_ALIGN_ROWS, FrameAlignment, align_prior, check_units, seen_points
 from bodyschema.body import kinematics
 from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
 from bodyschema.estimators import Estimator, NumericalError
@@ -137,23 +137,24 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         learner = truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
         return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
-    if prior.is_tree:
-        raise ConfigError(f"world=dataset: recorded data of a tree (robot '{prior.name}': {len(prior.chain.markers)} "
-                          "markers) is not read yet; learn a tree in simulation, or a serial robot from data")  # fmt: skip
     prior = prior.with_sensor(cfg.sensor.build(None, prior))
     if cfg.head.name != "free":
         raise ConfigError("head=servo moves the robot's head before each observation: simulation only (a recorded "
                           "data set holds the head angles its robot reached)")  # fmt: skip
     data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names,
-                                 prior.sensor, cfg.world.units)  # fmt: skip
+                                 prior.sensor, cfg.world.units, named=prior.is_tree)  # fmt: skip
     train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
     if cfg.steps != "all" and cfg.steps > len(train):
         raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
                           f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
     alignment = None
-    if prior.sensor.position_columns:  # the tracker's frame, before learning (docs/howto.md)
-        positions = train.y[:, :3]
-        check_units(prior.chain.forward(train.theta), positions, str(cfg.world.path), cfg.world.units)
+    positioned = prior.sensor.position_columns and (not prior.is_tree or prior.sensor.marker_dim == 3)
+    if positioned:  # the tracker's frame, before learning (docs/howto.md)
+        positions = train.y if prior.is_tree else train.y[:, :3]  # a tree's: (m, K·3), NaN where not seen
+        predicted, measured = prior.chain.forward(train.theta), positions
+        if prior.is_tree:  # every marker seen, as one point set
+            predicted, measured = seen_points(predicted, positions)
+        check_units(predicted, measured, str(cfg.world.path), cfg.world.units)
         if len(train) >= MIN_ALIGN_ROWS:
             alignment = align_prior(prior.chain, train.theta, positions, cfg.world.align_mode)
             if alignment.applied:
@@ -338,7 +339,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
                                   estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
     report["frame_alignment"] = None if world.alignment is None else world.alignment.to_dict()
     report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
-                       "estimated_from_data": bool(getattr(estimator, "adapt_noise", False)),
+                       "estimated_from_data": bool(estimator.adapt_noise),
                        "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip
     own, own_warnings = estimator.report()
     report.update(own)
@@ -518,6 +519,11 @@ def final_message(out_dir: Path, metrics_shown: Path) -> str:
                                     "location"), ("final_pred_err_m", 1e3, " mm", "prediction")):  # fmt: skip
         if pd.notna(summary.get(key)):
             parts.append(f"{label} {summary[key] * scale:.2f}{unit}")
+    last = pd.read_csv(out_dir / "metrics.csv").iloc[-1]
+    for key, scale, unit, label in (("pred_err_px", 1, " px", "reprojection"),
+                                    ("pred_err_cam_m", 1e3, " mm", "in the head camera")):  # fmt: skip
+        if pd.notna(last.get(key)):
+            parts.append(f"{label} {last[key] * scale:.2f}{unit}")
     folder = metrics_shown.parent
     return (f"after {int(summary['n_observed'])} observations: {', '.join(parts)} "
             f"(summary: {folder / 'summary.csv'}; learned robot: {folder / 'model.yaml'}; "

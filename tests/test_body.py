@@ -605,15 +605,26 @@ def test_a_trees_compiled_gain_equals_the_masked_numpy_gain(criterion):
     body = robots.perturb(robot.chain, np.random.default_rng(21), math.radians(5), 0.02)
     rng = np.random.default_rng(22)
     A = rng.standard_normal((body.n_params, body.n_params))
-    P = A @ A.T * 1e-4
+    P = A @ A.T * 3e-7  # predicted pixel sd: about 9 px (median), as early in learning
     R = np.diag(robot.sensor.sd(NoiseModel(1e-4)) ** 2)
     prepared = criteria.get(criterion).prepare(body, P, R, robot.with_chain(body), rng)
-    assert prepared._tree is not None
-    thetas = robot.sample(rng, 60)
+    assert prepared._tree is not None and prepared._view_sd == criteria.VIEW_CONFIDENCE_SD == 2.0
+    thetas = robot.sample(rng, 120)
     fast = prepared.gains(thetas)
     slow = prepared._gains_numpy(thetas)
     np.testing.assert_allclose(fast, slow, rtol=1e-9, atol=1e-12)
     assert 0.2 < np.mean(fast != 0) < 0.9  # some configurations are out of view, some in
+    # without the confidence band more configurations count; the ones dropped have a pixel within 2 sd of
+    # the image band's edge (sd from P, computed here from the sensor's Jacobian)
+    prepared._view_sd = 0.0
+    loose = prepared.gains(thetas)
+    np.testing.assert_allclose(loose, prepared._gains_numpy(thetas), rtol=1e-9, atol=1e-12)
+    dropped = (fast == 0) & (loose != 0)
+    assert 1 <= dropped.sum() <= 0.5 * (loose != 0).sum()
+    z, H = robot.sensor.measure(body, thetas[dropped])
+    sd = np.sqrt(np.einsum("mdi,ij,mdj->md", H, P, H))
+    lo, hi = robot.sensor.pixel_band()
+    assert np.all(np.any((z - 2 * sd < lo) | (z + 2 * sd > hi), axis=1))
 
 
 def test_the_servo_centres_the_true_marker_within_the_head_limits():
@@ -674,21 +685,19 @@ def test_a_learned_tree_exports_to_urdf_and_reimports_to_the_same_kinematics(rob
 
 
 def test_what_trees_cannot_do_yet_is_refused_by_name():
-    """A camera mount on a chain, recorded data of a tree, the Learner on a tree: one-line refusals."""
+    """A camera mount on a chain: a one-line refusal."""
     from bodyschema import robots
     from bodyschema.config import ConfigError, load_sensor_preset
-    from bodyschema.learner import Learner
 
     with pytest.raises(ConfigError, match="sensor.mounts names cameras carried by the body; robot 'baltazar' is a "
                                           "serial chain"):  # fmt: skip
         load_sensor_preset("head_stereo").build(None, robots.load("baltazar"))
-    with pytest.raises(ValueError, match="Learner: robot 'dual_arm' is a tree"):
-        Learner(robots.load("dual_arm"))
 
 
 @pytest.mark.parametrize("args, expected", [
     (["robot=dual_arm", "world=dataset", "world.path=examples/arm_data.csv"],
-     "bodyschema-run: error: world=dataset: recorded data of a tree (robot 'dual_arm': 2 markers) is not read yet"),
+     "bodyschema-run: error: examples/arm_data.csv: no column for joint 'torso_yaw' (17 of the robot's 17 joints "
+     "missing; a tree's data set names every joint)"),
     (["robot=dual_arm", "sensor=pose", "selector=direct", "steps=3", "n_heldout=10"], None),
 ])  # fmt: skip
 def test_tree_command_lines_run_or_are_refused_in_one_line(args, expected, tmp_path):

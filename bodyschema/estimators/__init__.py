@@ -19,6 +19,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from bodyschema.body.kinematics import Chain
+from bodyschema.body.tree import Body
 from bodyschema.observations import NoiseModel
 from bodyschema.sensors import POINT, Sensor
 
@@ -75,9 +76,17 @@ class Estimator(ABC):
     estimates_noise: bool = False
     #: whether it learns from any sensor (False: 3-D points only, see :meth:`check_sensor`)
     any_sensor: bool = True
+    #: whether it estimates the measurement noise from the data it learns (the robust learner, by default)
+    adapt_noise: bool = False
     sensor: Sensor = POINT
     n_repairs_: int = 0
     n_rejected_: int = 0
+
+    @property
+    def n_learned(self) -> int:
+        """Observations learned from so far, where an update may leave the estimate unchanged (a batch
+        between its refits); 0 for estimators whose every update moves it."""
+        return 0
 
     def _finite_observation(self, y: np.ndarray, *predicted: np.ndarray) -> bool:
         """Count and refuse an observation with nothing in it (every entry NaN: no marker seen), or whose
@@ -181,6 +190,10 @@ class ParameterFilter(Estimator):
     has_covariance = True
     canonical: bool = True
 
+    @property
+    def n_learned(self) -> int:
+        return self.n_updates_
+
     def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None):
         self.sensor = self.check_sensor(sensor, prior)
         prior_var = np.asarray(prior_var, dtype=float)
@@ -262,6 +275,8 @@ def _to_plain(value):
         return {"__chain__": {"axes": value.axes.tolist(), "points": value.points.tolist(),
                               "marker": value.marker.tolist(),
                               "marker_rotation": None if value.marker_rotation is None else value.marker_rotation.tolist()}}
+    if isinstance(value, Body):
+        return {"__body__": value.to_dict()}
     if isinstance(value, NoiseModel):
         return {"__noise__": [value.measurement_var_m2, value.state_noise_var, value.sensor_var_m2,
                               value.estimate_measurement_var]}
@@ -281,6 +296,8 @@ def _from_plain(value):
         return rng
     if isinstance(value, dict) and "__chain__" in value:
         return Chain(**value["__chain__"])
+    if isinstance(value, dict) and "__body__" in value:
+        return Body.from_dict(value["__body__"])
     if isinstance(value, dict) and "__noise__" in value:
         return NoiseModel(*value["__noise__"])
     if isinstance(value, dict) and "__array__" in value:

@@ -132,6 +132,10 @@ class BatchMAP(Estimator):
         self.n_fits_ += 1
         return self
 
+    @property
+    def n_learned(self) -> int:
+        return len(self.ys_)
+
     def update(self, theta: np.ndarray, y: np.ndarray) -> BatchMAP:
         if not self._finite_observation(np.asarray(y, dtype=float)):
             return self
