@@ -43,7 +43,12 @@ from bodyschema.criteria.kernel import (
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, CameraSensor, Sensor
 
-__all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET"]
+__all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET", "VIEW_CONFIDENCE_SD"]
+
+#: A tree's marker under cameras counts as seen by a candidate only if its predicted pixels, widened by
+#: this many predicted standard deviations (from the current covariance), stay inside the image band:
+#: chosen configurations should give detections, not near misses (docs/body.md measures it).
+VIEW_CONFIDENCE_SD = 2.0
 
 def _camera_array(camera: Camera | None) -> np.ndarray:
     if camera is None:
@@ -83,6 +88,8 @@ class Prepared:
         self._pixels = serial and isinstance(sensor, CameraSensor) and not sensor.triangulate
         self._compiled = serial and (self._pixels or (sensor.dim == 3 and sensor.linear and not chain.oriented))
         self._tree = None
+        # a tree's markers under cameras count only where they are seen with confidence (docs/body.md)
+        self._view_sd = VIEW_CONFIDENCE_SD if not serial and isinstance(sensor, CameraSensor) else 0.0
         if not serial and camera is None and (sensor.unit == "m" and sensor.linear and sensor.marker_dim == 3
                                               or isinstance(sensor, CameraSensor) and not sensor.triangulate):
             from bodyschema.sensors.tree import CompiledTree
@@ -115,7 +122,7 @@ class Prepared:
             return self._kernel(*self._head, theta, *self._tail)
         if self._tree is not None:
             return _tree_gain(np.ascontiguousarray(theta, dtype=float), *self._tree.args, self.sensor.marker_dim,
-                              self._U, self.Q, self.R, self.kind)  # fmt: skip
+                              self._U, self.Q, self.R, self.kind, self._view_sd)  # fmt: skip
         return float(self._gains_numpy(np.asarray(theta, dtype=float)[None, :])[0])
 
     def gains(self, thetas: np.ndarray) -> np.ndarray:
@@ -140,15 +147,21 @@ class Prepared:
         rows of H are zero and its block of R the identity, so it adds nothing to S⁻¹T, nor to
         log det S − log det R; a configuration that shows none is worth 0."""
         sensor, model = self.sensor, self.chain
-        _, H = sensor.measure(model, thetas)
+        z, H = sensor.measure(model, thetas)
         seen = sensor.sees_markers(model, thetas)  # (m, K)
         if self.camera is not None:
             seen = seen & self.camera.visible(model.marker_points(thetas))
+        r = self._U.shape[1]
+        if self._view_sd > 0.0:  # the kernel's _confidently_seen: the pixels ± view_sd predicted sd inside
+            HU = H @ self._U
+            sd = np.sqrt(np.maximum(np.einsum("mdi,ij,mdj->md", HU, self.Q[:, :r], HU), 0.0))
+            lo, hi = sensor.pixel_band()
+            inside = (z - self._view_sd * sd >= lo) & (z + self._view_sd * sd <= hi)
+            seen = seen & inside.reshape(seen.shape + (-1,)).all(axis=-1)
         rows = np.repeat(seen, sensor.marker_dim, axis=-1)  # (m, d)
         jr = (H @ self._U) * rows[..., None]
         both = rows[:, :, None] & rows[:, None, :]
         R = np.where(both, self.R, 0.0) + np.eye(sensor.dim) * ~rows[:, :, None]
-        r = jr.shape[2]
         S = jr @ self.Q[:, :r] @ np.swapaxes(jr, 1, 2) + R
         if self.kind == LOGDET:
             out = np.linalg.slogdet(S)[1] - np.linalg.slogdet(R)[1]

@@ -238,16 +238,46 @@ def _gain_batch(axes, points, marker, thetas, cols, marker_col, plan, basis, Q, 
 
 
 @numba.njit(cache=True)
+def _confidently_seen(z, H, U, Q, cams, view_sd, seen):
+    """Unset ``seen[k]`` for a marker whose pixel u (v) in some camera lies within ``view_sd`` predicted
+    standard deviations (sqrt(h P hᵀ), P = Q's first r columns) of the image band [margin, width − margin]
+    ([margin, height − margin]): a chosen configuration should give a detection, not a near miss."""
+    n_cams = cams.shape[0]
+    r = U.shape[1]
+    for k in range(seen.shape[0]):
+        if not seen[k]:
+            continue
+        for c in range(n_cams):
+            for a in range(2):
+                row = 2 * n_cams * k + 2 * c + a
+                h = H[row] @ U
+                var = 0.0
+                for i in range(r):
+                    hq = 0.0
+                    for j in range(r):
+                        hq += Q[i, j] * h[j]
+                    var += h[i] * hq
+                sd = math.sqrt(max(var, 0.0))
+                edge = cams[c][9 + a] - cams[c][11]
+                if z[row] - view_sd * sd < cams[c][11] or z[row] + view_sd * sd > edge:
+                    seen[k] = False
+
+
+@numba.njit(cache=True)
 def _tree_gain(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col,
-               c_jl, cams, marker_dim, U, Q, R, kind):  # fmt: skip
+               c_jl, cams, marker_dim, U, Q, R, kind, view_sd):  # fmt: skip
     """The criterion's gain at one configuration (see :class:`~bodyschema.criteria.Prepared`): the rows of the
-    markers seen, H U, S = jr Qᵣ jrᵀ + R and T = jr Q_G jrᵀ on them; 0 when no marker is seen."""
+    markers seen, H U, S = jr Qᵣ jrᵀ + R and T = jr Q_G jrᵀ on them; 0 when no marker is seen. Under
+    cameras a marker counts as seen only if its predicted pixels lie inside the image (by the margin) by
+    ``view_sd`` of their predicted standard deviations too (:func:`_confidently_seen`)."""
     d = m_joint.shape[0] * marker_dim
     z = np.empty(d)
     H = np.zeros((d, U.shape[0]))
     seen = np.empty(m_joint.shape[0], dtype=np.bool_)
     _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col,
              c_jl, cams, True, z, H, seen)  # fmt: skip
+    if cams.shape[0] > 0 and view_sd > 0.0:
+        _confidently_seen(z, H, U, Q, cams, view_sd, seen)
     n_seen = 0
     for k in range(seen.shape[0]):
         n_seen += seen[k]

@@ -29,6 +29,12 @@ class Selector(ABC):
     needs_covariance: bool = False
     #: whether the selector can choose among a finite set of recorded rows (:meth:`choose`)
     can_choose: bool = False
+    # what it learned about its proposals: unseen ones in a row, the estimate they were made for,
+    # lost-view and fallback proposals (counted in diagnostics)
+    unseen_streak_: int = 0
+    last_estimate_: tuple | None = None
+    n_lost_: int = 0
+    n_fallbacks_: int = 0
 
     @abstractmethod
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
@@ -40,16 +46,15 @@ class Selector(ABC):
     def unseen_streak(self, estimator: Estimator) -> int:
         """Proposals in a row after which the estimator learned nothing (under a camera: the true marker
         was outside the image where the estimate saw it inside); call once per proposal."""
-        key = (estimator.chain.params().tobytes(), getattr(estimator, "n_updates_", None),
-               len(getattr(estimator, "ys_", ())))  # fmt: skip
-        streak = getattr(self, "unseen_streak_", 0) + 1 if key == getattr(self, "last_estimate_", None) else 0
+        key = (estimator.chain.params().tobytes(), estimator.n_learned)
+        streak = self.unseen_streak_ + 1 if key == self.last_estimate_ else 0
         self.unseen_streak_, self.last_estimate_ = streak, key
         return streak
 
     def lost_proposal(self, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """A configuration uniform in the box, whatever the estimate predicts: for an estimate whose view
         has proved wrong (the run checked that the camera sees the true arm). Counted in ``n_lost_``."""
-        self.n_lost_ = getattr(self, "n_lost_", 0) + 1
+        self.n_lost_ += 1
         return robot.sample_completed(rng, robot.chain)
 
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:
@@ -102,7 +107,7 @@ class ActiveSelector(Selector):
         if repeat or not robot.sees(estimator.chain, theta):
             from bodyschema.selectors.random import RandomSelector
 
-            self.n_fallbacks_ = getattr(self, "n_fallbacks_", 0) + 1
+            self.n_fallbacks_ += 1
             theta = RandomSelector().propose(estimator, robot, rng)
         self.last_theta_ = theta
         return theta

@@ -192,6 +192,15 @@ class CameraSensor(Sensor):
 
     # --- the projection ------------------------------------------------------------------------
 
+    def pixel_band(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) pixel value (d,) each entry of an observation may take and be seen: the
+        image inside its margin, u against the width and v against the height of its camera."""
+        per_marker = [(c.margin_px, c.margin_px, c.width_px - c.margin_px, c.height_px - c.margin_px)
+                      for c in self.cameras]  # fmt: skip
+        lo = np.tile(np.ravel([b[:2] for b in per_marker]), self.n_markers)
+        hi = np.tile(np.ravel([b[2:] for b in per_marker]), self.n_markers)
+        return lo.astype(float), hi.astype(float)
+
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fixed cameras: pixels (…, 2k), their Jacobian (…, 2k, 3) in the point (camera 1's frame), and
         whether every camera sees it (…)."""
