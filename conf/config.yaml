@@ -12,6 +12,7 @@ defaults:
   - head: free                   # free: the selector chooses the head too; servo: it centres the marker
   - world: sim                   # or world=dataset world.path=data.csv (recorded data)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
+  - setup: null                  # a robot with its sensor, head and prior, e.g. setup=icub_upper (docs/body.md)
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
   - override hydra/help: bodyschema   # bodyschema-run --help: groups, keys, usage
   - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster

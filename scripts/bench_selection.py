@@ -12,6 +12,7 @@ Times are medians over the states (and repeats); quality is the median and the m
 
 from __future__ import annotations
 
+import copy
 import math
 import statistics
 import sys
@@ -127,5 +128,54 @@ def main() -> None:
                   f" {min(quality):6.3f} {share:9.0%}")  # fmt: skip
 
 
+def tree_states(name: str, known: list[str], seed: int, steps=(10, 30, 60)):
+    """Filter states of a tree seen by its head cameras (stereo pixels, 1 px), from a CAD-like prior
+    (init=nominal: 5 deg / 3 cm) after ``steps`` random observations: (robot, states)."""
+    from bodyschema.config import InitConfig, RobotConfig
+
+    robot = RobotConfig(name=name, known=known).load()
+    cfg = load_sensor_preset("head_stereo")
+    robot = cfg.place(robot)
+    robot = robot.with_sensor(cfg.build(robot.chain, robot))
+    rng = np.random.default_rng(seed)
+    init = InitConfig(angle_deg=5.0, length_m=0.03)
+    prior = robots.perturb_body(robot.chain, rng, init.angle_rad, init.length_m)
+    noise = NoiseModel(1.0, 1e-8)  # one pixel²
+    est = RLS().start(prior, init.prior_variance_for(prior), noise, robot.sensor)
+    world = SimulatedWorld(robot, noise, rng)
+    states = []
+    for step in range(1, max(steps) + 1):
+        theta = robot.sample(rng)
+        y = world.observe(theta)
+        if y is not None:
+            est.update(theta, y)
+        if step in steps:
+            states.append(copy.deepcopy(est))
+    return robot, states
+
+
+def whole_body() -> None:
+    """A DIRECT-L selection (1000 evaluations) over iCub's upper body — 20 joints, two hands, the head's
+    stereo pair — against the same selection over arm12 with a point sensor, in this run."""
+    rng = np.random.default_rng(2)
+    arm12 = robots.load("arm12")
+    arm_states = [filter_states(arm12, seed)[k] for seed in RUN_SEEDS for k in (1, 3, 5)]
+    icub, icub_states = None, []
+    for seed in RUN_SEEDS:
+        icub, found = tree_states("icub_upper", ["*.mount"], seed)
+        icub_states += found
+    selector = DirectSelector(max_evals=1000)
+    print("\nwhole body: DIRECT-L, 1000 evaluations (median over filter states; ratio to arm12 in this run)")
+    times = {}
+    for label, robot, states in (("arm12, point sensor", arm12, arm_states),
+                                 ("icub_upper, head stereo, 2 hands", icub, icub_states)):  # fmt: skip
+        selector.propose(states[0], robot, rng)  # warm-up: compile
+        times[label] = statistics.median(timed(lambda: selector.propose(s, robot, rng))[0] for s in states for _ in range(2))
+    reference = times["arm12, point sensor"]
+    for label, t in times.items():
+        print(f"  {label:34s} {t * 1e3:9.1f} ms  {t / reference:6.2f}x arm12")
+
+
 if __name__ == "__main__":
     main()
+    whole_body()
