@@ -27,12 +27,12 @@ from omegaconf import OmegaConf
 
 from bodyschema import robots
 from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units, seen_points
-from bodyschema.config import ConfigError, build_component
+from bodyschema.assembly import RunStreams, start_learning
+from bodyschema.config import ConfigError
 from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
 from bodyschema.estimators import Estimator
 from bodyschema.observations import NoiseModel
 from bodyschema.robots import Robot
-from bodyschema.runner import RunStreams
 from bodyschema.selectors import Selector
 
 __all__ = ["Learner", "LIMIT_TOLERANCE_RAD"]
@@ -41,7 +41,8 @@ __all__ = ["Learner", "LIMIT_TOLERANCE_RAD"]
 LIMIT_TOLERANCE_RAD = 1e-3
 
 
-def _component(group: str, name: str, params: dict | None, seed: int = 0):
+def _node(group: str, name: str, params: dict | None, seed: int = 0) -> dict:
+    """The config node of ``conf/GROUP/NAME.yaml`` with ``params`` over it (what ``GROUP=NAME`` composes)."""
     files = importlib.resources.files("bodyschema.conf") / group
     path = files / f"{name}.yaml"
     if not path.is_file():
@@ -49,8 +50,7 @@ def _component(group: str, name: str, params: dict | None, seed: int = 0):
         raise ConfigError(f"{group} '{name}' is unknown; choose one of {', '.join(options)}")
     # a config node may take the run's seed (``seed: ${seed}``); here the Learner's seed is the run's
     node = OmegaConf.merge({"seed": seed}, {"node": OmegaConf.load(str(path))}, {"node": params or {}})
-    node = OmegaConf.to_container(node, resolve=True)["node"]
-    return node, build_component(node, group)
+    return OmegaConf.to_container(node, resolve=True)["node"]
 
 
 class Learner:
@@ -93,10 +93,6 @@ class Learner:
         self.noise = NoiseModel(noise_var_m2, state_noise_var)
         self.seed = seed
         self.init = init
-        _, self.estimator_ = _component("estimator", estimator, estimator_params, seed)
-        _, self.selector_ = _component("selector", selector, selector_params, seed)
-        if self.selector_.needs_covariance and not self.estimator_.has_covariance:
-            raise ConfigError(f"selector '{selector}' needs a covariance, which estimator '{estimator}' does not keep")
         if prior_var is None:
             from bodyschema.config import InitConfig
 
@@ -112,7 +108,10 @@ class Learner:
         self.align, self.align_after_obs, self.units = align, align_after_obs, units
         self.prior_robot_ = robot
         self.prior_var_ = np.asarray(prior_var, dtype=float)
-        self.estimator_.start(robot.chain, self.prior_var_, self.noise, robot.sensor)
+        # built and started as a run's are (bodyschema.assembly), from the same config files
+        self.estimator_, self.selector_ = start_learning(_node("estimator", estimator, estimator_params, seed),
+                                                         _node("selector", selector, selector_params, seed),
+                                                         robot, self.prior_var_, self.noise)  # fmt: skip
         self.rng_ = RunStreams.from_seed(seed).selector
         self.n_observations_ = 0
         self.observations_: list[tuple[np.ndarray, np.ndarray]] = []  # what a re-start from the aligned prior replays

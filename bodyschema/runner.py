@@ -1,18 +1,17 @@
 """The experiment runner: robot → observations → estimator ⇄ selector → metrics → CSV.
 
-:func:`run` is the plain function (tests call it); :func:`main` is the thin
-Hydra entry point behind the ``bodyschema-run`` console script.
+:func:`run` is the plain function (tests call it): it assembles a run (:mod:`bodyschema.assembly`),
+learns step by step, and hands what it sees to a :class:`~bodyschema.recorder.Recorder`, which
+writes the files. :func:`main` is the thin Hydra entry point behind the ``bodyschema-run`` console
+script.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
-import pickle
 import sys
 import time
-from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import hydra
@@ -21,208 +20,27 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from threadpoolctl import threadpool_limits
 
-from bodyschema import datasets, diagnostics, metrics, robots, urdf
-from bodyschema.alignment import MIN_ALIGN_ROWS, FrameAlignment, align_prior, check_units, seen_points
+from bodyschema import diagnostics
+from bodyschema.alignment import FrameAlignment
+from bodyschema.assembly import RunState, RunStreams, build_world, fresh_state
 from bodyschema.body import kinematics
-from bodyschema.config import ConfigError, RunConfig, build_component, check_group_choices
+from bodyschema.config import ConfigError, RunConfig, check_group_choices
 from bodyschema.estimators import Estimator, NumericalError
-from bodyschema.observations import DatasetWorld, SimulatedWorld
-from bodyschema.progress import RunProgress
-from bodyschema.results import COMPLETE_MARKER, CsvLog, write_atomic
-from bodyschema.selectors import NoVisibleConfiguration, Selector
+from bodyschema.recorder import (
+    JOINT_COLUMNS,
+    METRIC_COLUMNS,
+    SUMMARY_COLUMNS,
+    TIMING_COLUMNS,
+    Recorder,
+    is_complete,
+    load_checkpoint,
+    summarise,
+)
+from bodyschema.results import COMPLETE_MARKER
+from bodyschema.selectors import NoVisibleConfiguration
 
-__all__ = ["run", "main", "summarise", "METRIC_COLUMNS", "JOINT_COLUMNS", "TIMING_COLUMNS", "SUMMARY_COLUMNS", "RunStreams"]
-
-METRIC_COLUMNS = (
-    "robot", "estimator", "selector", "noise", "seed", "step",
-    "orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m", "pred_err_m", "trace_p",
-    "n_repairs", "n_rejected", "n_resolves", "measurement_var_m2",
-)  # fmt: skip
-JOINT_COLUMNS = (
-    "step", "joint", "axis_err_deg", "loc_err_m",
-    "axis_x", "axis_y", "axis_z", "point_x", "point_y", "point_z",
-)  # fmt: skip
-TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
-SUMMARY_COLUMNS = (
-    "robot", "estimator", "selector", "noise", "init", "seed", "steps",
-    "converged_at_orient", "converged_at_loc", "converged_at_pred",
-    "reached_at_orient", "reached_at_loc", "reached_at_pred",
-    "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m", "n_observed",
-)  # fmt: skip
-
-
-@dataclass
-class RunStreams:
-    """Independent random streams of one run, so that a selector drawing more or fewer
-    numbers never changes the initial error, the held-out set or the measurement noise."""
-
-    init: np.random.Generator
-    heldout: np.random.Generator
-    noise: np.random.Generator
-    selector: np.random.Generator
-
-    @classmethod
-    def from_seed(cls, seed: int) -> RunStreams:
-        return cls(*(np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4)))
-
-
-
-
-def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
-    """Whether ``out_dir`` holds a finished run of exactly this configuration."""
-    marker = Path(out_dir) / COMPLETE_MARKER
-    try:
-        return json.loads(marker.read_text()).get("config_sha256") == cfg.config_digest()
-    except (OSError, ValueError):
-        return False
-
-
-def _check_pair(estimator: Estimator, selector: Selector, cfg: RunConfig, world) -> None:
-    if selector.needs_covariance and not estimator.has_covariance:
-        raise ConfigError(
-            f"selector '{cfg.selector['name']}' needs a covariance, which estimator "
-            f"'{cfg.estimator['name']}' does not keep; use estimator=rls or selector=random"
-        )
-    if cfg.noise.measurement_var_m2 == "auto" and not estimator.estimates_noise:
-        raise ConfigError(f"noise.measurement_var_m2=auto needs an estimator that estimates the noise "
-                          f"(estimator=robust); estimator '{cfg.estimator['name']}' needs a variance in m²")  # fmt: skip
-    if cfg.noise.measurement_var_m2 == "auto" and cfg.world.name == "sim" and cfg.noise.sensor_var_m2 is None:
-        raise ConfigError("noise.measurement_var_m2=auto in simulation needs noise.sensor_var_m2 (the simulated sensor)")
-    if world.finite and not selector.can_choose:
-        raise ConfigError(
-            f"selector '{cfg.selector['name']}' searches the continuous joint box and cannot choose among the "
-            "rows of a recorded data set; use selector=pool or selector=random with world=dataset"
-        )
-
-
-def _check_camera_sees_something(robot: robots.Robot, name: str) -> None:
-    """A camera that sees none of 2,000 configurations (seeded, not the run's streams) is a config error."""
-    if not robot.view_limited:
-        return
-    sample = robot.sample(np.random.default_rng(0), 2000)
-    if not robot.sees(robot.chain, sample).any():
-        raise ConfigError(f"camera '{name}' sees the marker in none of 2000 sampled configurations of robot "
-                          f"'{robot.name}'; check camera.position, camera.direction and camera.half_angle_deg, or "
-                          "the camera sensor's sensor.position_m, sensor.look_at_m and image size")  # fmt: skip
-
-
-def _turned(rotation: np.ndarray, cfg: RunConfig, rng: np.random.Generator) -> np.ndarray:
-    """A marker orientation's initial error: ``rotation`` turned with each rotation-vector component
-    uniform in ±√3 sd (``uniform``) or exactly ±sd (``exact``), sd = init.orientation_sd_deg."""
-    sd = math.radians(cfg.init.orientation_sd_deg)
-    turn = (rng.uniform(-1.0, 1.0, 3) * math.sqrt(3.0) if cfg.init.mode == "uniform" else rng.choice([-1.0, 1.0], 3)) * sd
-    return kinematics.matrix_to_rotvec(kinematics.rotvec_to_matrix(turn) @ kinematics.rotvec_to_matrix(rotation))
-
-
-def _perturb_orientation(chain, cfg: RunConfig, rng: np.random.Generator):
-    """The chain's marker orientation with its initial error (:func:`_turned`)."""
-    return chain.with_marker_rotation(_turned(chain.marker_rotation, cfg, rng))
-
-
-def build_world(cfg: RunConfig, noise, streams: RunStreams):
-    """(world, the robot the learner starts from) for the run's world config."""
-    camera = cfg.camera.build()
-    if cfg.world.name == "sim":
-        truth = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
-        truth = cfg.head.attach(truth.with_sensor(cfg.sensor.build(truth.chain, truth)))
-        _check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
-        prior_chain = cfg.init.perturb(truth.chain, streams.init)
-        if truth.chain.oriented and not truth.is_tree:  # drawn after the chain's error, so no other draw moves
-            prior_chain = _perturb_orientation(prior_chain.with_marker_rotation(truth.chain.marker_rotation), cfg,
-                                               streams.init)  # fmt: skip
-        elif truth.chain.oriented:  # a tree: each marker's orientation, in marker order
-            prior_chain = prior_chain._replace(markers=tuple(
-                replace(m, rotation=_turned(m.rotation, cfg, streams.init)) for m in prior_chain.markers))
-        world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
-        learner = truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
-        return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
-    prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
-    prior = prior.with_sensor(cfg.sensor.build(None, prior))
-    if cfg.head.name != "free":
-        raise ConfigError("head=servo moves the robot's head before each observation: simulation only (a recorded "
-                          "data set holds the head angles its robot reached)")  # fmt: skip
-    data = datasets.read_dataset(cfg.world.path, prior.n_joints, cfg.world.skip_bad_rows, prior.joint_names,
-                                 prior.sensor, cfg.world.units, named=prior.is_tree)  # fmt: skip
-    train, heldout = data.split(cfg.world.test_fraction, streams.heldout)
-    if cfg.steps != "all" and cfg.steps > len(train):
-        raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
-                          f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
-    alignment = None
-    positioned = prior.sensor.position_columns and (not prior.is_tree or prior.sensor.marker_dim == 3)
-    if positioned:  # the tracker's frame, before learning (docs/howto.md)
-        positions = train.y if prior.is_tree else train.y[:, :3]  # a tree's: (m, K·3), NaN where not seen
-        predicted, measured = prior.chain.forward(train.theta), positions
-        if prior.is_tree:  # every marker seen, as one point set
-            predicted, measured = seen_points(predicted, positions)
-        check_units(predicted, measured, str(cfg.world.path), cfg.world.units)
-        if len(train) >= MIN_ALIGN_ROWS:
-            alignment = align_prior(prior.chain, train.theta, positions, cfg.world.align_mode)
-            if alignment.applied:
-                prior = prior.with_chain(alignment.apply(prior.chain))
-    prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
-    _check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
-    return DatasetWorld(train, heldout, prior.sensor, alignment), prior
-
-
-@dataclass
-class RunState:
-    """Everything a run carries from one step to the next: pickled into ``checkpoint.pkl`` every
-    ``checkpoint_every`` steps, with the byte length of each CSV log at that moment, so that a
-    resumed run continues exactly (the same bytes as an uninterrupted one)."""
-
-    world: object
-    learner_robot: robots.Robot
-    estimator: Estimator
-    selector: Selector
-    streams: RunStreams
-    prior_var: np.ndarray
-    n_steps: int
-    step: int = 0
-    history: list = field(default_factory=list)
-    observed: list = field(default_factory=list)
-    observed_y: list = field(default_factory=list)
-    n_hidden: int = 0  # proposals the camera did not see: steps without an observation
-    comparison: dict = field(default_factory=dict)
-    log_sizes: dict = field(default_factory=dict)
-
-
-#: a run's checkpoint, removed when it completes
-CHECKPOINT = "checkpoint.pkl"
-
-
-def _fresh_state(cfg: RunConfig, noise) -> RunState:
-    streams = RunStreams.from_seed(cfg.seed)
-    world, learner_robot = build_world(cfg, noise, streams)
-    estimator: Estimator = build_component(cfg.estimator, "estimator")
-    selector: Selector = build_component(cfg.selector, "selector")
-    _check_pair(estimator, selector, cfg, world)
-    prior_var = cfg.init.prior_variance_for(learner_robot.chain)
-    estimator.start(learner_robot.chain, prior_var, noise, learner_robot.sensor)
-    n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once
-    return RunState(world, learner_robot, estimator, selector, streams, prior_var, n_steps)
-
-
-def _load_checkpoint(cfg: RunConfig, out_dir: Path) -> RunState | None:
-    """The checkpoint of this very config in ``out_dir`` whose logs are all there, else None."""
-    try:
-        with open(out_dir / CHECKPOINT, "rb") as handle:
-            digest, state = pickle.load(handle)
-    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError, TypeError, ValueError):
-        return None
-    if digest != cfg.config_digest():
-        return None
-    for name, size in state.log_sizes.items():
-        if not (out_dir / name).is_file() or (out_dir / name).stat().st_size < size:
-            return None
-    return state
-
-
-def _save_checkpoint(cfg: RunConfig, out_dir: Path, state: RunState, logs: dict) -> None:
-    state.log_sizes = {name: log.tell() for name, log in logs.items()}
-    tmp = out_dir / f".{CHECKPOINT}.tmp"
-    with open(tmp, "wb") as handle:
-        pickle.dump((cfg.config_digest(), state), handle, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, out_dir / CHECKPOINT)
+__all__ = ["run", "main", "summarise", "is_complete", "build_world", "METRIC_COLUMNS", "JOINT_COLUMNS",
+           "TIMING_COLUMNS", "SUMMARY_COLUMNS", "COMPLETE_MARKER", "RunStreams"]
 
 
 def run(cfg: RunConfig, out_dir: str | Path) -> Path:
@@ -243,136 +61,49 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / COMPLETE_MARKER).unlink(missing_ok=True)  # a rerun is incomplete until it finishes
     noise = cfg.noise.model()
-    state = _load_checkpoint(cfg, out_dir) if cfg.resume else None
+    state = load_checkpoint(cfg, out_dir) if cfg.resume else None
     resumed = state is not None
     if state is None:
-        state = _fresh_state(cfg, noise)
-    world, learner_robot, estimator, selector = state.world, state.learner_robot, state.estimator, state.selector
-    streams, n_steps = state.streams, state.n_steps
-    sensor = learner_robot.sensor
-
-    labels = {
-        "robot": learner_robot.name,
-        "estimator": cfg.estimator["name"],
-        "selector": cfg.selector["name"],
-        "noise": cfg.noise.name if cfg.world.name == "sim" else "recorded",
-        "seed": cfg.seed,
-    }
-    metrics_path = out_dir / "metrics.csv"
-    progress = RunProgress(f"{labels['robot']} {labels['estimator']}+{labels['selector']} seed {cfg.seed}",
-                           n_steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
-    history = state.history
-    sizes = state.log_sizes if resumed else {}
-    with (
-        CsvLog(metrics_path, METRIC_COLUMNS + world.metric_columns, sizes.get("metrics.csv")) as metric_log,
-        CsvLog(out_dir / "joints.csv", JOINT_COLUMNS, sizes.get("joints.csv")) as joint_log,
-        CsvLog(out_dir / "timing.csv", TIMING_COLUMNS, sizes.get("timing.csv")) as timing_log,
-    ):
-        logs = {"metrics.csv": metric_log, "joints.csv": joint_log, "timing.csv": timing_log}
-
-        def evaluate(step: int) -> None:
-            est = estimator.chain
-            cov = estimator.covariance
-            row = {**labels, "step": step, **world.evaluate(est)}
-            row["trace_p"] = None if cov is None else float(np.trace(cov))
-            bad = [k for k, v in row.items() if isinstance(v, float) and not np.isfinite(v)]
-            if bad:  # never write NaN metrics silently
-                raise NumericalError(f"metric {', '.join(bad)} is not finite at step {step}")
-            row.update(n_repairs=estimator.n_repairs_, n_rejected=estimator.n_rejected_,
-                       n_resolves=estimator.report()[0].get("resolves", {}).get("count"),
-                       measurement_var_m2=float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else None)
-            metric_log.append(row)
-            history.append(row)
-            progress.show(row)
-            per_joint = world.joint_errors(est)
-            axes = est.axes / np.linalg.norm(est.axes, axis=1, keepdims=True)
-            for j, name in enumerate(learner_robot.joint_names):
-                joint_log.append({
-                    "step": step, "joint": name,
-                    "axis_err_deg": None if per_joint is None else float(per_joint.axis_err_deg[j]),
-                    "loc_err_m": None if per_joint is None else float(per_joint.loc_err_m[j]),
-                    "axis_x": float(axes[j, 0]), "axis_y": float(axes[j, 1]), "axis_z": float(axes[j, 2]),
-                    "point_x": float(est.points[j, 0]), "point_y": float(est.points[j, 1]),
-                    "point_z": float(est.points[j, 2]),
-                })  # fmt: skip
-            write_atomic(out_dir / "model.yaml", robots.to_yaml_text(learner_robot.with_chain(est)))
-
+        state = fresh_state(cfg, noise)
+    with Recorder(cfg, out_dir, state, resumed) as recorder:
         if not resumed:
-            evaluate(0)
-        for step in range(state.step + 1, n_steps + 1):
-            t0 = time.perf_counter()
-            if world.finite:
-                k = selector.choose(estimator, learner_robot, world.candidates(), streams.selector)
-                t1 = time.perf_counter()
-                theta, y = world.take(k)
-            else:
-                theta = selector.propose(estimator, learner_robot, streams.selector)
-                t1 = time.perf_counter()
-                theta, y = world.measure(theta)  # a servoing head moves first: the angles it reached
-            if y is not None:  # out of the camera's view: the step passes without an observation
-                estimator.update(theta, y)
-                state.observed.append(theta)
-                state.observed_y.append(y)
-            else:
-                state.n_hidden += 1
-            t2 = time.perf_counter()
-            timing_log.append({"step": step, "select_time_s": t1 - t0, "update_time_s": t2 - t1})
-            if step == n_steps:  # before the last evaluation, so that a recovery shows in it
-                state.comparison = _check_against_batch(estimator, learner_robot.chain, state.prior_var,
-                                                        state.observed, state.observed_y, sensor, noise)  # fmt: skip
-            if step % cfg.eval_every == 0 or step == n_steps:
-                evaluate(step)
-            state.step = step
-            if step % cfg.checkpoint_every == 0 and step < n_steps:
-                _save_checkpoint(cfg, out_dir, state, logs)
-    observed, n_hidden, comparison = state.observed, state.n_hidden, state.comparison
-    progress.close()
-    final = learner_robot.with_chain(estimator.chain)
-    write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, world.alignment))
-    var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
-    seen = generic = None
-    if final.is_tree:  # which markers each observation had; the rank at configurations of the joint box
-        ys = np.array(state.observed_y, dtype=float).reshape(-1, sensor.dim)
-        seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, sensor.marker_dim)[:, :, 0]
-        generic = final.sample(np.random.default_rng(0), 20 * (3 * final.chain.layout.reduced_size // sensor.marker_dim + 3))
-    report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
-                                  estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
-    report["frame_alignment"] = None if world.alignment is None else world.alignment.to_dict()
-    report["noise"] = {"measurement_var_m2": var_m2, "measurement_sd_m": float(np.sqrt(var_m2)),
-                       "estimated_from_data": bool(estimator.adapt_noise),
-                       "configured_m2": cfg.noise.measurement_var_m2}  # fmt: skip
-    own, own_warnings = estimator.report()
-    report.update(own)
-    report["batch_comparison"] = comparison or None
-    report["proposals_not_visible"] = n_hidden
-    report["warnings"] += own_warnings + _run_warnings(cfg, comparison, n_hidden, n_steps)
-    write_atomic(out_dir / "diagnostics.json", json.dumps(report, indent=2) + "\n")
-    summary = summarise(history, cfg, n_steps)
-    summary["n_observed"] = len(observed)
-    with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
-        log.append(summary)
-    os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
-    write_atomic(out_dir / COMPLETE_MARKER, json.dumps({"config_sha256": cfg.config_digest()}) + "\n")
-    (out_dir / CHECKPOINT).unlink(missing_ok=True)
-    return metrics_path
+            recorder.evaluate(0)
+        _learn(cfg, state, recorder, noise)
+    recorder.finish(noise)
+    return recorder.metrics_path
 
 
-def _model_urdf(cfg: RunConfig, final: robots.Robot, alignment) -> str:
-    """model.urdf: the user's own URDF with the learned joints written in place (robot=urdf), else a
-    URDF of the learned chain. The chain is in the measurement frame: the sensor's (camera 1), then
-    the tracker's found by the alignment; in place it goes back to the base link's frame."""
-    if cfg.robot.name != "urdf":
-        return urdf.to_urdf_text(final)
-    measurement_from_base = np.eye(4)
-    if cfg.sensor.frame is not None:
-        measurement_from_base[:3, :3], measurement_from_base[:3, 3] = cfg.sensor.frame
-    if alignment is not None and alignment.applied:
-        aligned = np.eye(4)
-        aligned[:3, :3], aligned[:3, 3] = alignment.rotation, alignment.translation
-        measurement_from_base = aligned @ measurement_from_base
-    moved = not np.array_equal(measurement_from_base, np.eye(4))
-    return urdf.calibrated_urdf_text(cfg.robot.path, cfg.robot.base_link, cfg.robot.tip_link, final.chain,
-                                     np.linalg.inv(measurement_from_base) if moved else None)  # fmt: skip
+def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
+    """The steps from ``state.step + 1`` to the end: choose, observe, learn; evaluate every
+    ``eval_every`` steps and checkpoint every ``checkpoint_every``."""
+    world, robot, estimator, selector = state.world, state.learner_robot, state.estimator, state.selector
+    n_steps = state.n_steps
+    for step in range(state.step + 1, n_steps + 1):
+        t0 = time.perf_counter()
+        if world.finite:
+            k = selector.choose(estimator, robot, world.candidates(), state.streams.selector)
+            t1 = time.perf_counter()
+            theta, y = world.take(k)
+        else:
+            theta = selector.propose(estimator, robot, state.streams.selector)
+            t1 = time.perf_counter()
+            theta, y = world.measure(theta)  # a servoing head moves first: the angles it reached
+        if y is not None:  # out of the camera's view: the step passes without an observation
+            estimator.update(theta, y)
+            state.observed.append(theta)
+            state.observed_y.append(y)
+        else:
+            state.n_hidden += 1
+        t2 = time.perf_counter()
+        recorder.timing(step, t1 - t0, t2 - t1)
+        if step == n_steps:  # before the last evaluation, so that a recovery shows in it
+            state.comparison = _check_against_batch(estimator, robot.chain, state.prior_var, state.observed,
+                                                    state.observed_y, robot.sensor, noise)  # fmt: skip
+        if step % cfg.eval_every == 0 or step == n_steps:
+            recorder.evaluate(step)
+        state.step = step
+        if step % cfg.checkpoint_every == 0 and step < n_steps:
+            recorder.checkpoint()
 
 
 def _check_against_batch(estimator: Estimator, prior: kinematics.Chain, prior_var: np.ndarray, thetas: list,
@@ -392,55 +123,6 @@ def _check_against_batch(estimator: Estimator, prior: kinematics.Chain, prior_va
         first.update(recovered=True, ratio_before_recovery=first["ratio"], ratio=again["ratio"],
                      estimate_rms_whitened=again["estimate_rms_whitened"], far_worse=again["far_worse"])  # fmt: skip
     return first
-
-
-def _run_warnings(cfg: RunConfig, comparison: dict, n_hidden: int, n_steps: int) -> list[str]:
-    """What the run itself noticed: the estimate against a batch fit, hidden proposals, a default marker."""
-    warnings = []
-    if comparison.get("recovered"):
-        warnings.append(f"the learner's fit of its {comparison['n_rows']} observations was "
-                        f"{comparison['ratio_before_recovery']:.3g}x worse (RMS residual) than a batch fit of the "
-                        f"same rows; it re-solved, and is now {comparison['ratio']:.3g}x")  # fmt: skip
-    if comparison.get("far_worse"):
-        warnings.append(f"the estimate fits its {comparison['n_rows']} observations {comparison['ratio']:.3g}x "
-                        "worse (RMS residual) than a batch fit of the same rows: it is in a wrong solution; "
-                        f"try estimator=robust or estimator=batch")  # fmt: skip
-    if n_hidden:
-        warnings.append(f"{n_hidden} of {n_steps} proposals not visible: the model predicted the marker in view "
-                        "and the camera did not see it (those steps passed without an observation)")  # fmt: skip
-    if cfg.robot.name == "urdf" and not any(cfg.robot.marker):
-        warnings.append(f"robot.marker is left at its default [0, 0, 0], the origin of robot.tip_link "
-                        f"'{cfg.robot.tip_link}': set robot.marker to where the marker sits in that link's "
-                        "frame (metres)")  # fmt: skip
-    return warnings
-
-
-def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -> dict:
-    """Converged-at steps and final errors of one run from its evaluated metric rows
-    (``n_steps``: the run's length, when ``cfg.steps`` is ``"all"``)."""
-    steps = np.array([r["step"] for r in history])
-    conv = cfg.converged
-    last = history[-1]
-
-    def converged(key: str, threshold: float, rule=metrics.converged_at):
-        values = [r[key] for r in history]
-        return None if any(v is None for v in values) else rule(steps, values, threshold)
-
-    return {
-        **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
-        "init": cfg.init.name,
-        "steps": cfg.steps if n_steps is None else n_steps,
-        "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
-        "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
-        "converged_at_pred": converged("pred_err_m", conv.pred_err_m),
-        "reached_at_orient": converged("orient_err_deg", conv.orient_err_deg, metrics.reached_at),
-        "reached_at_loc": converged("loc_err_m", conv.loc_err_m, metrics.reached_at),
-        "reached_at_pred": converged("pred_err_m", conv.pred_err_m, metrics.reached_at),
-        "final_orient_err_deg": last["orient_err_deg"],
-        "final_axis_err_deg": last["axis_err_deg"],
-        "final_loc_err_m": last["loc_err_m"],
-        "final_pred_err_m": last["pred_err_m"],
-    }
 
 
 @hydra.main(version_base="1.3", config_path="pkg://bodyschema.conf", config_name="config")
@@ -519,7 +201,8 @@ def final_message(out_dir: Path, metrics_shown: Path) -> str:
                                     "location"), ("final_pred_err_m", 1e3, " mm", "prediction")):  # fmt: skip
         if pd.notna(summary.get(key)):
             parts.append(f"{label} {summary[key] * scale:.2f}{unit}")
-    last = pd.read_csv(out_dir / "metrics.csv").iloc[-1]
+    metrics_csv = out_dir / "metrics.csv"
+    last = pd.read_csv(metrics_csv).iloc[-1] if metrics_csv.is_file() else {}
     for key, scale, unit, label in (("pred_err_px", 1, " px", "reprojection"),
                                     ("pred_err_cam_m", 1e3, " mm", "in the head camera")):  # fmt: skip
         if pd.notna(last.get(key)):

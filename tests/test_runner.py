@@ -163,6 +163,11 @@ def test_final_message_names_the_final_errors_and_the_files(tmp_path):
     pd.DataFrame({**columns, "final_orient_err_deg": [None], "final_loc_err_m": [None]}).to_csv(
         tmp_path / "summary.csv", index=False)
     assert final_message(tmp_path, shown).startswith("after 40 observations: prediction 7.89 mm (summary:")
+    # pixels and a head camera: the last metrics row's reprojection and camera-frame errors too
+    pd.DataFrame({"step": [0, 40], "pred_err_px": [80.0, 0.4567], "pred_err_cam_m": [0.05, 0.000491]}).to_csv(
+        tmp_path / "metrics.csv", index=False)
+    assert final_message(tmp_path, shown).startswith(
+        "after 40 observations: prediction 7.89 mm, reprojection 0.46 px, in the head camera 0.49 mm (summary:")
 
 
 @pytest.mark.parametrize("override, message", [
