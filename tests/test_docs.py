@@ -203,13 +203,13 @@ def test_reference_lists_every_option_and_key():
     words = {w for t in ticked for w in re.split(r"[\s.=,()\[\]]+", t) if w}
     missing = []
     for group in ("robot", "estimator", "selector", "noise", "init", "camera", "sensor", "head", "world", "method",
-                  "experiment"):  # fmt: skip
+                  "setup", "experiment"):  # fmt: skip
         for option in sorted((ROOT / "conf" / group).glob("*.yaml")):
             if option.stem not in ticked:
                 missing.append(f"{group}={option.stem}")
             doc = yaml.safe_load(option.read_text()) or {}
             node = doc.get(group, doc) if group == "world" else doc
-            if group in ("method", "experiment"):
+            if group in ("method", "setup", "experiment"):
                 continue
             for key in node:
                 if key not in ("name", "_target_", "defaults") and key not in words:

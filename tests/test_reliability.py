@@ -29,7 +29,7 @@ BIN = Path(sys.executable).parent
 
 @pytest.mark.parametrize(
     "args, message",
-    [(["robot=r2d2"], "robot=r2d2: no such robot; choose one of arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm, file, urdf"),
+    [(["robot=r2d2"], "robot=r2d2: no such robot; choose one of arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm, file, icub_upper, urdf"),
      (["estimator=kalman"], "estimator=kalman: no such estimator; choose one of batch, hersch, rls"),
      (["selector=simplex"], "selector=simplex: no such selector; choose one of bayesopt, direct, pool, random"),
      (["hydra/launcher=slurmm"], "hydra/launcher=slurmm: no such hydra/launcher; choose one of basic, joblib"),

@@ -38,7 +38,7 @@ def _sweep_values(value: str) -> list[str]:
 @pytest.mark.parametrize("preset", PRESETS)
 def test_every_preset_composes_and_every_swept_job_instantiates(preset):
     params = _compose(f"experiment={preset}", hydra=True).hydra.sweeper.params
-    assert "seed" in params and "method" in params
+    assert "seed" in params and ("method" in params or "selector" in params)  # whole_body: the default learner
     swept = {k: _sweep_values(str(v)) for k, v in params.items() if k != "seed"}
     for combo in itertools.product(*swept.values()):
         overrides = [f"experiment={preset}"] + [f"{k}={v}" for k, v in zip(swept, combo)]

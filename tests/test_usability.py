@@ -163,7 +163,8 @@ def test_help_describes_the_runner_and_every_group():
     res = _cli("bodyschema-run", "--help")
     assert res.returncode == 0 and "powered by Hydra" not in res.stdout
     assert "learns its own kinematic model" in res.stdout
-    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "world", "method", "experiment"):
+    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "world", "method", "setup",
+                  "experiment"):  # fmt: skip
         options = ", ".join(sorted(p.stem for p in (ROOT / "conf" / group).glob("*.yaml")))
         assert f"{group}: {options}" in res.stdout
 
@@ -293,7 +294,7 @@ def test_bodyschema_dataset_takes_a_urdf_and_names_unknown_robots(tmp_path):
     np.testing.assert_allclose(table[["x", "y", "z"]].to_numpy(),
                                robot.chain.forward(table[["q1", "q2"]].to_numpy()), atol=0.1)  # fmt: skip
     res = _cli("bodyschema-dataset", "--robot", "baltazr", "--out", tmp_path / "x.csv")
-    assert res.returncode == 2 and "built-in robot (arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm)" in res.stderr
+    assert res.returncode == 2 and "built-in robot (arm12, baltazar, baltazar4, baltazar_humanoid, dual_arm, icub_upper)" in res.stderr
     res = _cli("bodyschema-dataset", "--robot", tmp_path / "panda.urdf", "--out", tmp_path / "x.csv")
     assert res.returncode == 2 and "needs --base-link and --tip-link" in res.stderr
 
