@@ -317,6 +317,32 @@ def joint_errors_figure(joints: pd.DataFrame, title: str, by: str = "auto") -> p
     return fig
 
 
+#: experiment=whole_body: each setup's gauge-free held-out metric (column, scale, unit, label)
+WHOLE_BODY_METRICS = {
+    "dual_arm": ("pred_err_m", 1e3, "mm", "held-out hand error"),
+    "humanoid": ("pred_err_px", 1.0, "px", "held-out reprojection error"),
+    "icub_upper": ("pred_err_cam_m", 1e3, "mm", "held-out hand error in the head camera's frame"),
+}
+
+
+def whole_body_figure(metrics: pd.DataFrame, panels: dict[str, tuple[str, float, str, str]], title: str) -> plt.Figure:
+    """experiment=whole_body: one panel per setup (``panels``: setup -> (column, scale, unit, label)), its
+    gauge-free held-out error against observations, median and IQR per selector."""
+    present = [k for k in panels if k in set(metrics["setup"])]
+    fig, axes = plt.subplots(1, len(present), figsize=(4.8 * len(present), 3.9), squeeze=False)
+    for ax, setup, letter in zip(axes[0], present, "abcdefgh"):
+        column, scale, unit, label = panels[setup]
+        rows = metrics[metrics["setup"] == setup].assign(**{column: lambda t: t[column] * scale})
+        _band(ax, rows, column, "selector")
+        ax.set_ylabel(f"{label} ({unit})", fontsize=8)
+        ax.set_title(f"({letter}) {setup} ({rows['robot'].iloc[0]})", fontsize=10)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
+    fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(metrics, 'selector')}", fontsize=11)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    return fig
+
+
 def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
     """The sensor comparisons of ``scripts/measure_sensors.py`` (one row per run, a ``comparison``
     column): final orientation error per stereo variant, the wrist axes' errors with poses and points,

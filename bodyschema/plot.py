@@ -82,6 +82,11 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
                                                   "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
                  "fig6_joints", "make figures")  # fmt: skip
 
+    whole_body = read_table(results_dir / "whole_body", "metrics")
+    if whole_body is not None:
+        emit(figures.whole_body_figure(whole_body, figures.WHOLE_BODY_METRICS, "The whole body (experiment=whole_body)"),
+             "whole_body", f"bodyschema-plot {results_dir / 'whole_body' / 'metrics.csv.xz'} --by selector")  # fmt: skip
+
     sensors = sensor_tables(results_dir)
     if sensors is not None:
         emit(figures.sensor_figure(sensors, "Sensors (seeds 200-219; scripts/measure_sensors.py)"), "sensors",

@@ -15,9 +15,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from bodyschema.figures import WHOLE_BODY_METRICS  # noqa: F401  (the report's and the figure's metrics)
 from bodyschema.results import read_table
 
-__all__ = ["Claim", "converged_steps", "evaluate_claims", "sensor_claims", "render", "main"]
+__all__ = ["Claim", "converged_steps", "evaluate_claims", "sensor_claims", "body_claims", "render", "main"]
 
 
 @dataclass
@@ -263,6 +264,82 @@ def sensor_claims(results: str | Path) -> list[Claim]:
     return claims
 
 
+def _at(metrics: pd.DataFrame, setup: str, selector: str, step: int, column: str) -> pd.Series:
+    """Per seed: ``column`` at ``step`` of one setup and selector (indexed by seed)."""
+    rows = metrics[(metrics["setup"] == setup) & (metrics["selector"] == selector) & (metrics["step"] == step)]
+    return rows.set_index("seed")[column].astype(float)
+
+
+def _reached(metrics: pd.DataFrame, setup: str, selector: str, column: str, threshold: float) -> pd.Series:
+    """Per seed: the first evaluated step at which ``column`` is at or below ``threshold`` (inf: never)."""
+    rows = metrics[(metrics["setup"] == setup) & (metrics["selector"] == selector)].sort_values("step")
+    first = rows[rows[column] <= threshold].groupby("seed")["step"].min()
+    return first.reindex(sorted(rows["seed"].unique())).fillna(np.inf)
+
+
+def body_claims(results: str | Path) -> list[Claim]:
+    """The whole-body targets (docs/body.md) from ``experiment=whole_body`` and ``scripts/measure_shared_torso.py``."""
+    results = Path(results)
+    claims = []
+    torso = read_table(results / "body", "shared_torso")
+    if torso is not None:
+        tree = torso["torso_axis_deg_tree"].median()
+        chains = [torso[f"torso_axis_deg_{h}_chain"].median() for h in ("right_hand", "left_hand")]
+        hands = [(torso[f"pred_mm_{h}_tree"].median(), torso[f"pred_mm_{h}_chain"].median())
+                 for h in ("right_hand", "left_hand")]  # fmt: skip
+        claims.append(Claim(f"Two arms share a torso (dual_arm, a fixed tracker, {len(torso)} seeds)", "—",
+                            f"torso axes {tree:.3f}° as a tree vs {chains[0]:.3f}° / {chains[1]:.3f}° as each arm's "
+                            f"chain; hands {hands[0][0]:.2f} / {hands[1][0]:.2f} mm vs {hands[0][1]:.2f} / "
+                            f"{hands[1][1]:.2f} mm",
+                            "yes" if tree < min(chains) and all(t <= c for t, c in hands) else "no",
+                            "the tree's median torso error below both chains', neither hand worse"))  # fmt: skip
+    metrics = _load(results, "whole_body", "metrics")
+    summary = _load(results, "whole_body", "summary")
+    if metrics is None or summary is None:
+        return claims
+    if "humanoid" in set(metrics["setup"]):
+        last = int(metrics.loc[metrics["setup"] == "humanoid", "step"].max())
+        px = _at(metrics, "humanoid", "direct", last, "pred_err_px")
+        claims.append(Claim(f"The humanoid learns its head and eyes: reprojection after {last} observations", "—",
+                            f"{px.median():.2f} px median (IQR {px.quantile(0.25):.2f}–{px.quantile(0.75):.2f}), "
+                            f"{len(px)} seeds", "yes" if px.median() <= 0.5 else "no",
+                            "median held-out reprojection error ≤ 0.5 px (DIRECT-L, head servoing)"))  # fmt: skip
+        step = 200 if 200 in set(metrics["step"]) else last
+        active, passive = (_at(metrics, "humanoid", s, step, "pred_err_px") for s in ("direct", "random"))
+        seeds = active.index.intersection(passive.index)
+        wins = int((active.loc[seeds] < passive.loc[seeds]).sum())
+        if len(seeds):
+                claims.append(Claim(f"The humanoid: DIRECT-L beats random at {step} observations", "—",
+                                f"{wins} of {len(seeds)} seeds ({active.loc[seeds].median():.2f} vs "
+                                f"{passive.loc[seeds].median():.2f} px median)",
+                                "yes" if wins >= 0.75 * len(seeds) else "no",
+                                "lower reprojection in ≥ 3/4 of the seeds (15 of 20)"))  # fmt: skip
+    if "icub_upper" in set(metrics["setup"]):
+        last = int(metrics.loc[metrics["setup"] == "icub_upper", "step"].max())
+        cam = _at(metrics, "icub_upper", "direct", last, "pred_err_cam_m") * 1e3
+        claims.append(Claim(f"iCub upper body (20 joints, stereo head): after {last} observations", "≈ 1 mm (simulated "
+                            "iCub study, random poses)",
+                            f"{cam.median():.2f} mm median in the head camera's frame (IQR {cam.quantile(0.25):.2f}–"
+                            f"{cam.quantile(0.75):.2f}), {len(cam)} seeds", "yes" if cam.median() <= 1.0 else "no",
+                            "median ≤ 1 mm with DIRECT-L"))  # fmt: skip
+        active, passive = (_reached(metrics, "icub_upper", s, "pred_err_cam_m", 0.002) for s in ("direct", "random"))
+        ratio = passive.median() / active.median()
+        if len(active) and len(passive):
+                claims.append(Claim("iCub: observations to reach 2 mm, random vs DIRECT-L", "—",
+                                f"{passive.median():.0f} vs {active.median():.0f} (median; {ratio:.2f}×)",
+                                "yes" if ratio >= 2.0 else "no", "random's median count ≥ 2× DIRECT-L's"))  # fmt: skip
+    cameras = summary[summary["setup"].isin(["humanoid", "icub_upper"]) & (summary["selector"] == "direct")]
+    if not cameras.empty:
+        share = cameras["n_observed"].astype(float) / cameras["steps"].astype(float)
+        by_setup = share.groupby(cameras["setup"]).agg(["median", "min"])
+        claims.append(Claim("Under head cameras, DIRECT-L's chosen configurations give a detection", "—",
+                            "; ".join(f"{k}: {v['median']:.1%} median, worst run {v['min']:.1%}"
+                                      for k, v in by_setup.iterrows()),
+                            "yes" if (by_setup["median"] >= 0.95).all() else "no",
+                            "median share of proposals the cameras saw ≥ 95 %, per setup"))  # fmt: skip
+    return claims
+
+
 def convergence_table(results: str | Path) -> list[str]:
     """Markdown rows: converged-at per metric, per preset and method (median [IQR], never counted)."""
     rows = []
@@ -305,7 +382,8 @@ def _claims_table(claims: list[Claim]) -> list[str]:
 
 
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
-           robust: list[Claim] | None = None, sensors: list[Claim] | None = None) -> str:  # fmt: skip
+           robust: list[Claim] | None = None, sensors: list[Claim] | None = None,
+           body: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -347,6 +425,12 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
                   "`scripts/measure_sensors.py` on seeds 200-219 (recorded poses: 20 simulated data sets); "
                   "the tables are in `results/sensors/`.", "", *_claims_table(sensors)]  # fmt: skip
+    if body:
+        lines += ["", "## Beyond the paper: the whole body", "",
+                  "Trees, several markers and cameras carried by the head (docs/body.md): "
+                  "`bodyschema-run -m experiment=whole_body` (the robust learner, DIRECT-L and random, 20 seeds; "
+                  "`results/whole_body/`) and `scripts/measure_shared_torso.py` (`results/body/`).", "",
+                  *_claims_table(body)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
@@ -399,7 +483,7 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     claims = evaluate_claims(results)
     robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
     robust = [c for c in robust if c.holds != "n/a"]
-    return render(claims, NOTES, commands, results, robust, sensor_claims(results)), claims
+    return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results)), claims
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -296,3 +296,49 @@ def test_plot_takes_a_joints_table_and_names_the_metrics_it_accepts(tmp_path, ca
     assert capsys.readouterr().err.strip().startswith(
         f"bodyschema-plot: error: --metric orient_err: not a numeric column of {tmp_path / 'metrics.csv'}; it has "
         "orient_err_deg, axis_err_deg, loc_err_m")
+
+
+def test_whole_body_claims_on_hand_computed_tables(tmp_path):
+    """The whole-body targets from constructed experiment=whole_body tables: the humanoid's final
+    reprojection median, DIRECT-L's wins at 200, iCub's camera-frame median and counts to 2 mm, detections."""
+    import numpy as np
+
+    from bodyschema import figures
+
+    rows, summary = [], []
+    for seed in range(4):
+        for selector in ("direct", "random"):
+            for step in (0, 100, 200, 500):  # humanoid: direct wins at 200 in seeds 0-2, not in 3
+                px = {0: 100.0, 100: 3.0, 200: (1.0 + 0.5 * seed if selector == "direct" else 2.5), 500: 0.3 + 0.1 * seed}[step]
+                rows.append({"setup": "humanoid", "robot": "baltazar_humanoid", "selector": selector, "seed": seed,
+                             "step": step, "pred_err_px": px, "pred_err_cam_m": np.nan, "pred_err_m": 0.01})
+            for step in (0, 20, 40, 60, 80, 100):  # iCub: direct reaches 2 mm at 20 or 40, random at 60 or 80
+                reach = (20 if seed % 2 else 40) if selector == "direct" else (60 if seed % 2 else 80)
+                cam = 0.01 if step < reach else (0.0015 if step < 100 else 0.0008 + 0.0001 * seed)
+                rows.append({"setup": "icub_upper", "robot": "icub_upper", "selector": selector, "seed": seed,
+                             "step": step, "pred_err_px": 1.0, "pred_err_cam_m": cam, "pred_err_m": 0.01})
+            for setup, steps, seen in (("humanoid", 500, 490 - seed), ("icub_upper", 100, 100 - 3 * seed)):
+                summary.append({"setup": setup, "selector": selector, "seed": seed, "steps": steps, "n_observed": seen})
+    folder = tmp_path / "whole_body"
+    folder.mkdir()
+    metrics = pd.DataFrame(rows)
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    pd.DataFrame(summary).to_csv(folder / "summary.csv", index=False)
+    by_name = {c.claim: c for c in report.body_claims(tmp_path)}
+    final = by_name["The humanoid learns its head and eyes: reprojection after 500 observations"]
+    assert final.ours.startswith("0.45 px median (IQR 0.38–0.53), 4 seeds") and final.holds == "yes"
+    wins = by_name["The humanoid: DIRECT-L beats random at 200 observations"]
+    assert wins.ours == "3 of 4 seeds (1.75 vs 2.50 px median)" and wins.holds == "yes"  # 3/4 is the bar
+    cam = by_name["iCub upper body (20 joints, stereo head): after 100 observations"]
+    assert cam.ours.startswith("0.95 mm median in the head camera's frame") and cam.holds == "yes"
+    counts = by_name["iCub: observations to reach 2 mm, random vs DIRECT-L"]
+    assert counts.ours == "70 vs 30 (median; 2.33×)" and counts.holds == "yes"
+    seen = by_name["Under head cameras, DIRECT-L's chosen configurations give a detection"]
+    # humanoid 490..487 of 500 (median 97.7 %), iCub 100..91 of 100 (median 95.5 %, worst 91 %)
+    assert seen.ours == "humanoid: 97.7% median, worst run 97.4%; icub_upper: 95.5% median, worst run 91.0%"
+    assert seen.holds == "yes"
+    fig = figures.whole_body_figure(metrics, figures.WHOLE_BODY_METRICS, "t")
+    humanoid, icub = fig.axes
+    medians = {tuple(line.get_xdata()): line.get_ydata() for line in icub.get_lines()}
+    assert np.allclose(medians[(0, 20, 40, 60, 80, 100)][-1], 0.95)  # mm: the median of 0.8 … 1.1 mm
+    assert humanoid.get_yscale() == "log" and len(humanoid.get_lines()) == 2
