@@ -173,9 +173,14 @@ def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "auto", pane
             raise ValueError(f"table has no column '{metric}'")
         _band(ax, metrics, metric, by, (ylims or {}).get(metric))
         ax.set_title(f"({letter}) {METRIC_LABELS.get(metric, metric)}", fontsize=10)
+    return _finish_bands(fig, axes, metrics, by, title)
+
+
+def _finish_bands(fig, axes, table: pd.DataFrame, by: str, title: str) -> plt.Figure:
+    """A band figure's shared legend below and its title with the seed count."""
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
-    fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(metrics, by)}", fontsize=11)
+    fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(table, by)}", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     return fig
 
@@ -336,11 +341,7 @@ def whole_body_figure(metrics: pd.DataFrame, panels: dict[str, tuple[str, float,
         _band(ax, rows, column, "selector")
         ax.set_ylabel(f"{label} ({unit})", fontsize=8)
         ax.set_title(f"({letter}) {setup} ({rows['robot'].iloc[0]})", fontsize=10)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
-    fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(metrics, 'selector')}", fontsize=11)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
-    return fig
+    return _finish_bands(fig, axes, metrics, "selector", title)
 
 
 def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
