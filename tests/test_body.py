@@ -695,15 +695,22 @@ def test_what_trees_cannot_do_yet_is_refused_by_name():
 
 
 @pytest.mark.parametrize("args, expected", [
-    (["robot=dual_arm", "world=dataset", "world.path=examples/arm_data.csv"],
-     "bodyschema-run: error: examples/arm_data.csv: no column for joint 'torso_yaw' (17 of the robot's 17 joints "
-     "missing; a tree's data set names every joint)"),
+    (["robot=dual_arm", "world=dataset", "world.path={chain_data}"],  # a serial arm's q1 … q6 file
+     "bodyschema-run: error: {chain_data}: missing column 'right_hand.x' (header: q1, q2, q3, q4, q5, q6, x, y, z)"),
     (["robot=dual_arm", "sensor=pose", "selector=direct", "steps=3", "n_heldout=10"], None),
 ])  # fmt: skip
 def test_tree_command_lines_run_or_are_refused_in_one_line(args, expected, tmp_path):
     import subprocess
     import sys
 
+    from bodyschema import robots
+    from bodyschema.datasets import write_dataset
+    from bodyschema.observations import NoiseModel
+
+    chain_data = tmp_path / "arm.csv"
+    write_dataset(chain_data, robots.load("baltazar"), NoiseModel(1e-4), 20, np.random.default_rng(0))
+    args = [a.format(chain_data=chain_data) for a in args]
+    expected = None if expected is None else expected.format(chain_data=chain_data)
     bin_dir = Path(sys.executable).parent
     res = subprocess.run([str(bin_dir / "bodyschema-run"), *args, f"hydra.run.dir={tmp_path / 'out'}", "progress=false"],
                          cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=300)  # fmt: skip
