@@ -30,5 +30,8 @@ echo "check_wheel: a two-job sweep, collect, plot (the full smoke sweep is tests
 "$bin/bodyschema-collect" sweep --out collected
 "$bin/bodyschema-plot" collected/metrics.csv --out collected/smoke
 test -s collected/smoke.png
-"$bin/bodyschema-run" --help | grep -q "robot" || { echo "check_wheel: --help lists no groups"; exit 1; }
+# the help text to a file first: grep -q stops reading at its first match, and the writer's broken pipe
+# would fail the pipeline
+"$bin/bodyschema-run" --help > help.txt
+grep -q "setup" help.txt || { echo "check_wheel: --help lists no groups"; exit 1; }
 echo "check_wheel: ok"
