@@ -326,7 +326,7 @@ def joint_errors_figure(joints: pd.DataFrame, title: str, by: str = "auto") -> p
 WHOLE_BODY_METRICS = {
     "dual_arm": ("pred_err_m", 1e3, "mm", "held-out hand error"),
     "humanoid": ("pred_err_px", 1.0, "px", "held-out reprojection error"),
-    "icub_upper": ("pred_err_cam_m", 1e3, "mm", "held-out hand error in the head camera's frame"),
+    "icub_upper": ("pred_err_cam_m", 1e3, "mm", "held-out error, head camera frame"),
 }
 
 
