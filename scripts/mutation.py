@@ -60,7 +60,7 @@ MODULES = {
     "learner": ("bodyschema/learner.py", ["test_usability", "test_tree_data", "test_trust", "test_real_robots"]),
     "observations": ("bodyschema/observations.py", ["test_tree_data", "test_sensors", "test_body", "test_runner"]),
     "urdf": ("bodyschema/urdf.py", ["test_real_robots", "test_robots", "test_trust"]),
-    "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_real_robots", "test_sensors", "test_trust"]),
+    "datasets": ("bodyschema/datasets.py", ["test_datasets", "test_tree_data", "test_real_robots", "test_sensors", "test_trust"]),
     "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots", "test_trust"]),
     "alignment": ("bodyschema/alignment.py", ["test_alignment", "test_trust"]),
     "results": ("bodyschema/results.py", ["test_trust", "test_runner", "test_reliability"]),
