@@ -70,6 +70,8 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/datasets.py", r"np\.abs\(norm - 1\.0\) >= QUATERNION_TOLERANCE",
+     "a quaternion whose norm is off by exactly the tolerance: a decimal file cannot hit the float boundary"),
     ("bodyschema/body/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
      "a narrower or wider view of the (n, 6) row-major rows: the compiled kernel (no bounds check) reads w[2] "
      "from the same memory"),
