@@ -183,6 +183,12 @@ class FrameAlignment:
                 "would not halve the residual: not applied; world.align=true applies it)")  # fmt: skip
 
 
+def measures_positions(sensor, tree: bool) -> bool:
+    """Whether ``sensor``'s measurements hold marker positions in the tracker's frame, so that the frame
+    can be aligned on them: points, or a chain's pose (a tree's poses are not aligned)."""
+    return bool(sensor.position_columns) and (not tree or sensor.marker_dim == 3)
+
+
 def seen_points(predicted: np.ndarray, positions_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The pairs (k, 3), (k, 3) of a tree's predicted (m, K, 3) and measured positions (m, K·3, NaN: not seen)
     where the marker was seen."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bodyschema import datasets, robots
-from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units, seen_points
+from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units, measures_positions, seen_points
 from bodyschema.body import kinematics
 from bodyschema.config import ConfigError, RunConfig, build_component
 from bodyschema.estimators import Estimator
@@ -119,8 +119,7 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         raise ConfigError(f"steps={cfg.steps} exceeds the {len(train)} training rows of {cfg.world.path} "
                           f"(test_fraction {cfg.world.test_fraction})")  # fmt: skip
     alignment = None
-    positioned = prior.sensor.position_columns and (not prior.is_tree or prior.sensor.marker_dim == 3)
-    if positioned:  # the tracker's frame, before learning (docs/howto.md)
+    if measures_positions(prior.sensor, prior.is_tree):  # the tracker's frame, before learning (docs/howto.md)
         positions = train.y if prior.is_tree else train.y[:, :3]  # a tree's: (m, K·3), NaN where not seen
         predicted, measured = prior.chain.forward(train.theta), positions
         if prior.is_tree:  # every marker seen, as one point set

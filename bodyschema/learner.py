@@ -26,7 +26,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from bodyschema import robots
-from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units, seen_points
+from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units, measures_positions, seen_points
 from bodyschema.assembly import RunStreams, start_learning
 from bodyschema.config import ConfigError
 from bodyschema.datasets import MAX_ABS_POSITION_M, UNITS
@@ -165,17 +165,11 @@ class Learner:
         measured = sensor.parse(y[None, :])[0]
         self.estimator_.update(theta, measured)
         self.n_observations_ += 1
-        if self._positioned and self.align != "false" and self.alignment_ is None:
+        if measures_positions(self.prior_robot_.sensor, self.prior_robot_.is_tree) and self.align != "false" and self.alignment_ is None:
             self.observations_.append((theta, measured))
             if len(self.observations_) == self.align_after_obs:
                 self._align()
         return self
-
-    @property
-    def _positioned(self) -> bool:
-        """Whether the measurements hold marker positions in the tracker's frame (what alignment uses)."""
-        sensor = self.prior_robot_.sensor
-        return bool(sensor.position_columns) and (sensor.n_markers == 1 or sensor.marker_dim == 3)
 
     def _check_markers(self, y: np.ndarray) -> None:
         """Finite, or with several markers NaN for every column of a marker not seen (at least one seen)."""
