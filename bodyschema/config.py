@@ -9,7 +9,9 @@ are built by :func:`build_component`.
 
 from __future__ import annotations
 
+import copy
 import fnmatch
+import functools
 import hashlib
 import math
 from dataclasses import dataclass, field
@@ -29,7 +31,8 @@ from bodyschema.observations import NoiseModel
 from bodyschema.servo import Servo
 
 __all__ = [
-    "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "SensorConfig", "WorldConfig",
+    "ConfigError", "RobotConfig", "NoiseConfig", "InitConfig", "CameraConfig", "SensorConfig", "PointSensorConfig",
+    "PoseSensorConfig", "CameraSensorConfig", "sensor_config", "WorldConfig",
     "ConvergedConfig", "RunConfig", "build_component", "load_sensor_preset",
 ]
 
@@ -264,21 +267,112 @@ SENSOR_KINDS = ("point", "pixel", "stereo", "pose")
 
 @dataclass
 class SensorConfig:
-    """What is measured of the marker (docs/sensors.md): ``kind`` point|pixel|stereo|pose.
+    """What is measured of the markers (docs/sensors.md): the typed node behind ``sensor=NAME``.
 
-    Camera sensors (pixel, stereo): pinhole intrinsics in pixels, OpenCV distortion (k1, k2, p1, p2, k3),
-    pixel noise, camera 1's pose in the robot base frame (``position_m`` looking at ``look_at_m``, image
-    up towards +z), the second camera ``baseline_m`` to the right of the first (parallel axes).
-    ``known_distance_m`` (with ``known_theta_a`` and ``known_theta_b``) is a length the user knows:
-    a number, or ``true`` in simulation (measured on the true robot).
-    Pose: ``position_sd_m`` and ``orientation_sd_deg``.
-    ``mounts``: cameras carried by the body (a head's eyes), the names of the robot's camera frames, one
-    per camera; the body then stays in its base frame and ``position_m`` / ``look_at_m`` / ``baseline_m``
-    do not apply.
+    Each ``conf/sensor/NAME.yaml`` names its class with ``_target_`` (a subclass of this one, in any
+    module: a new sensor is its module plus its config file), and :func:`sensor_config` builds it with
+    OmegaConf's type checks, so a key the class does not have is refused by name. ``kind`` says what a
+    row holds: point, pose (here), pixel or stereo (:class:`CameraSensorConfig`).
     """
 
     name: str = "point"
     kind: str = "point"
+
+    KINDS = ("point",)  # the kinds this class builds
+
+    def __post_init__(self) -> None:
+        if self.kind not in self.KINDS:
+            # every kind has a preset of its own name (conf/sensor/KIND.yaml)
+            hint = f"; for {self.kind} use sensor={self.kind}" if self.kind in SENSOR_KINDS else ""
+            raise ConfigError(f"sensor.kind '{self.kind}' is not one of {', '.join(self.KINDS)} (what "
+                              f"{type(self).__name__} builds, sensor={self.name}){hint}")  # fmt: skip
+
+    @property
+    def frame(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(R, t) from the robot base frame to the measurement frame, or None (the same frame)."""
+        return None
+
+    @property
+    def measures_orientation(self) -> bool:
+        return self.kind == "pose"
+
+    def orient(self, robot: robots.Robot) -> robots.Robot:
+        """``robot`` with the marker orientation (identity unless the robot file gives one) if and only if
+        the sensor measures it."""
+        chain = robot.chain
+        if robot.is_tree:
+            return robot.with_chain(chain.with_marker_rotations(np.zeros(3) if self.measures_orientation else None))
+        if self.measures_orientation:
+            chain = chain if chain.oriented else chain.with_marker_rotation(np.zeros(3))
+        elif chain.oriented:
+            chain = chain.with_marker_rotation(None)
+        return robot.with_chain(chain)
+
+    def place(self, robot: robots.Robot) -> robots.Robot:
+        """``robot`` (base frame) :meth:`orient`-ed and expressed in the sensor's measurement frame."""
+        from bodyschema.body.kinematics import transform_chain
+
+        robot = self.orient(robot)
+        if self.frame is None:
+            return robot
+        chain = robot.chain.transformed(*self.frame) if robot.is_tree else transform_chain(robot.chain, *self.frame)
+        return robot.with_chain(chain)
+
+    def build(self, truth=None, robot=None) -> sensors.Sensor:
+        """The sensor of every marker of ``robot``'s model; ``truth`` (a Chain in the measurement frame)
+        measures what only the true robot knows (``known_distance_m=true``)."""
+        try:
+            sensor = self._build(truth, robot)
+            if robot is None or not robot.is_tree:
+                return sensor
+            return sensor.for_markers(robot.chain.marker_names)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    def check(self) -> None:
+        """Refuse a value the sensor cannot be built with (before any robot is loaded)."""
+        self.build()
+
+    def _build(self, truth, robot) -> sensors.Sensor:
+        return sensors.POINT
+
+
+@dataclass
+class PointSensorConfig(SensorConfig):
+    """The marker's 3-D position, isotropic noise ``noise.measurement_var_m2`` (the paper's sensor)."""
+
+
+@dataclass
+class PoseSensorConfig(SensorConfig):
+    """The marker's position and orientation: ``position_sd_m`` per coordinate, ``orientation_sd_deg``
+    about each axis."""
+
+    name: str = "pose"
+    kind: str = "pose"
+    position_sd_m: float = 0.01
+    orientation_sd_deg: float = 1.0
+
+    KINDS = ("pose",)
+
+    def _build(self, truth, robot) -> sensors.Sensor:
+        return sensors.PoseSensor(self.position_sd_m, self.orientation_sd_deg)
+
+
+@dataclass
+class CameraSensorConfig(SensorConfig):
+    """Pinhole cameras: ``kind`` pixel (one) or stereo (two).
+
+    Pinhole intrinsics in pixels, OpenCV distortion (k1, k2, p1, p2, k3), pixel noise, camera 1's pose
+    in the robot base frame (``position_m`` looking at ``look_at_m``, image up towards +z), the second
+    camera ``baseline_m`` to the right of the first (parallel axes). ``known_distance_m`` (with
+    ``known_theta_a`` and ``known_theta_b``) is a length the user knows: a number, or ``true`` in
+    simulation (measured on the true robot). ``mounts``: cameras carried by the body (a head's eyes),
+    the names of the robot's camera frames, one per camera; the body then stays in its base frame and
+    ``position_m`` / ``look_at_m`` / ``baseline_m`` do not apply.
+    """
+
+    name: str = "pixel"
+    kind: str = "pixel"
     fx_px: float = 500.0
     fy_px: float = 500.0
     cx_px: float = 320.0
@@ -297,99 +391,60 @@ class SensorConfig:
     known_theta_a: list[float] | None = None
     known_theta_b: list[float] | None = None
     known_distance_sd_m: float = 1e-3
-    position_sd_m: float = 0.01
-    orientation_sd_deg: float = 1.0
     mounts: list[str] | None = None  # cameras carried by the body: the robot's camera frames, camera 1 first
+
+    KINDS = ("pixel", "stereo")
 
     @property
     def frame(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """(R, t) from the robot base frame to the measurement frame (camera 1), or None (the same frame)."""
-        if self.kind not in ("pixel", "stereo"):
+        """(R, t) from the robot base frame to camera 1's; None for cameras carried by the body."""
+        if self.mounts:
             return None
         try:
             return sensors.look_at(self.position_m, self.look_at_m)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
-    def place(self, robot: robots.Robot) -> robots.Robot:
-        """``robot`` (base frame) expressed in the sensor's measurement frame (camera 1 for camera sensors),
-        with the marker orientation (identity unless the robot file gives one) if and only if the sensor
-        measures it."""
-        from bodyschema.body.kinematics import transform_chain
-
-        chain = robot.chain
-        if robot.is_tree:
-            chain = chain.with_marker_rotations(np.zeros(3) if self.kind == "pose" else None)
-            if self.frame is not None and not self.mounts:
-                chain = chain.transformed(*self.frame)
-            return robot.with_chain(chain)
-        if self.kind == "pose":
-            chain = chain if chain.oriented else chain.with_marker_rotation(np.zeros(3))
-        elif chain.oriented:
-            chain = chain.with_marker_rotation(None)
-        if self.frame is not None:
-            chain = transform_chain(chain, *self.frame)
-        return robot.with_chain(chain)
-
     def build(self, truth=None, robot=None) -> sensors.Sensor:
-        """The sensor of every marker of ``robot``'s model; ``truth`` (a Chain in the measurement frame)
-        measures ``known_distance_m=true``, ``robot`` gives the joint count the known configurations must
-        have."""
-        if self.mounts and robot is not None and not robot.is_tree:
-            raise ConfigError(f"sensor.mounts names cameras carried by the body; robot '{robot.name}' is a serial "
-                              "chain with none (use a tree with camera frames, e.g. robot=baltazar_humanoid)")  # fmt: skip
-        sensor = self._build(truth, robot)
-        if robot is None or not robot.is_tree:
-            return sensor
-        if self.mounts:
+        if self.mounts and robot is not None:
+            if not robot.is_tree:
+                raise ConfigError(f"sensor.mounts names cameras carried by the body; robot '{robot.name}' is a "
+                                  "serial chain with none (use a tree with camera frames, e.g. "
+                                  "robot=baltazar_humanoid)")  # fmt: skip
             cameras = {c.name for c in robot.chain.mounts}
             missing = [m for m in self.mounts if m not in cameras]
             if missing:
                 raise ConfigError(f"sensor.mounts names camera '{missing[0]}', which robot '{robot.name}' does not "
                                   f"carry; its cameras: {', '.join(sorted(cameras)) or 'none'}")  # fmt: skip
-        try:
-            return sensor.for_markers(robot.chain.marker_names)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+        return super().build(truth, robot)
 
-    def _build(self, truth=None, robot=None) -> sensors.Sensor:
-        if self.kind not in SENSOR_KINDS:
-            raise ConfigError(f"sensor.kind '{self.kind}' is not one of {', '.join(SENSOR_KINDS)}")
-        try:
-            if self.kind == "point":
-                return sensors.POINT
-            if self.kind == "pose":
-                return sensors.PoseSensor(self.position_sd_m, self.orientation_sd_deg)
-            if self.mounts:
-                return self._mounted()
-            first = sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
-                                    tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m)  # fmt: skip
-            cameras = [first]
-            if self.kind == "stereo":
-                if not self.baseline_m > 0:
-                    raise ValueError(f"sensor.baseline_m must be > 0, got {self.baseline_m}")
-                cameras.append(sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px,
-                                               self.height_px, tuple(self.distortion), np.eye(3),
-                                               np.array([-self.baseline_m, 0.0, 0.0]), self.margin_px,
-                                               self.min_depth_m))  # fmt: skip
-            return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, self._known(truth, robot),
-                                        self.name)  # fmt: skip
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+    def check(self) -> None:
+        if self.known_distance_m is not True:  # true is measured on the true robot, when the run builds it
+            self.build()
 
-    def _mounted(self) -> sensors.CameraSensor:
-        """Cameras carried by the body: one pinhole per name in ``mounts`` (camera frames of the robot)."""
-        need = 2 if self.kind == "stereo" else 1
-        if len(self.mounts) != need:
-            raise ValueError(f"sensor.mounts must name {need} camera frame{'s' * (need > 1)} for sensor.kind "
-                             f"'{self.kind}', got {list(self.mounts)}")  # fmt: skip
-        if self.known_distance_m is not None:
-            raise ValueError("sensor.known_distance_m applies to fixed cameras; cameras on the body see the scale "
-                             "through the body's own geometry only if some of it is known")  # fmt: skip
-        cameras = [sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
-                                   tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m,
-                                   mount=str(name)) for name in self.mounts]  # fmt: skip
-        return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, None, self.name)
+    def _pinhole(self, **placement) -> sensors.Pinhole:
+        return sensors.Pinhole(self.fx_px, self.fy_px, self.cx_px, self.cy_px, self.width_px, self.height_px,
+                               tuple(self.distortion), margin_px=self.margin_px, min_depth_m=self.min_depth_m,
+                               **placement)  # fmt: skip
+
+    def _build(self, truth, robot) -> sensors.Sensor:
+        n_cameras = 2 if self.kind == "stereo" else 1
+        if self.mounts:
+            if len(self.mounts) != n_cameras:
+                raise ValueError(f"sensor.mounts must name {n_cameras} camera frame{'s' * (n_cameras > 1)} for "
+                                 f"sensor.kind '{self.kind}', got {list(self.mounts)}")  # fmt: skip
+            if self.known_distance_m is not None:
+                raise ValueError("sensor.known_distance_m applies to fixed cameras; cameras on the body see the "
+                                 "scale through the body's own geometry only if some of it is known")  # fmt: skip
+            cameras = [self._pinhole(mount=str(name)) for name in self.mounts]
+            return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, None, self.name)
+        cameras = [self._pinhole()]
+        if n_cameras == 2:
+            if not self.baseline_m > 0:
+                raise ValueError(f"sensor.baseline_m must be > 0, got {self.baseline_m}")
+            cameras.append(self._pinhole(rotation=np.eye(3), translation=np.array([-self.baseline_m, 0.0, 0.0])))
+        return sensors.CameraSensor(cameras, self.pixel_sd_px, self.triangulate, self._known(truth, robot),
+                                    self.name)  # fmt: skip
 
     def _known(self, truth, robot):
         if self.known_distance_m is None:
@@ -415,24 +470,63 @@ class SensorConfig:
         return sensors.KnownDistance(a, b, distance, self.known_distance_sd_m)
 
 
+def sensor_config(node: dict | None) -> SensorConfig:
+    """The typed sensor config of a composed ``sensor`` node: its ``_target_`` class (a SensorConfig)
+    with the node's values, checked by OmegaConf (an unknown key or a wrong type is refused by name).
+    No node: the point sensor."""
+    if node is None:
+        return PointSensorConfig()
+    if isinstance(node, SensorConfig):
+        return node
+    node = dict(node)
+    target = node.pop("_target_", None)
+    if target is None:
+        raise ConfigError(f"sensor '{node.get('name')}' has no _target_ (the SensorConfig class that builds it, "
+                          "e.g. bodyschema.config.CameraSensorConfig)")  # fmt: skip
+    try:
+        cls = hydra.utils.get_class(str(target))
+    except Exception as exc:  # Hydra wraps import errors
+        raise ConfigError(f"sensor '{node.get('name')}': cannot import _target_ {target}: {exc.__cause__ or exc}") \
+            from None  # fmt: skip
+    if not (isinstance(cls, type) and issubclass(cls, SensorConfig)):
+        raise ConfigError(f"sensor '{node.get('name')}': _target_ {target} is not a SensorConfig")
+    try:
+        return OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(cls), node))
+    except OmegaConfBaseException as exc:
+        key = getattr(exc, "full_key", None)
+        msg = str(exc).splitlines()[0]
+        raise ConfigError(f"sensor={node.get('name')} ({cls.__name__}): " + (f"sensor.{key}: {msg}" if key else msg)) \
+            from None  # fmt: skip
+
+
 def load_sensor_preset(name: str, **overrides) -> SensorConfig:
-    """The ``conf/sensor/NAME.yaml`` preset as a SensorConfig (what ``sensor=NAME`` composes)."""
+    """The ``conf/sensor/NAME.yaml`` preset as Hydra composes ``sensor=NAME`` (its ``defaults`` included),
+    with ``overrides`` (key -> value) on top, as a typed SensorConfig."""
     import importlib.resources
 
     files = importlib.resources.files("bodyschema.conf") / "sensor"
-    path = files / f"{name}.yaml"
-    if not path.is_file():
+    if not (files / f"{name}.yaml").is_file():
         options = sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".yaml"))
         raise ConfigError(f"sensor '{name}' is unknown; choose one of {', '.join(options)}")
-    def layers(preset_path) -> list:
-        """The preset after the presets its Hydra ``defaults`` list names (as ``sensor=NAME`` composes it)."""
-        node = OmegaConf.load(str(preset_path))
-        parents = node.pop("defaults", [])
-        return [layer for parent in parents if parent != "_self_" for layer in layers(files / f"{parent}.yaml")] + [
-            node]  # fmt: skip
+    return sensor_config({**copy.deepcopy(_composed_sensor(name)), **overrides})
 
-    merged = OmegaConf.merge(OmegaConf.structured(SensorConfig), *layers(path), overrides)
-    return OmegaConf.to_object(merged)
+
+@functools.cache
+def _composed_sensor(name: str) -> dict:
+    """``sensor=NAME`` composed by Hydra alone (the package's presets do not change while it runs)."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    global_hydra = GlobalHydra.instance()
+    previous = global_hydra.hydra  # inside a Hydra app: set aside, then restored
+    global_hydra.clear()
+    try:
+        with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+            return OmegaConf.to_container(compose(overrides=[f"+sensor={name}"]).sensor)
+    finally:
+        global_hydra.clear()
+        if previous is not None:
+            global_hydra.initialize(previous)
 
 
 @dataclass
@@ -475,7 +569,7 @@ class RunConfig:
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)  # built by sensor_config from its _target_
     head: HeadConfig = field(default_factory=HeadConfig)
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -541,8 +635,7 @@ class RunConfig:
         if self.camera.enabled and self.sensor.kind in ("pixel", "stereo"):
             raise ConfigError(f"camera={self.camera.name} is the field-of-view cone of a 3-D sensor; a camera sensor "
                               f"(sensor={self.sensor.name}) sees what its image shows: use camera=none")  # fmt: skip
-        if self.sensor.known_distance_m is not True:
-            self.sensor.build()
+        self.sensor.check()
         if not 0 < self.init.orientation_sd_deg <= 180:
             raise ConfigError(f"init.orientation_sd_deg must be in (0, 180], got {self.init.orientation_sd_deg}")
 
@@ -551,6 +644,7 @@ class RunConfig:
         """Validate a composed config; extra top-level keys (hydra, experiment) are ignored."""
         keys = {f for f in cls.__dataclass_fields__}
         plain = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k in keys}
+        plain["sensor"] = sensor_config(plain.get("sensor"))
         try:
             typed = OmegaConf.merge(OmegaConf.structured(cls), plain)
             return OmegaConf.to_object(typed)

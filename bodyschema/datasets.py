@@ -330,10 +330,10 @@ def main(argv: list[str] | None = None) -> None:
             robot = robot.with_chain(built)
         if args.gravity_deflection_deg < 0:
             raise ValueError("--gravity-deflection-deg must be >= 0")
-        from bodyschema.config import load_sensor_preset
+        from bodyschema.config import CameraSensorConfig, load_sensor_preset
 
         sensor_cfg = load_sensor_preset(args.sensor)
-        if sensor_cfg.triangulate:
+        if isinstance(sensor_cfg, CameraSensorConfig) and sensor_cfg.triangulate:
             raise ValueError(f"--sensor {args.sensor}: a data set records the pixels; triangulate when learning "
                              "(sensor.triangulate=true)")  # fmt: skip
         measured = sensor_cfg.place(robot)

@@ -80,14 +80,8 @@ class Learner:
 
         self.sensor_name, self.sensor_params = sensor, sensor_params
         sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
-        chain = robot.chain
-        orient = chain.with_marker_rotations if robot.is_tree else chain.with_marker_rotation
-        if sensor_cfg.kind == "pose" and not chain.oriented:  # the marker orientation starts at identity
-            chain = orient(np.zeros(3))
-        elif sensor_cfg.kind != "pose" and chain.oriented:
-            chain = orient(None)
-        robot = robot.with_chain(chain)  # in the sensor's measurement frame: camera 1 for cameras
-        robot = robot.with_sensor(sensor_cfg.build(None, robot).calibrated(chain, robot.home))
+        robot = sensor_cfg.orient(robot)  # already in the sensor's measurement frame: camera 1 for cameras
+        robot = robot.with_sensor(sensor_cfg.build(None, robot).calibrated(robot.chain, robot.home))
         self.estimator_name, self.selector_name = estimator, selector
         self.estimator_params, self.selector_params = estimator_params, selector_params
         self.noise = NoiseModel(noise_var_m2, state_noise_var)

@@ -6,6 +6,7 @@ oracle, and recorded rows of each kind."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -13,7 +14,15 @@ from oracles import reference_gain
 
 from bodyschema import criteria, robots
 from bodyschema.body import kinematics
-from bodyschema.config import ConfigError, load_sensor_preset
+from bodyschema.config import (
+    CameraSensorConfig,
+    ConfigError,
+    PointSensorConfig,
+    PoseSensorConfig,
+    SensorConfig,
+    load_sensor_preset,
+    sensor_config,
+)
 from bodyschema.datasets import read_dataset, write_dataset
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import RLS
@@ -66,7 +75,8 @@ def test_projection_jacobian_and_visibility_rules():
 @pytest.mark.parametrize("robot_name", sorted(n for n in robots.BUILTIN if not robots.load(n).is_tree))
 @pytest.mark.parametrize("preset", ["point", "pixel", "baltazar_stereo", "pose"])
 def test_measurement_jacobian_matches_central_differences(robot_name, preset):
-    robot = placed(robot_name, preset, distortion=[0.05, -0.01, 0.001, 0.002, 0.0])
+    cameras = preset in ("pixel", "baltazar_stereo")
+    robot = placed(robot_name, preset, **({"distortion": [0.05, -0.01, 0.001, 0.002, 0.0]} if cameras else {}))
     rng = np.random.default_rng(3)
     chain = robot.chain.with_params(robot.chain.params() + 0.02 * rng.standard_normal(robot.chain.n_params))
     sensor = robot.sensor
@@ -608,3 +618,55 @@ def test_the_simulated_point_is_the_marker_plus_the_simulated_noise():
     for theta, draw in zip(thetas, draws):
         np.testing.assert_allclose(POINT.simulate(robot.chain, theta, rng, noise), robot.chain.forward(theta) + 2e-3 * draw,
                                    rtol=0, atol=1e-15)  # fmt: skip
+
+
+@dataclass
+class PoseInMillimetres(SensorConfig):
+    """A sensor of a user's own (docs/sensors.md): a pose sensor whose position noise is given in mm."""
+
+    name: str = "pose_mm"
+    kind: str = "pose"
+    position_sd_mm: float = 2.0
+
+    KINDS = ("pose",)
+
+    def _build(self, truth, robot):
+        return PoseSensor(self.position_sd_mm / 1000.0, 0.5)
+
+
+def test_sensor_presets_are_built_by_the_class_their_target_names():
+    head = load_sensor_preset("head_stereo")
+    assert type(head) is CameraSensorConfig and head.kind == "stereo"
+    # head_stereo is stereo (its Hydra defaults) plus its own keys
+    assert (head.fx_px, head.baseline_m, head.mounts, head.frame) == (500.0, 0.07, ["left_eye", "right_eye"], None)
+    assert type(load_sensor_preset("point")) is PointSensorConfig
+    pose = load_sensor_preset("pose", orientation_sd_deg=2.5)
+    assert type(pose) is PoseSensorConfig and pose.orientation_sd_deg == 2.5
+    # a fixed camera's frame is its look-at pose; overrides apply on top of the preset
+    pixel = load_sensor_preset("pixel", position_m=[1.0, 0.0, 0.0], look_at_m=[0.0, 0.0, 0.0])
+    rotation, translation = pixel.frame  # base -> camera: the camera at x = 1 m looking back along -x
+    assert rotation @ np.array([1.0, 0.0, 0.0]) + translation == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+    assert rotation @ np.array([0.0, 0.0, 0.0]) + translation == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
+
+
+def test_a_sensor_of_ones_own_is_its_class_and_a_target():
+    cfg = sensor_config({"_target_": f"{__name__}.PoseInMillimetres", "name": "pose_mm", "position_sd_mm": 4.0})
+    sensor = cfg.build()
+    assert isinstance(sensor, PoseSensor)
+    assert sensor.position_sd_m == pytest.approx(0.004, rel=1e-12)
+    with pytest.raises(ConfigError, match=r"sensor\.position_sd_m: Key 'position_sd_m' not in 'PoseInMillimetres'"):
+        sensor_config({"_target_": f"{__name__}.PoseInMillimetres", "position_sd_m": 0.004})
+
+
+@pytest.mark.parametrize(("preset", "overrides", "message"), [
+    ("point", {"fx_px": 600.0}, r"^sensor=point \(PointSensorConfig\): sensor\.fx_px: Key 'fx_px' not in"),
+    ("pixel", {"kind": "pose"}, r"^sensor\.kind 'pose' is not one of pixel, stereo .*; for pose use sensor=pose$"),
+    ("pose", {"position_sd_m": "a lot"}, r"^sensor=pose \(PoseSensorConfig\): sensor\.position_sd_m: Value 'a lot'"),
+    ("stereo", {"_target_": "bodyschema.config.RobotConfig"}, r"_target_ bodyschema.config.RobotConfig is not a Sens"),
+    ("stereo", {"_target_": "bodyschema.nowhere.Camera"}, r"^sensor 'stereo': cannot import _target_ bodyschema\.now"),
+    ("no_such_sensor", {}, r"^sensor 'no_such_sensor' is unknown; choose one of baltazar_stereo, head_stereo, pix"),
+])  # fmt: skip
+def test_a_wrong_sensor_key_kind_type_or_target_is_one_line_naming_it(preset, overrides, message):
+    with pytest.raises(ConfigError, match=message) as caught:
+        load_sensor_preset(preset, **overrides)
+    assert "\n" not in str(caught.value)

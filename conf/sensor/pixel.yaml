@@ -1,6 +1,7 @@
 # One pinhole camera: the marker's pixel (u, v). The chain is learned in the camera's frame
 # (x right, y down, z forward). One camera cannot see the global scale (docs/sensors.md):
 # give sensor.known_distance_m with sensor.known_theta_a / known_theta_b to fix it.
+_target_: bodyschema.config.CameraSensorConfig
 name: pixel
 kind: pixel
 fx_px: 500.0              # focal lengths, pixels

@@ -1,5 +1,6 @@
 # Two pinhole cameras with parallel axes, the second baseline_m to the right: (u1, v1, u2, v2).
 # The chain is learned in camera 1's frame (x right, y down, z forward); the baseline fixes the scale.
+_target_: bodyschema.config.CameraSensorConfig
 name: stereo
 kind: stereo
 fx_px: 500.0              # focal lengths, pixels
