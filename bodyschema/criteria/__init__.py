@@ -33,6 +33,7 @@ from bodyschema.body.layout import normal_plane_basis
 from bodyschema.camera import Camera
 from bodyschema.criteria.kernel import (
     LOGDET,
+    NO_CAMERAS,
     TRACE,
     _chain_gain,
     _chain_gains,
@@ -97,7 +98,7 @@ class Prepared:
             return
         # the kernel's arguments but θ, packed once: the chain, the layout's offsets and reduction, the
         # criterion, the cone, the cameras (none: the 3-D point), the layout's size and the scratch
-        cams = sensor.packed if self._pixels else np.empty((0, 26))
+        cams = sensor.packed if self._pixels else NO_CAMERAS
         self._head = (chain.axes, chain.points, chain.marker)
         self._tail = (layout.twist_offsets(), layout.block("marker").offset, layout.reduction_plan(), self._basis,
                       self.Q, self.R, self.logdet_R, self.kind, self._cam, cams, layout.size,

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from bodyschema.body.kinematics import _fk_jac_one
-from bodyschema.sensors.camera import _project_one
+from bodyschema.sensors.camera import PACK_MARGIN, PACK_SIZE, PACK_WIDTH, _project_one
 from bodyschema.sensors.tree import _measure
 
 TRACE, LOGDET = 0, 1
@@ -54,6 +54,10 @@ def chain_scratch(p: int, r: int, k: int, d: int) -> np.ndarray:
     """The scratch of :func:`_chain_gain` as one zeroed array (one argument instead of eleven: numba's
     dispatch cost grows with the array arguments, and the single call is nlopt's hot path)."""
     return np.zeros(3 + 3 * p + 3 * r + 3 * k + d + 3 * d + 2 * d * d + 27)
+
+
+#: The cameras of a serial chain's 3-D point sensor: none
+NO_CAMERAS = np.empty((0, PACK_SIZE))
 
 
 @numba.njit(cache=True)
@@ -196,7 +200,7 @@ def _pixel_gain(y, jac, plan, basis, Q, R, logdet_R, kind, cams, jr, hq, z, A, S
         for k in range(cams.shape[0]):
             r = 2 * k + axis
             sd = np.sqrt(max(S[r, r] - R[r, r], 1e-300)) * math.sqrt(2.0)
-            lo, hi = cams[k, 11], cams[k, 9 + axis] - cams[k, 11]
+            lo, hi = cams[k, PACK_MARGIN], cams[k, PACK_WIDTH + axis] - cams[k, PACK_MARGIN]
             worst = min(worst, 0.5 * (math.erf((hi - z[r]) / sd) - math.erf((lo - z[r]) / sd)))
         chance *= worst
     return gain * chance
@@ -274,8 +278,8 @@ def _confidently_seen(z, H, U, Q, cams, view_sd, seen):
                         hq += Q[i, j] * h[j]
                     var += h[i] * hq
                 sd = math.sqrt(max(var, 0.0))
-                edge = cams[c][9 + a] - cams[c][11]
-                if z[row] - view_sd * sd < cams[c][11] or z[row] + view_sd * sd > edge:
+                edge = cams[c][PACK_WIDTH + a] - cams[c][PACK_MARGIN]
+                if z[row] - view_sd * sd < cams[c][PACK_MARGIN] or z[row] + view_sd * sd > edge:
                     seen[k] = False
 
 

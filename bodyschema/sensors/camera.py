@@ -22,6 +22,11 @@ from bodyschema.sensors.base import KnownDistance, Sensor
 __all__ = ["Pinhole", "CameraSensor", "look_at"]
 
 
+#: Offsets in a packed pinhole (:meth:`Pinhole.packed`, 26 floats): the compiled kernels read these
+#: (numba takes module-level integers as compile-time constants).
+PACK_WIDTH, PACK_HEIGHT, PACK_MARGIN, PACK_MIN_DEPTH, PACK_ROTATION, PACK_TRANSLATION, PACK_SIZE = 9, 10, 11, 12, 13, 22, 26
+
+
 @numba.njit(cache=True)
 def _project_one(cam, p, z, A):
     """Project a point ``p`` (3,) of camera 1's frame with the packed pinhole ``cam`` (26,).
@@ -31,12 +36,13 @@ def _project_one(cam, p, z, A):
     """
     fx, fy, cx, cy = cam[0], cam[1], cam[2], cam[3]
     k1, k2, p1, p2, k3 = cam[4], cam[5], cam[6], cam[7], cam[8]
-    X = cam[13] * p[0] + cam[14] * p[1] + cam[15] * p[2] + cam[22]
-    Y = cam[16] * p[0] + cam[17] * p[1] + cam[18] * p[2] + cam[23]
-    Z = cam[19] * p[0] + cam[20] * p[1] + cam[21] * p[2] + cam[24]
-    in_front = Z > cam[12]
+    R, t, near = PACK_ROTATION, PACK_TRANSLATION, cam[PACK_MIN_DEPTH]  # R row-major (3 × 3), then t (3,)
+    X = cam[R] * p[0] + cam[R + 1] * p[1] + cam[R + 2] * p[2] + cam[t]
+    Y = cam[R + 3] * p[0] + cam[R + 4] * p[1] + cam[R + 5] * p[2] + cam[t + 1]
+    Z = cam[R + 6] * p[0] + cam[R + 7] * p[1] + cam[R + 8] * p[2] + cam[t + 2]
+    in_front = Z > near
     if not in_front:  # behind the camera or too near: unseen; the values stay finite (depth clamped)
-        Z = cam[12] if cam[12] > 0.0 else 1e-3
+        Z = near if near > 0.0 else 1e-3
     x = X / Z
     y = Y / Z
     r2 = x * x + y * y
@@ -54,12 +60,12 @@ def _project_one(cam, p, z, A):
     # d(x, y) / d(X, Y, Z) = [[1/Z, 0, -x/Z], [0, 1/Z, -y/Z]], then d(X, Y, Z) / dp = R
     inv = 1.0 / Z
     for c in range(3):
-        dx = (cam[13 + c] - x * cam[19 + c]) * inv
-        dy = (cam[16 + c] - y * cam[19 + c]) * inv
+        dx = (cam[R + c] - x * cam[R + 6 + c]) * inv
+        dy = (cam[R + 3 + c] - y * cam[R + 6 + c]) * inv
         A[0, c] = fx * (a00 * dx + a01 * dy)
         A[1, c] = fy * (a10 * dx + a11 * dy)
-    margin = cam[11]
-    return in_front and margin <= z[0] <= cam[9] - margin and margin <= z[1] <= cam[10] - margin
+    margin = cam[PACK_MARGIN]
+    return in_front and margin <= z[0] <= cam[PACK_WIDTH] - margin and margin <= z[1] <= cam[PACK_HEIGHT] - margin
 
 
 @numba.njit(cache=True)

@@ -19,7 +19,7 @@ import numpy as np
 
 from bodyschema.body.compiled import _frames, _map, _point_jacobian, _rotation_jacobian
 from bodyschema.body.kinematics import left_jacobian, rotvec_to_matrix
-from bodyschema.sensors.camera import _project_one
+from bodyschema.sensors.camera import PACK_SIZE, _project_one
 
 __all__ = ["CompiledTree"]
 
@@ -204,7 +204,7 @@ class CompiledTree:
                 np.array(c_joint, dtype=np.int64), np.ascontiguousarray(np.reshape(c_rot, (k, 3, 3)), dtype=float),
                 np.ascontiguousarray(np.reshape(c_trans, (k, 3)), dtype=float), np.array(c_col, dtype=np.int64),
                 np.ascontiguousarray(np.reshape(c_jl, (k, 3, 3)), dtype=float),
-                np.ascontiguousarray(np.reshape(cams, (k, 26)), dtype=float))  # fmt: skip
+                np.ascontiguousarray(np.reshape(cams, (k, PACK_SIZE)), dtype=float))  # fmt: skip
 
     def predict_many(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measurements (m, d) and which markers are seen (m, K) at configurations Q (m, k)."""
