@@ -304,6 +304,17 @@ def body_claims(results: str | Path) -> list[Claim]:
                             f"{px.median():.2f} px median (IQR {px.quantile(0.25):.2f}–{px.quantile(0.75):.2f}), "
                             f"{len(px)} seeds", "yes" if px.median() <= 0.5 else "no",
                             "median held-out reprojection error ≤ 0.5 px (DIRECT-L, head servoing)"))  # fmt: skip
+        if "humanoid_known_head" in set(metrics["setup"]):
+            learned = _at(metrics, "humanoid", "direct", last, "orient_err_deg_hand")
+            known = _at(metrics, "humanoid_known_head", "direct", last, "orient_err_deg_hand")
+            seeds = learned.index.intersection(known.index)
+            ratio = learned.loc[seeds].median() / known.loc[seeds].median()
+            claims.append(Claim(f"The humanoid's arm, head and eyes learned vs the head and eyes known, after {last} "
+                                "observations", "the paper assumes the head known",
+                                f"the arm's relative orientation {learned.loc[seeds].median():.3f}° vs "
+                                f"{known.loc[seeds].median():.3f}° median ({ratio:.2f}×), {len(seeds)} seeds",
+                                "yes" if ratio <= 1.25 else "no",
+                                "within 1.25× of the known head's (DIRECT-L, ratio of the medians)"))  # fmt: skip
         step = 200 if 200 in set(metrics["step"]) else last
         active, passive = (_at(metrics, "humanoid", s, step, "pred_err_px") for s in ("direct", "random"))
         seeds = active.index.intersection(passive.index)
@@ -429,7 +440,8 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
         lines += ["", "## Beyond the paper: the whole body", "",
                   "Trees, several markers and cameras carried by the head (docs/body.md): "
                   "`bodyschema-run -m experiment=whole_body` (the robust learner, DIRECT-L and random, 20 seeds; "
-                  "`results/whole_body/`) and `scripts/measure_shared_torso.py` (`results/body/`).", "",
+                  "`results/whole_body/`; the known-head reference `setup=humanoid_known_head`, DIRECT-L, as "
+                  "conf/experiment/whole_body.yaml says) and `scripts/measure_shared_torso.py` (`results/body/`).", "",
                   *_claims_table(body)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:

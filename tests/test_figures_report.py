@@ -311,7 +311,12 @@ def test_whole_body_claims_on_hand_computed_tables(tmp_path):
             for step in (0, 100, 200, 500):  # humanoid: direct wins at 200 in seeds 0-2, not in 3
                 px = {0: 100.0, 100: 3.0, 200: (1.0 + 0.5 * seed if selector == "direct" else 2.5), 500: 0.3 + 0.1 * seed}[step]
                 rows.append({"setup": "humanoid", "robot": "baltazar_humanoid", "selector": selector, "seed": seed,
-                             "step": step, "pred_err_px": px, "pred_err_cam_m": np.nan, "pred_err_m": 0.01})
+                             "step": step, "pred_err_px": px, "pred_err_cam_m": np.nan, "pred_err_m": 0.01,
+                             "orient_err_deg_hand": 0.10 + 0.02 * seed})  # fmt: skip
+                if selector == "direct":  # the head and eyes known: the arm's orientation error 0.09 … 0.15°
+                    rows.append({"setup": "humanoid_known_head", "robot": "baltazar_humanoid", "selector": selector,
+                                 "seed": seed, "step": step, "pred_err_px": px, "pred_err_cam_m": np.nan,
+                                 "pred_err_m": 0.01, "orient_err_deg_hand": 0.09 + 0.02 * seed})  # fmt: skip
             for step in (0, 20, 40, 60, 80, 100):  # iCub: direct reaches 2 mm at 20 or 40, random at 60 or 80
                 reach = (20 if seed % 2 else 40) if selector == "direct" else (60 if seed % 2 else 80)
                 cam = 0.01 if step < reach else (0.0015 if step < 100 else 0.0008 + 0.0001 * seed)
@@ -329,6 +334,9 @@ def test_whole_body_claims_on_hand_computed_tables(tmp_path):
     assert final.ours.startswith("0.45 px median (IQR 0.38–0.53), 4 seeds") and final.holds == "yes"
     wins = by_name["The humanoid: DIRECT-L beats random at 200 observations"]
     assert wins.ours == "3 of 4 seeds (1.75 vs 2.50 px median)" and wins.holds == "yes"  # 3/4 is the bar
+    head = by_name["The humanoid's arm, head and eyes learned vs the head and eyes known, after 500 observations"]
+    # medians 0.13° (0.10 … 0.16) and 0.12° (0.09 … 0.15): 1.08×, within the 1.25× bar
+    assert head.ours == "the arm's relative orientation 0.130° vs 0.120° median (1.08×), 4 seeds" and head.holds == "yes"
     cam = by_name["iCub upper body (20 joints, stereo head): after 100 observations"]
     assert cam.ours.startswith("0.95 mm median in the head camera's frame") and cam.holds == "yes"
     counts = by_name["iCub: observations to reach 2 mm, random vs DIRECT-L"]
@@ -337,6 +345,11 @@ def test_whole_body_claims_on_hand_computed_tables(tmp_path):
     # humanoid 490..487 of 500 (median 97.7 %), iCub 100..91 of 100 (median 95.5 %, worst 91 %)
     assert seen.ours == "humanoid: 97.7% median, worst run 97.4%; icub_upper: 95.5% median, worst run 91.0%"
     assert seen.holds == "yes"
+    # the learned head 1.5× the known head's error: the claim fails
+    metrics.loc[metrics["setup"] == "humanoid", "orient_err_deg_hand"] = 1.5 * (0.09 + 0.02 * metrics["seed"])
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    head = {c.claim: c for c in report.body_claims(tmp_path)}[head.claim]
+    assert head.ours.startswith("the arm's relative orientation 0.180° vs 0.120° median (1.50×)") and head.holds == "no"
     fig = figures.whole_body_figure(metrics, figures.WHOLE_BODY_METRICS, "t")
     humanoid, icub = fig.axes
     medians = {tuple(line.get_xdata()): line.get_ydata() for line in icub.get_lines()}
