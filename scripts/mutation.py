@@ -64,6 +64,8 @@ MODULES = {
     "diagnostics": ("bodyschema/diagnostics.py", ["test_diagnostics", "test_sensors", "test_real_robots", "test_trust"]),
     "alignment": ("bodyschema/alignment.py", ["test_alignment", "test_trust"]),
     "results": ("bodyschema/results.py", ["test_trust", "test_runner", "test_reliability"]),
+    "config": ("bodyschema/config.py", ["test_sensors", "test_runner", "test_body"]),
+    "kernel": ("bodyschema/criteria/kernel.py", ["test_criteria", "test_sensors"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
