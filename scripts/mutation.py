@@ -65,7 +65,7 @@ MODULES = {
     "alignment": ("bodyschema/alignment.py", ["test_alignment", "test_trust"]),
     "results": ("bodyschema/results.py", ["test_trust", "test_runner", "test_reliability"]),
     "config": ("bodyschema/config.py", ["test_sensors", "test_runner", "test_body"]),
-    "kernel": ("bodyschema/criteria/kernel.py", ["test_criteria", "test_sensors"]),
+    "kernel": ("bodyschema/criteria/kernel.py", ["test_criteria", "test_body", "test_sensors"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its

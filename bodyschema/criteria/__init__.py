@@ -33,12 +33,12 @@ from bodyschema.body.layout import normal_plane_basis
 from bodyschema.camera import Camera
 from bodyschema.criteria.kernel import (
     LOGDET,
-    NO_CAMERAS,
     TRACE,
-    _chain_gain,
-    _chain_gains,
+    _gain_batch,
+    _gain_one,
+    _gain_pixels,
+    _gain_pixels_batch,
     _tree_gain,
-    chain_scratch,
 )
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, CameraSensor, Sensor
@@ -82,6 +82,7 @@ class Prepared:
         self.logdet_R = float(np.linalg.slogdet(R)[1])
         self._cam = _camera_array(camera)
         r = U.shape[1]
+        d = R.shape[0]
         # the compiled paths: the 3-D point (closed-form 3 × 3) and pixels of pinhole cameras
         serial = isinstance(chain, Chain)  # the compiled kernels follow a chain's one marker (trees: numpy)
         self._pixels = serial and isinstance(sensor, CameraSensor) and not sensor.triangulate
@@ -96,18 +97,29 @@ class Prepared:
             self._tree = CompiledTree.for_sensor(chain, sensor)  # a tree's points or pixels, compiled
         if not self._compiled:
             return
-        # the kernel's arguments but θ, packed once: the chain, the layout's offsets and reduction, the
-        # criterion, the cone, the cameras (none: the 3-D point), the layout's size and the scratch
-        cams = sensor.packed if self._pixels else NO_CAMERAS
-        self._head = (chain.axes, chain.points, chain.marker)
-        self._tail = (layout.twist_offsets(), layout.block("marker").offset, layout.reduction_plan(), self._basis,
-                      self.Q, self.R, self.logdet_R, self.kind, self._cam, cams, layout.size,
-                      chain_scratch(layout.size, r, self.Q.shape[1], 2 * cams.shape[0]))  # fmt: skip
+        # the kernels' leading arguments: the chain, then (after θ) the layout's offsets and reduction
+        self._chain_args = (chain.axes, chain.points, chain.marker)
+        self._layout_args = (layout.twist_offsets(), layout.block("marker").offset, layout.reduction_plan(), self._basis)
+        self._p = layout.size
+        if self._pixels:
+            self._cams = sensor.packed
+            self._buffers = (np.empty(3), np.empty((3, layout.size)), np.empty((3, r)),
+                             np.empty((3, self.Q.shape[1])), np.empty(d), np.empty((d, 3)), np.empty((d, d)),
+                             np.empty((d, d)), np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, 3)))  # fmt: skip
+            self._kernel = _gain_pixels
+            self._tail = (*self._layout_args, self.Q, self.R, self.logdet_R, self.kind, self._cam, self._cams,
+                          *self._buffers)  # fmt: skip
+        else:
+            self._buffers = (np.empty(3), np.empty((3, chain.n_params)), np.empty((3, r)),
+                             np.empty((3, self.Q.shape[1])))  # fmt: skip
+            self._kernel = _gain_one
+            self._tail = (*self._layout_args, self.Q, self.R, self.logdet_R, self.kind, self._cam, *self._buffers)
+        self._head = self._chain_args
 
     def gain(self, theta: np.ndarray) -> float:
         """Gain of one configuration (n,) radians; 0 where the sensor or camera cannot see the marker."""
         if self._compiled:  # the hot path (nlopt's single calls): every argument but θ packed once
-            return _chain_gain(*self._head, theta, *self._tail)
+            return self._kernel(*self._head, theta, *self._tail)
         if self._tree is not None:
             return _tree_gain(np.ascontiguousarray(theta, dtype=float), *self._tree.args, self.sensor.marker_dim,
                               self._U, self.Q, self.R, self.kind, self._view_sd)  # fmt: skip
@@ -119,8 +131,12 @@ class Prepared:
         out = np.empty(thetas.shape[0])
         if self._tree is not None:
             return np.array([self.gain(t) for t in thetas])
-        if self._compiled:
-            _chain_gains(*self._head, thetas, *self._tail, out)
+        if self._pixels:
+            _gain_pixels_batch(*self._chain_args, thetas, *self._layout_args, self.Q, self.R, self.logdet_R,
+                               self.kind, self._cam, self._cams, self._p, out)  # fmt: skip
+        elif self._compiled:
+            _gain_batch(*self._chain_args, thetas, *self._layout_args, self.Q, self.R, self.logdet_R, self.kind,
+                        self._cam, self._p, out)  # fmt: skip
         else:
             out = self._gains_numpy(thetas)
         return out

@@ -13,7 +13,7 @@ import numba
 import numpy as np
 
 from bodyschema.body.kinematics import _fk_jac_one
-from bodyschema.sensors.camera import PACK_MARGIN, PACK_SIZE, PACK_WIDTH, _project_one
+from bodyschema.sensors.camera import PACK_MARGIN, PACK_WIDTH, _project_one
 from bodyschema.sensors.tree import _measure
 
 TRACE, LOGDET = 0, 1
@@ -50,65 +50,23 @@ def _products(jr, Q, R, kind, hq, S, T):
             T[r, s] = acc_t
 
 
-def chain_scratch(p: int, r: int, k: int, d: int) -> np.ndarray:
-    """The scratch of :func:`_chain_gain` as one zeroed array (one argument instead of eleven: numba's
-    dispatch cost grows with the array arguments, and the single call is nlopt's hot path)."""
-    return np.zeros(3 + 3 * p + 3 * r + 3 * k + d + 3 * d + 2 * d * d + 27)
-
-
-#: The cameras of a serial chain's 3-D point sensor: none
-NO_CAMERAS = np.empty((0, PACK_SIZE))
-
-
-@numba.njit(cache=True)
-def _chain_gain(axes, points, marker, theta, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cone, cams, p,
-                work):  # fmt: skip
-    """Gain of one configuration of a serial chain's marker, seen as a 3-D point or by pinhole cameras.
+@numba.njit(cache=True, fastmath=_FASTMATH)
+def _gain_one(axes, points, marker, theta, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam, y, jac, jr, hq):
+    """Gain of one configuration.
 
     cols, marker_col : the layout's twist and marker offsets; plan : its reduction plan
     (:meth:`~bodyschema.body.layout.Layout.reduction_plan`); basis : (n, 3, 2) orthonormal basis of
-    each axis's normal plane. The Jacobian is reduced to the r observable coordinates ``jr = J U``
-    (exact: J has no component along ŵ_i in either the axis or the point block).
+    each axis's normal plane. The Jacobian is reduced to the r observable coordinates ``jr = H U``
+    (exact: H has no component along ŵ_i in either the axis or the point block).
     Q : (r, k) reduced [Uᵀ P U | Uᵀ P G P U] (k = 2 r) or Uᵀ P U (k = r).
-    cone packs [enabled, position(3), direction(3), cos half-angle, near, far]: 0 outside it.
-    p : the layout's size. cams : (k, 26) packed pinholes (:meth:`~bodyschema.sensors.Pinhole.packed`): the sensor's rows are
-    H = A J, A (2 k, 3) the projection's Jacobian; (0, 26): the 3-D point, H = J. work : the scratch
-    (:func:`chain_scratch`), cut into y (3,), jac (3, p), jr (3, r), hq (3, k), z (d,), A (d, 3),
-    S, T (d, d), M3, T3 and zero3 (3, 3), the last never written (it stays 0).
+    cam packs [enabled, position(3), direction(3), cos half-angle, near, far].
     """
-    r, k, d = Q.shape[0], Q.shape[1], 2 * cams.shape[0]
-    o = 0
-    y = work[o : o + 3]
-    o += 3
-    jac = work[o : o + 3 * p].reshape((3, p))
-    o += 3 * p
-    jr = work[o : o + 3 * r].reshape((3, r))
-    o += 3 * r
-    hq = work[o : o + 3 * k].reshape((3, k))
-    o += 3 * k
-    z = work[o : o + d]
-    o += d
-    A = work[o : o + 3 * d].reshape((d, 3))
-    o += 3 * d
-    S = work[o : o + d * d].reshape((d, d))
-    o += d * d
-    T = work[o : o + d * d].reshape((d, d))
-    o += d * d
-    M3 = work[o : o + 9].reshape((3, 3))
-    T3 = work[o + 9 : o + 18].reshape((3, 3))
-    zero3 = work[o + 18 : o + 27].reshape((3, 3))
     _fk_jac_one(axes, points, marker, theta, cols, marker_col, y, jac, True)
-    if not _cone_sees(cone, y):
+    if not _cone_sees(cam, y):
         return 0.0
-    if cams.shape[0] == 0:
-        _reduce(jac, plan, basis, jr)
-        return _point_gain(jr, Q, R, logdet_R, kind, hq, M3, T3)
-    return _pixel_gain(y, jac, plan, basis, Q, R, logdet_R, kind, cams, jr, hq, z, A, S, T, M3, T3, zero3)
-
-
-@numba.njit(cache=True, fastmath=_FASTMATH)
-def _point_gain(jr, Q, R, logdet_R, kind, hq, S, T):
-    """The 3-D point's gain from its reduced Jacobian jr (3, r): S = jr Qᵣ jrᵀ + R in closed form (3 × 3)."""
+    _reduce(jac, plan, basis, jr)
+    S = np.empty((3, 3))
+    T = np.empty((3, 3))
     _products(jr, Q, R, kind, hq, S, T)
     det = (
         S[0, 0] * (S[1, 1] * S[2, 2] - S[1, 2] * S[2, 1])
@@ -166,12 +124,16 @@ def _reduce(jac, plan, basis, jr):
 
 
 @numba.njit(cache=True)
-def _pixel_gain(y, jac, plan, basis, Q, R, logdet_R, kind, cams, jr, hq, z, A, S, T, M3, T3, zero3):
-    """Pinhole cameras' gain at the marker y (3,) with kinematic Jacobian jac (3, p): d = 2 k pixel rows.
+def _gain_pixels(axes, points, marker, theta, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam, cams, y, jac,
+                 jr, hq, z, A, S, T, M3, T3, zero3):  # fmt: skip
+    """Gain of one configuration seen by pinhole cameras ``cams`` (k, 26): d = 2 k pixel rows.
 
     H = A J (the projection's Jacobian A (d, 3) times the kinematic one); 0 if a camera cannot see
-    the marker (behind it, or outside the image margin).
+    the marker (behind it, or outside the image margin) or the cone ``cam`` rules it out.
     """
+    _fk_jac_one(axes, points, marker, theta, cols, marker_col, y, jac, True)
+    if not _cone_sees(cam, y):
+        return 0.0
     d = 2 * cams.shape[0]
     for k in range(cams.shape[0]):
         if not _project_one(cams[k], y, z[2 * k : 2 * k + 2], A[2 * k : 2 * k + 2]):
@@ -249,12 +211,30 @@ def _gain_from(S, T, logdet_R, kind):
 
 
 @numba.njit(cache=True)
-def _chain_gains(axes, points, marker, thetas, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cone, cams, p,
-                 work, out):  # fmt: skip
-    """:func:`_chain_gain` of every configuration thetas (m, n) into out (m,)."""
+def _gain_pixels_batch(axes, points, marker, thetas, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam, cams,
+                       p, out):  # fmt: skip
+    d = 2 * cams.shape[0]
+    y = np.empty(3)
+    jac = np.empty((3, p))
+    jr = np.empty((3, Q.shape[0]))
+    hq = np.empty((3, Q.shape[1]))
+    z, A, S, T = np.empty(d), np.empty((d, 3)), np.empty((d, d)), np.empty((d, d))
+    M3, T3, zero3 = np.empty((3, 3)), np.empty((3, 3)), np.zeros((3, 3))
     for m in range(thetas.shape[0]):
-        out[m] = _chain_gain(axes, points, marker, thetas[m], cols, marker_col, plan, basis, Q, R, logdet_R, kind, cone,
-                             cams, p, work)  # fmt: skip
+        out[m] = _gain_pixels(axes, points, marker, thetas[m], cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam,
+                              cams, y, jac, jr, hq, z, A, S, T, M3, T3, zero3)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _gain_batch(axes, points, marker, thetas, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam, p, out):
+    y = np.empty(3)
+    jac = np.empty((3, p))
+    jr = np.empty((3, Q.shape[0]))
+    hq = np.empty((3, Q.shape[1]))
+    for m in range(thetas.shape[0]):
+        out[m] = _gain_one(axes, points, marker, thetas[m], cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam,
+                           y, jac, jr, hq)  # fmt: skip
+
 
 
 @numba.njit(cache=True)
