@@ -24,7 +24,8 @@ __all__ = ["Pinhole", "CameraSensor", "look_at"]
 
 #: Offsets in a packed pinhole (:meth:`Pinhole.packed`, 26 floats): the compiled kernels read these
 #: (numba takes module-level integers as compile-time constants).
-PACK_WIDTH, PACK_HEIGHT, PACK_MARGIN, PACK_MIN_DEPTH, PACK_ROTATION, PACK_TRANSLATION, PACK_SIZE = 9, 10, 11, 12, 13, 22, 26
+PACK_WIDTH, PACK_HEIGHT, PACK_MARGIN, PACK_MIN_DEPTH = 9, 10, 11, 12
+PACK_ROTATION, PACK_TRANSLATION, PACK_SIZE = 13, 22, 26  # R (9, row-major), t (3), one spare
 
 
 @numba.njit(cache=True)
