@@ -14,7 +14,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from bodyschema import Learner, robots, urdf
-from bodyschema.config import RunConfig
+from bodyschema.config import ConfigError, RunConfig, load_sensor_preset
 from bodyschema.datasets import read_dataset, write_dataset
 from bodyschema.observations import NoiseModel, SimulatedWorld
 from bodyschema.runner import RunStreams, run
@@ -331,3 +331,22 @@ def test_urdf_roll_pitch_yaw_is_scipys_extrinsic_xyz():
 
     for rpy in np.random.default_rng(0).uniform(-3.0, 3.0, (20, 3)):
         np.testing.assert_allclose(_rotation_rpy(rpy), Rotation.from_euler("xyz", rpy).as_matrix(), atol=1e-14)
+
+
+def test_a_saved_learner_keeps_its_sensor_parameters(tmp_path):
+    """sensor_params survive save and load: the loaded learner's camera has the saved pixel noise, not the
+    preset's 1 px."""
+    robot = robots.load("baltazar")
+    cfg = load_sensor_preset("pixel")
+    placed = cfg.place(robot)
+    learner = Learner(placed, estimator="rls", selector="random", sensor="pixel", sensor_params={"pixel_sd_px": 2.5})
+    assert learner.robot.sensor.pixel_sd_px == 2.5
+    learner.save(tmp_path / "model.yaml")
+    loaded = Learner.load(tmp_path / "model.yaml")
+    assert loaded.sensor_params == {"pixel_sd_px": 2.5} and loaded.robot.sensor.pixel_sd_px == 2.5
+
+
+@pytest.mark.parametrize("value", [12.5, True, 3])
+def test_the_learner_refuses_an_alignment_count_that_is_not_an_integer_of_at_least_the_minimum(value):
+    with pytest.raises(ConfigError, match=rf"^align_after_obs must be an integer >= \d+, got {value!r}$"):
+        Learner(robots.load("baltazar"), estimator="rls", selector="random", align_after_obs=value)

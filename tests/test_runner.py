@@ -221,3 +221,16 @@ def test_every_key_of_the_group_can_be_set_on_any_of_its_options(group, option):
             continue
         cfg = RunConfig.from_dictconfig(_compose(f"{group}={option}", f"{group}.{field.name}={value}"))
         assert getattr(getattr(cfg, group), field.name) == value, field.name
+
+
+def test_an_estimated_noise_in_simulation_needs_the_simulated_sensors_variance():
+    """noise.measurement_var_m2=auto starts from the simulated sensor's variance: without
+    noise.sensor_var_m2 a simulated run is refused by name; with it, it starts."""
+    from bodyschema.assembly import fresh_state
+
+    cfg = RunConfig.from_dictconfig(_compose("noise.measurement_var_m2=auto", "estimator=robust"))
+    with pytest.raises(ConfigError, match=r"^noise\.measurement_var_m2=auto in simulation needs noise\.sensor_var_m2"):
+        fresh_state(cfg, cfg.noise.model())
+    cfg = RunConfig.from_dictconfig(_compose("noise.measurement_var_m2=auto", "noise.sensor_var_m2=1e-4",
+                                             "estimator=robust"))  # fmt: skip
+    assert fresh_state(cfg, cfg.noise.model()).estimator.n_learned == 0
