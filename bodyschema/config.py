@@ -476,8 +476,6 @@ def sensor_config(node: dict | None) -> SensorConfig:
     No node: the point sensor."""
     if node is None:
         return PointSensorConfig()
-    if isinstance(node, SensorConfig):
-        return node
     node = dict(node)
     target = node.pop("_target_", None)
     if target is None:

@@ -308,11 +308,12 @@ def body_claims(results: str | Path) -> list[Claim]:
             learned = _at(metrics, "humanoid", "direct", last, "orient_err_deg_hand")
             known = _at(metrics, "humanoid_known_head", "direct", last, "orient_err_deg_hand")
             seeds = learned.index.intersection(known.index)
-            ratio = learned.loc[seeds].median() / known.loc[seeds].median()
+            learned_deg, known_deg = learned.loc[seeds].median(), known.loc[seeds].median()
+            ratio = learned_deg / known_deg
             claims.append(Claim(f"The humanoid's arm, head and eyes learned vs the head and eyes known, after {last} "
                                 "observations", "the paper assumes the head known",
-                                f"the arm's relative orientation {learned.loc[seeds].median():.3f}° vs "
-                                f"{known.loc[seeds].median():.3f}° median ({ratio:.2f}×), {len(seeds)} seeds",
+                                f"the arm's relative orientation {learned_deg:.3f}° vs {known_deg:.3f}° median "
+                                f"({ratio:.2f}×), {len(seeds)} seeds",
                                 "yes" if ratio <= 1.25 else "no",
                                 "within 1.25× of the known head's (DIRECT-L, ratio of the medians)"))  # fmt: skip
         step = 200 if 200 in set(metrics["step"]) else last
