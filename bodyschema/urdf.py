@@ -27,6 +27,7 @@ import numpy as np
 from lxml import etree
 
 from bodyschema import robots
+from bodyschema.body.compliance import Mass
 from bodyschema.body.kinematics import Chain, matrix_to_rotvec, rotvec_to_matrix
 from bodyschema.body.tree import BASE, Body, Marker, mount_from_matrix
 from bodyschema.robots import Robot
@@ -171,15 +172,38 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         raise ValueError(f"{path}: no revolute or continuous joint between '{base_link}' and '{tip_link}'")
     p0 = T[:3, :3] @ marker + T[:3, 3]
     home = np.clip(0.0, lower, upper)
-    return Robot(name or model.name, Chain(axes, points, p0), tuple(names), lower, upper, home)
+    return Robot(name or model.name, Chain(axes, points, p0), tuple(names), lower, upper, home,
+                 masses=link_masses(model, base_link, names))  # fmt: skip
+
+
+def link_masses(model, base_link: str, joint_names) -> tuple[Mass, ...]:
+    """The URDF's link masses below ``base_link`` as lumped masses at their centres of mass (base frame at
+    q = 0), each on the link of its nearest moving ancestor among ``joint_names`` (a link below none of
+    them loads no joint and is left out; joints off the body count as rigid at 0)."""
+    index = {name: k for k, name in enumerate(joint_names)}
+    by_link = {link.name: link for link in model.links}
+    children: dict[str, list] = {}
+    for joint in model.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    out, stack = [], [(base_link, np.eye(4), BASE)]
+    while stack:
+        link, T, moving = stack.pop()
+        inertial = by_link[link].inertial
+        if moving != BASE and inertial is not None and inertial.mass:
+            out.append(Mass(moving, tuple(map(float, (T @ _origin(inertial))[:3, 3])), float(inertial.mass)))
+        for joint in children.get(link, ()):
+            stack.append((joint.child, T @ _origin(joint), index.get(joint.name, moving)))
+    return tuple(sorted(out, key=lambda m: (m.joint, m.position)))
 
 
 class UrdfBody(NamedTuple):
-    """What :func:`body_from_urdf` reads: the tree, and each actuated coordinate's limits (k,) radians."""
+    """What :func:`body_from_urdf` reads: the tree, each actuated coordinate's limits (k,) radians, and the
+    links' masses (:func:`link_masses`)."""
 
     body: Body
     lower: np.ndarray
     upper: np.ndarray
+    masses: tuple = ()
 
 
 def _frame(spec, where: str) -> np.ndarray:
@@ -277,7 +301,7 @@ def body_from_urdf(path: str | Path, base_link: str, markers: dict, cameras: dic
     lower, upper = np.array([_limits(by_name[name], path) for name in actuated]).reshape(-1, 2).T
     body = Body(tuple(names), tuple(parents), np.array(axes), np.array(points), tuple(body_markers), tuple(mounts),
                 coupling=C, coupling_offset=offset, actuated=tuple(actuated))  # fmt: skip
-    return UrdfBody(body, lower, upper)
+    return UrdfBody(body, lower, upper, link_masses(model, base_link, names))
 
 
 def _tree_urdf_text(robot: Robot) -> str:

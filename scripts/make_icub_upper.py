@@ -75,7 +75,7 @@ def build(urdf: Path) -> Robot:
         position = R_head @ in_head + t_head
         R_view, _ = look_at(position, target)  # rows: the camera's axes in root_link's frame
         cameras[name] = ("head", tuple(in_head), tuple(_rpy(R_head.T @ R_view.T)))
-    body, lower, upper = body_from_urdf(urdf, "root_link", hands, cameras)
+    body, lower, upper, _ = body_from_urdf(urdf, "root_link", hands, cameras)
     half = _degrees_for(names, HALF_WIDTH_DEG)
     lo, hi = np.maximum(lower, home - half), np.minimum(upper, home + half)
     return Robot("icub_upper", body, body.actuated, lo, hi, home)

@@ -386,7 +386,7 @@ def test_urdf_trees_match_pinocchio(robot):
 
     file, base, markers, cameras = URDF_TREES[robot]
     path = _example_robot_data() / file
-    body, lower, upper = body_from_urdf(path, base, markers, cameras, oriented=(next(iter(markers)),))
+    body, lower, upper, _ = body_from_urdf(path, base, markers, cameras, oriented=(next(iter(markers)),))
     model = pin.buildModelFromUrdf(str(path))  # mimic joints as free joints, set by the URDF's rule below
     mimic = _mimic_rules(path)
     data = model.createData()

@@ -120,6 +120,12 @@ class Chain:
 
     #: the chain's one marker (the name of its layout block)
     marker_names = ("marker",)
+    #: a chain is rigid (a body that bends is a tree: :mod:`bodyschema.body.compliance`)
+    compliance = None
+
+    def with_torques_from(self, other: Chain) -> Chain:
+        """A rigid chain has no gravity torques to refresh: itself."""
+        return self
 
     def marker_points(self, theta: np.ndarray, want_jac: bool = False):
         """Every marker's position, (…, 1, 3) metres, and with ``want_jac`` the Jacobian (…, 1, 3, p): the

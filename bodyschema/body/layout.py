@@ -11,8 +11,10 @@ Every learned quantity of a body is a named **block** of ``x``:
 - ``marker_rotation`` (3): a marker frame's orientation at θ = 0, rotation vector, radians.
 - ``mount`` (6): a camera's mount on its link, a left increment (ω, t) of SE(3) (radians, metres).
 
-Slots for the non-geometric blocks (compliance) follow the same pattern: a kind, a size and its
-reduced size. The layout is the one place that knows offsets; every other module asks it
+- ``joint_compliance`` (1): a joint's sag per unit gravity torque, rad/(N·m) (:mod:`~bodyschema.body.compliance`).
+- ``lateral_compliance`` (2): a joint's turn about its two lateral axes per unit gravity moment, rad/(N·m).
+- ``gravity`` (2): the tilt of gravity from the base's −z (radians), when the base frame is not level.
+ The layout is the one place that knows offsets; every other module asks it
 (:meth:`Layout.block`, :meth:`Layout.of_kind`, :meth:`Layout.twist_offsets`) and never does ``6 * i``
 arithmetic. A block can be **fixed** (known): it keeps its prior value, its prior variance is the
 floor, and it has no reduced coordinates, so criteria and diagnostics ignore it.
@@ -46,6 +48,9 @@ BLOCK_SIZES: dict[str, tuple[int, int]] = {
     "marker": (3, 3),
     "marker_rotation": (3, 3),
     "mount": (6, 6),
+    "joint_compliance": (1, 1),
+    "lateral_compliance": (2, 2),
+    "gravity": (2, 2),
 }
 
 #: singular values below this × the largest count as null (the identifiable rank)

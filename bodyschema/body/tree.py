@@ -26,10 +26,11 @@ names every block: each joint's twist by the joint's name, each marker by its na
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from bodyschema.body.compliance import Bent, Compliance, gravity_vector, unit_masses_of
 from bodyschema.body.kinematics import (
     _fk_jac_batch,
     _skew,
@@ -109,6 +110,8 @@ class Body:
     coupling_offset : (n,) radians or None
     actuated : (k,) names of q's entries (default: the joints whose coupling column is a unit vector)
     fixed : names of parameter blocks that are known (not learned), see :class:`Layout`
+    compliance : Compliance or None — joints that bend under gravity (:mod:`bodyschema.body.compliance`);
+        the prediction is then at the deflected configuration
     """
 
     joint_names: tuple[str, ...]
@@ -121,6 +124,7 @@ class Body:
     coupling_offset: np.ndarray | None = None
     actuated: tuple[str, ...] | None = None
     fixed: tuple[str, ...] = ()
+    compliance: Compliance | None = None
     layout: Layout = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -164,6 +168,24 @@ class Body:
             if marker.oriented:
                 specs.append((f"{marker.name}.rotation", "marker_rotation"))
         specs += [(f"{mount.name}.mount", "mount") for mount in mounts]
+        if self.compliance is not None:
+            for kind, joints in (("compliance", self.compliance.joints), ("lateral", self.compliance.lateral)):
+                unknown = [j for j in joints if j not in names]
+                if unknown:
+                    raise ValueError(f"{kind} joint '{unknown[0]}' is not a joint of the body; joints are "
+                                     f"{', '.join(names)}")  # fmt: skip
+            for mass in self.compliance.masses:
+                if not BASE <= mass.joint < n:
+                    raise ValueError(f"compliance mass on joint {mass.joint}: not a joint of the body (0..{n - 1}) "
+                                     f"or {BASE} (the base)")  # fmt: skip
+            specs += self.compliance.block_specs()
+            if self.compliance.ref_axes is None or not self.compliance.masses:  # frozen at this geometry
+                unit = not self.compliance.masses
+                object.__setattr__(self, "compliance", replace(
+                    self.compliance, masses=unit_masses_of(axes, points, parents, markers) if unit else self.compliance.masses,
+                    unit=self.compliance.unit or unit,
+                    ref_axes=axes if self.compliance.ref_axes is None else self.compliance.ref_axes,
+                    ref_points=points if self.compliance.ref_points is None else self.compliance.ref_points))
         object.__setattr__(self, "layout", Layout.of(specs, self.fixed))
 
     def _coupling(self, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
@@ -260,6 +282,8 @@ class Body:
         for c in self.mounts:
             b = layout.block(f"{c.name}.mount")
             x[b.offset : b.offset + 3], x[b.offset + 3 : b.offset + 6] = c.rotation, c.translation
+        if self.compliance is not None:
+            self.compliance.write(layout, x)
         return x
 
     def with_params(self, x: np.ndarray) -> Body:
@@ -276,15 +300,28 @@ class Body:
         for c in self.mounts:
             b = layout.block(f"{c.name}.mount")
             mounts.append(Mount(c.name, c.joint, x[b.offset : b.offset + 3], x[b.offset + 3 : b.offset + 6]))
+        compliance = None if self.compliance is None else self.compliance.read(layout, x)
         return self._replace(axes=np.array([x[b.axis] for b in twists]), points=np.array([x[b.point] for b in twists]),
-                             markers=markers, mounts=tuple(mounts))  # fmt: skip
+                             markers=markers, mounts=tuple(mounts), compliance=compliance)  # fmt: skip
 
     def _replace(self, **changes) -> Body:
         fields = {"joint_names": self.joint_names, "parents": self.parents, "axes": self.axes, "points": self.points,
                   "markers": self.markers, "mounts": self.mounts, "coupling": self.coupling,
-                  "coupling_offset": self.coupling_offset, "actuated": self.actuated, "fixed": self.fixed}
+                  "coupling_offset": self.coupling_offset, "actuated": self.actuated, "fixed": self.fixed,
+                  "compliance": self.compliance}
         fields.update(changes)  # fmt: skip
         return Body(**fields)
+
+    def with_torques_from(self, other: Body) -> Body:
+        """The same body whose gravity torques come from ``other``'s geometry (an estimate of it): its axes
+        and points, and its joint centres and markers as the unit masses when the masses are unit."""
+        if self.compliance is None:
+            return self
+        c = self.compliance
+        if all(self.layout.block(name).fixed for name, _ in c.block_specs()):
+            return self  # a known compliance keeps its own torque model
+        masses = unit_masses_of(other.axes, other.points, other.parents, other.markers) if c.unit else c.masses
+        return self._replace(compliance=replace(c, ref_axes=other.axes, ref_points=other.points, masses=masses))
 
     def with_fixed(self, names) -> Body:
         """The same tree with the parameter blocks ``names`` known (kept at their values, not learned)."""
@@ -301,7 +338,17 @@ class Body:
 
         markers = tuple(Marker(m.name, m.joint, R @ m.position + t, turned(m.rotation)) for m in self.markers)
         mounts = tuple(Mount(c.name, c.joint, turned(c.rotation), R @ c.translation + t) for c in self.mounts)
-        return self._replace(axes=self.axes @ R.T, points=self.points @ R.T + t, markers=markers, mounts=mounts)
+        compliance = self.compliance
+        if compliance is not None:  # the same gravity and masses in the new frame (the tilt folded into g₀)
+            g = gravity_vector(compliance.gravity, compliance.tilt)[0]
+            ref_axes = self.axes if compliance.ref_axes is None else compliance.ref_axes
+            ref_points = self.points if compliance.ref_points is None else compliance.ref_points
+            compliance = replace(compliance, gravity=R @ g, tilt=np.zeros(2), ref_axes=ref_axes @ R.T,
+                                 ref_points=ref_points @ R.T + t,
+                                 masses=tuple(replace(ms, position=tuple(R @ ms.position + t))
+                                              for ms in compliance.masses))  # fmt: skip
+        return self._replace(axes=self.axes @ R.T, points=self.points @ R.T + t, markers=markers, mounts=mounts,
+                             compliance=compliance)  # fmt: skip
 
     def with_marker_rotations(self, rotvec: np.ndarray | None) -> Body:
         """Every marker with its frame's orientation ``rotvec`` (3,) where it has none (None: no marker
@@ -329,17 +376,22 @@ class Body:
 
     # --- kinematics ---------------------------------------------------------------------------
 
-    def _thetas(self, q: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _thetas(self, q: np.ndarray):
+        """(joint angles (m, n) — a :class:`~bodyschema.body.compliance.Bent` when the body bends —, whether
+        q was one configuration)."""
         q = np.asarray(q, dtype=float)
         single = q.ndim == 1
         q2 = q.reshape(1, -1) if single else q
         if q2.ndim != 2:
             raise ValueError(f"q has shape {q.shape}, expected ({self.n_actuated},) or (m, {self.n_actuated})")
-        return np.ascontiguousarray(self.joint_angles(q2)), single
+        thetas = np.ascontiguousarray(self.joint_angles(q2))
+        return (thetas if self.compliance is None else Bent.of(self, thetas)), single
 
-    def _point(self, joint: int, position: np.ndarray, position_col: int, thetas: np.ndarray, want_jac: bool):
+    def _point(self, joint: int, position: np.ndarray, position_col: int, thetas, want_jac: bool):
         """A point fixed to joint ``joint``'s link (base frame at q = 0, its block at ``position_col``):
         positions (m, 3) and Jacobian (m, 3, p) in the parameters."""
+        bent = thetas if isinstance(thetas, Bent) else None
+        thetas = thetas if bent is None else bent.theta
         path = np.array(self.path(joint), dtype=np.int64)
         layout = self.layout
         cols = np.array([layout.block(self.joint_names[j]).offset for j in path], dtype=np.int64)
@@ -349,13 +401,20 @@ class Body:
         _fk_jac_batch(np.ascontiguousarray(self.axes[path]), np.ascontiguousarray(self.points[path]),
                       np.ascontiguousarray(position), np.ascontiguousarray(thetas[:, path]), cols, position_col, y,
                       jac, want_jac)  # fmt: skip
+        if bent is not None:
+            bent.point(joint, y, jac, want_jac)
         return y, (jac if want_jac else None)
 
-    def _rotation(self, joint: int, rotvec: np.ndarray, rotvec_col: int, thetas: np.ndarray, want_jac: bool):
+    def _rotation(self, joint: int, rotvec: np.ndarray, rotvec_col: int, thetas, want_jac: bool):
+        bent = thetas if isinstance(thetas, Bent) else None
+        thetas = thetas if bent is None else bent.theta
         path = list(self.path(joint))
         layout = self.layout
         cols = np.array([layout.block(self.joint_names[j]).offset for j in path], dtype=np.int64)
-        return path_rotation(self.axes[path], thetas[:, path], cols, rotvec, rotvec_col, layout.size, want_jac)
+        R, jac = path_rotation(self.axes[path], thetas[:, path], cols, rotvec, rotvec_col, layout.size, want_jac)
+        if bent is not None:
+            R = rotvec_to_matrix(bent.rotation(joint, jac)) @ R
+        return R, jac
 
     def marker_position(self, q: np.ndarray, name: str | None = None, want_jac: bool = False):
         """Position of marker ``name`` (default the first) in the base frame, (3,) or (m, 3) metres, and
@@ -476,13 +535,16 @@ class Body:
                 "mounts": [{"name": c.name, "joint": c.joint, "rotation": c.rotation.tolist(),
                             "translation": c.translation.tolist()} for c in self.mounts],
                 "coupling": self.coupling.tolist(), "coupling_offset": self.coupling_offset.tolist(),
-                "actuated": list(self.actuated), "fixed": list(self.fixed)}  # fmt: skip
+                "actuated": list(self.actuated), "fixed": list(self.fixed),
+                **({} if self.compliance is None else {"compliance": self.compliance.to_dict()})}  # fmt: skip
 
     @classmethod
     def from_dict(cls, data: dict) -> Body:
         data = dict(data)
         data["markers"] = tuple(Marker(**m) for m in data["markers"])
         data["mounts"] = tuple(Mount(**c) for c in data.get("mounts", ()))
+        if data.get("compliance") is not None:
+            data["compliance"] = Compliance.from_dict(data["compliance"])
         return cls(**data)
 
     @classmethod

@@ -265,7 +265,7 @@ def _confidently_seen(z, H, U, Q, cams, view_sd, seen):
 
 @numba.njit(cache=True)
 def _tree_gain(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col,
-               c_jl, cams, marker_dim, U, Q, R, kind, view_sd):  # fmt: skip
+               c_jl, cams, bend, marker_dim, U, Q, R, kind, view_sd):  # fmt: skip
     """The criterion's gain at one configuration (see :class:`~bodyschema.criteria.Prepared`): the rows of the
     markers seen, H U, S = jr Qᵣ jrᵀ + R and T = jr Q_G jrᵀ on them; 0 when no marker is seen. Under
     cameras a marker counts as seen only if its predicted pixels lie inside the image (by the margin) by
@@ -275,7 +275,7 @@ def _tree_gain(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos,
     H = np.zeros((d, U.shape[0]))
     seen = np.empty(m_joint.shape[0], dtype=np.bool_)
     _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col,
-             c_jl, cams, True, z, H, seen)  # fmt: skip
+             c_jl, cams, bend, True, z, H, seen)  # fmt: skip
     if cams.shape[0] > 0 and view_sd > 0.0:
         _confidently_seen(z, H, U, Q, cams, view_sd, seen)
     n_seen = 0

@@ -14,30 +14,58 @@ the base.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from bodyschema.body.compiled import _frames, _map, _point_jacobian, _rotation_jacobian
-from bodyschema.body.kinematics import left_jacobian, rotvec_to_matrix
+from bodyschema.body.compliance import _bend_frames, _bend_point, _bend_rotation, _deflect
+from bodyschema.body.kinematics import _rotation, left_jacobian, rotvec_to_matrix
 from bodyschema.sensors.camera import PACK_SIZE, _project_one
 
 __all__ = ["CompiledTree"]
 
 
 @numba.njit(cache=True)
+def _turn(rotvec, R):
+    """R (3, 3) ← exp([rotvec]×) R in place."""
+    angle = math.sqrt(rotvec[0] ** 2 + rotvec[1] ** 2 + rotvec[2] ** 2)
+    if angle == 0.0:
+        return
+    E = np.empty((3, 3))
+    _rotation(rotvec / angle, angle, E)
+    out = E @ R
+    for r in range(3):
+        for c in range(3):
+            R[r, c] = out[r, c]
+
+
+@numba.njit(cache=True)
 def _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans,
-             c_col, c_jl, cams, want_jac, z, H, seen):  # fmt: skip
+             c_col, c_jl, cams, bend, want_jac, z, H, seen):  # fmt: skip
     """Every marker's measurement of one configuration q (k,).
 
     No cameras (``cams`` with 0 rows): base-frame points, z (3 K,), H (3 K, p). Cameras: z (2 c K,) — marker
     by marker, camera by camera — and H (2 c K, p); ``seen`` (K,) whether every camera sees the marker.
     H must be zero on entry (only the columns of the blocks on the paths are written).
+    ``bend``: the body's compliance (:meth:`CompiledTree._pack_bend`; entry 11 False: rigid) — the
+    measurement is then at the deflected configuration, with the deflection's columns — and scratch.
     """
     n = axes.shape[0]
     theta = coupling @ q + offset
+    bends = bend[11]
+    angles, dcols, dvals, dirs, centres = bend[12], bend[13], bend[14], bend[15], bend[16]  # scratch
+    if bends:
+        _deflect(theta, parents, bend[0], bend[1], bend[2], bend[3], bend[4], bend[5], bend[6], bend[7], bend[8],
+                 bend[9], bend[10], angles, dcols, dvals)  # fmt: skip
+        for j in range(n):
+            theta[j] += angles[j, 0]
     unit, norms = np.empty((n, 3)), np.empty(n)
     rots, cum, shift = np.empty((n, 3, 3)), np.empty((n, 3, 3)), np.empty((n, 3))
     _frames(axes, points, parents, theta, unit, norms, rots, cum, shift)
+    if bends:
+        _bend_frames(points, parents, unit, cum, shift, bend[5], dirs, centres)
     n_cams = cams.shape[0]
     K = m_joint.shape[0]
     p = H.shape[1]
@@ -52,12 +80,17 @@ def _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m
             if want_jac:
                 _point_jacobian(m_joint[k], y, m_col[k], parents, points, unit, norms, rots, theta, cum, shift,
                                 cols, H[3 * k : 3 * k + 3])  # fmt: skip
+            if bends:
+                _bend_point(m_joint[k], y, parents, dirs, centres, angles, dcols, dvals, want_jac, H[3 * k : 3 * k + 3])
+                for r in range(3):
+                    z[3 * k + r] = y[r]
         return
     # each camera's pose: R_c = map rotation · R_M, t_c = map (t_M)
     Rc = np.empty((n_cams, 3, 3))
     tc = np.empty((n_cams, 3))
     Jt = np.zeros((n_cams, 3, p))
     Jw = np.zeros((n_cams, 3, p))
+    turn = np.empty(3)
     for c in range(n_cams):
         j = c_joint[c]
         for r in range(3):
@@ -71,6 +104,10 @@ def _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m
             _point_jacobian(j, tc[c], c_col[c] + 3 if c_col[c] >= 0 else -1, parents, points, unit, norms, rots, theta,
                             cum, shift, cols, Jt[c])  # fmt: skip
             _rotation_jacobian(j, parents, unit, norms, theta, cum, cols, c_col[c], c_jl[c], Jw[c])
+        if bends:  # the camera turns and moves with the lateral deflection of its path
+            _bend_point(j, tc[c], parents, dirs, centres, angles, dcols, dvals, want_jac, Jt[c])
+            _bend_rotation(j, parents, dirs, angles, dcols, dvals, want_jac, turn, Jw[c])
+            _turn(turn, Rc[c])
     pc = np.empty(3)
     rel = np.empty(3)
     A = np.empty((2, 3))
@@ -82,6 +119,8 @@ def _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m
                 for s in range(p):
                     Jy[r, s] = 0.0
             _point_jacobian(m_joint[k], y, m_col[k], parents, points, unit, norms, rots, theta, cum, shift, cols, Jy)
+        if bends:
+            _bend_point(m_joint[k], y, parents, dirs, centres, angles, dcols, dvals, want_jac, Jy)
         ok = True
         for c in range(n_cams):
             for r in range(3):
@@ -109,17 +148,17 @@ def _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m
 
 @numba.njit(cache=True)
 def _predict_many(Q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans,
-                  c_col, c_jl, cams, Z, seen):  # fmt: skip
+                  c_col, c_jl, cams, bend, Z, seen):  # fmt: skip
     """:func:`_measure` without Jacobians at configurations Q (m, k): Z (m, d), seen (m, K)."""
     H = np.zeros((Z.shape[1], 0))
     for i in range(Q.shape[0]):
         _measure(Q[i], coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans,
-                 c_col, c_jl, cams, False, Z[i], H, seen[i])  # fmt: skip
+                 c_col, c_jl, cams, bend, False, Z[i], H, seen[i])  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _servo(q, joints, lower, upper, target, iterations, fd_step, damping, k, marker_dim, coupling, offset, axes, points,
-           parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col, c_jl, cams):  # fmt: skip
+           parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col, c_jl, cams, bend):  # fmt: skip
     """:meth:`bodyschema.servo.Servo.run` of one configuration q (n,), compiled: Gauss–Newton on marker k's
     pixels minus ``target`` over the head coordinates ``joints``, the image Jacobian by forward differences."""
     h, d = joints.shape[0], target.shape[0]
@@ -132,14 +171,14 @@ def _servo(q, joints, lower, upper, target, iterations, fd_step, damping, k, mar
     q = q.copy()
     for _ in range(iterations):
         _measure(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans,
-                 c_col, c_jl, cams, False, z, H, seen)  # fmt: skip
+                 c_col, c_jl, cams, bend, False, z, H, seen)  # fmt: skip
         for a in range(d):
             r[a] = z[k * marker_dim + a] - target[a]
         for b in range(h):
             moved = q.copy()
             moved[joints[b]] += fd_step
             _measure(moved, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot,
-                     c_trans, c_col, c_jl, cams, False, z2, H, seen)  # fmt: skip
+                     c_trans, c_col, c_jl, cams, bend, False, z2, H, seen)  # fmt: skip
             for a in range(d):
                 J[a, b] = (z2[k * marker_dim + a] - z[k * marker_dim + a]) / fd_step
         JtJ = J.T @ J
@@ -204,7 +243,21 @@ class CompiledTree:
                 np.array(c_joint, dtype=np.int64), np.ascontiguousarray(np.reshape(c_rot, (k, 3, 3)), dtype=float),
                 np.ascontiguousarray(np.reshape(c_trans, (k, 3)), dtype=float), np.array(c_col, dtype=np.int64),
                 np.ascontiguousarray(np.reshape(c_jl, (k, 3, 3)), dtype=float),
-                np.ascontiguousarray(np.reshape(cams, (k, PACK_SIZE)), dtype=float))  # fmt: skip
+                np.ascontiguousarray(np.reshape(cams, (k, PACK_SIZE)), dtype=float),
+                CompiledTree._pack_bend(body, layout))  # fmt: skip
+
+    @staticmethod
+    def _pack_bend(body, layout) -> tuple:
+        """The compliance's arrays (:meth:`~bodyschema.body.compliance.Compliance.pack`) and True, or empty
+        arrays of the same types and False for a rigid body (one compiled kernel for both)."""
+        n = body.n_joints
+        scratch = (np.zeros((n, 3)), np.full((n, 3, 3), -1, dtype=np.int64), np.zeros((n, 3, 3)), np.zeros((n, 3, 3)),
+                   np.zeros((n, 3)))  # fmt: skip
+        if body.compliance is not None:
+            return (*body.compliance.pack(body, layout), True, *scratch)
+        return (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros(0),
+                np.zeros((n, 3, 2)), np.zeros((n, 3)), np.full((n, 3), -1, dtype=np.int64), np.zeros(3),
+                np.zeros((2, 3)), -1, False, *scratch)  # fmt: skip
 
     def predict_many(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Measurements (m, d) and which markers are seen (m, K) at configurations Q (m, k)."""
