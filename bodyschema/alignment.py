@@ -17,7 +17,7 @@ Cauchy weights. Pure functions over arrays; no I/O and no configuration.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -153,7 +153,11 @@ class FrameAlignment:
     def apply(self, chain: Chain) -> Chain:
         """``chain`` expressed in the measurement frame."""
         if not isinstance(chain, Chain):  # a tree moves its markers and cameras too
-            return chain.transformed(self.rotation, self.translation)
+            moved = chain.transformed(self.rotation, self.translation)
+            if chain.compliance is not None:  # gravity is the tracker's vertical, not the prior's turned with it
+                moved = moved._replace(compliance=replace(moved.compliance, gravity=chain.compliance.gravity,
+                                                          tilt=chain.compliance.tilt))  # fmt: skip
+            return moved
         return transform_chain(chain, self.rotation, self.translation)
 
     def to_dict(self) -> dict:

@@ -94,7 +94,7 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
     """(world, the robot the learner starts from) for the run's world config."""
     camera = cfg.camera.build()
     if cfg.world.name == "sim":
-        truth = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
+        truth = cfg.world.compliance.apply(cfg.sensor.place(cfg.robot.load()), cfg.seed).with_camera(camera)
         truth = cfg.head.attach(truth.with_sensor(cfg.sensor.build(truth.chain, truth)))
         check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
         prior_chain = cfg.init.perturb(truth.chain, streams.init)
@@ -105,8 +105,10 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
             prior_chain = prior_chain._replace(markers=tuple(
                 replace(m, rotation=_turned(m.rotation, cfg, streams.init)) for m in prior_chain.markers))
         world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
-        learner = truth.with_chain(prior_chain)  # what the learner knows: names, limits, camera, a guess
-        return world, learner.with_sensor(truth.sensor.calibrated(prior_chain, learner.home))
+        if truth.is_tree and truth.chain.compliance is not None:  # the guess knows nothing of how the truth bends
+            prior_chain = prior_chain._replace(compliance=None)
+        learner = cfg.compliance.attach(truth.with_chain(prior_chain), truth)  # names, limits, camera, a guess
+        return world, learner.with_sensor(truth.sensor.calibrated(learner.chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
     prior = prior.with_sensor(cfg.sensor.build(None, prior))
     if cfg.head.name != "free":
@@ -127,8 +129,11 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         check_units(predicted, measured, str(cfg.world.path), cfg.world.units)
         if len(train) >= MIN_ALIGN_ROWS:
             alignment = align_prior(prior.chain, train.theta, positions, cfg.world.align_mode)
-            if alignment.applied:
-                prior = prior.with_chain(alignment.apply(prior.chain))
+            if alignment.applied:  # the model and the links' masses into the tracker's frame
+                R, t = alignment.rotation, alignment.translation
+                prior = replace(prior.with_chain(alignment.apply(prior.chain)),
+                                masses=tuple(replace(m, position=tuple(R @ m.position + t)) for m in prior.masses))
+    prior = cfg.compliance.attach(prior)  # after the alignment: gravity is −z of the measurement frame
     prior = prior.with_sensor(prior.sensor.calibrated(prior.chain, prior.home))
     check_camera_sees_something(prior, cfg.camera.name if camera else cfg.sensor.name)
     return DatasetWorld(train, heldout, prior.sensor, alignment), prior
@@ -161,7 +166,7 @@ def fresh_state(cfg: RunConfig, noise: NoiseModel) -> RunState:
     and the selector."""
     streams = RunStreams.from_seed(cfg.seed)
     world, learner_robot = build_world(cfg, noise, streams)
-    prior_var = cfg.init.prior_variance_for(learner_robot.chain)
+    prior_var = cfg.compliance.prior_variance(learner_robot, cfg.init.prior_variance_for(learner_robot.chain))
     estimator, selector = start_learning(cfg.estimator, cfg.selector, learner_robot, prior_var, noise)
     _check_run(estimator, selector, cfg, world)
     n_steps = len(world.train) if cfg.steps == "all" else cfg.steps  # "all": every training row, once

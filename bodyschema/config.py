@@ -14,7 +14,7 @@ import fnmatch
 import functools
 import hashlib
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import hydra.utils
@@ -64,9 +64,12 @@ class RobotConfig:
     tip_link: str | None = None
     marker: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     known: list[str] | None = None  # a tree's parameter blocks that are known, not learned (fnmatch patterns)
+    compliance_path: str | None = None  # a model.compliance.yaml: the robot bends as it says (docs/compliance.md)
 
     def load(self) -> robots.Robot:
         robot = self._load()
+        if self.compliance_path:
+            robot = robots.with_compliance_sidecar(robot, self.compliance_path)
         if not self.known:
             return robot
         if not robot.is_tree:
@@ -169,7 +172,9 @@ class InitConfig:
             point_var = marker_var = self.point_sd_m**2
         return {"twist": (axis_var, point_var), "marker": marker_var,
                 "marker_rotation": math.radians(self.orientation_sd_deg) ** 2,
-                "mount": robots.mount_variances(angle, length, self.mode)}  # fmt: skip
+                "mount": robots.mount_variances(angle, length, self.mode),
+                # set by ComplianceConfig.prior_variance from the robot's torques (NaN until then)
+                "joint_compliance": math.nan, "lateral_compliance": math.nan, "gravity": math.nan}  # fmt: skip
 
     def prior_variance(self, n_joints: int) -> np.ndarray:
         """Diagonal prior covariance (p,) of an ``n_joints`` chain's flat parameters (no marker orientation)."""
@@ -527,6 +532,163 @@ def _composed_sensor(name: str) -> dict:
             global_hydra.initialize(previous)
 
 
+COMPLIANCE_MODELS = ("none", "joint", "lateral")
+GRAVITY_MODES = ("fixed", "learned")
+COMPLIANCE_MASSES = ("auto", "unit", "urdf")
+
+
+def _joints_matching(patterns, names: tuple[str, ...], key: str) -> tuple[str, ...]:
+    """The joint names matching any fnmatch pattern, in the body's order; a pattern that matches none is a
+    one-line error naming ``key``."""
+    patterns = [str(p) for p in patterns]
+    for pattern in patterns:
+        if not any(fnmatch.fnmatchcase(n, pattern) for n in names):
+            raise ConfigError(f"{key}: '{pattern}' matches no joint; joints are {', '.join(names)}")
+    return tuple(n for n in names if any(fnmatch.fnmatchcase(n, p) for p in patterns))
+
+
+@dataclass
+class ComplianceConfig:
+    """What the learner models of its body bending under gravity (docs/compliance.md).
+
+    ``none``: rigid. ``joint``: each joint of ``joints`` (fnmatch patterns; None: every joint) sags by
+    c_i × its gravity torque. ``lateral``: also turns about its two lateral axes (``lateral`` patterns;
+    None: the same joints). ``masses``: ``urdf`` (the robot's link masses, from its URDF inertials: c is
+    then a physical compliance, rad/(N·m)), ``unit`` (1 kg at each joint centre and marker: c absorbs the
+    unknown masses) or ``auto`` (urdf when the robot has them). Gravity −z of the model's frame, its
+    tilt learned with ``gravity=learned``. The prior sd of each coefficient is
+    ``prior_deflection_deg`` of deflection at the largest torque the joint box gives that joint; the tilt's
+    is ``gravity_prior_deg``. ``known`` (simulation): the truth's compliance, fixed — the reference a
+    learned compliance is measured against.
+    """
+
+    name: str = "none"
+    joints: list[str] | None = None
+    lateral: list[str] | None = None
+    masses: str = "auto"
+    gravity: str = "fixed"
+    prior_deflection_deg: float = 1.0
+    gravity_prior_deg: float = 5.0
+    known: bool = False
+
+    @property
+    def enabled(self) -> bool:
+        return self.name != "none"
+
+    def check(self) -> None:
+        if self.name not in COMPLIANCE_MODELS:
+            raise ConfigError(f"compliance.name '{self.name}' is not one of {', '.join(COMPLIANCE_MODELS)}")
+        if self.gravity not in GRAVITY_MODES:
+            raise ConfigError(f"compliance.gravity must be one of {', '.join(GRAVITY_MODES)}, got {self.gravity!r}")
+        if self.masses not in COMPLIANCE_MASSES:
+            raise ConfigError(f"compliance.masses must be one of {', '.join(COMPLIANCE_MASSES)}, got {self.masses!r}")
+        for key in ("prior_deflection_deg", "gravity_prior_deg"):
+            if not getattr(self, key) > 0:
+                raise ConfigError(f"compliance.{key} must be > 0 degrees, got {getattr(self, key)}")
+        if self.lateral is not None and self.name != "lateral":
+            raise ConfigError(f"compliance.lateral names laterally compliant joints: it needs compliance=lateral, "
+                              f"not compliance={self.name}")  # fmt: skip
+
+    def structure(self, robot: robots.Robot) -> robots.Compliance | None:
+        """The compliance this config models on ``robot`` (zero coefficients), or None (rigid)."""
+        if not self.enabled:
+            return None
+        names = robots.as_body(robot).chain.joint_names
+        joints = _joints_matching(self.joints or ["*"], names, "compliance.joints")
+        lateral = () if self.name != "lateral" else \
+            (joints if self.lateral is None else _joints_matching(self.lateral, names, "compliance.lateral"))
+        if self.masses == "urdf" and not robot.masses:
+            raise ConfigError(f"compliance.masses=urdf: robot '{robot.name}' carries no link masses (a URDF's "
+                              "<inertial> elements, robot=urdf); use compliance.masses=unit")  # fmt: skip
+        masses = robot.masses if self.masses != "unit" else ()
+        return robots.Compliance(joints, lateral, masses, learn_gravity=self.gravity == "learned")
+
+    def attach(self, robot: robots.Robot, truth: robots.Robot | None = None) -> robots.Robot:
+        """The learner's robot: its model with this compliance (torques from its own geometry, coefficients
+        zero), a tree whenever the ``truth`` (simulation) is one; ``known``: the truth's compliance, fixed.
+        A robot whose file already bends (a learned ``model.yaml``) keeps its compliance: learned from its
+        values with ``compliance=joint|lateral``, known (fixed) with ``compliance=none``."""
+        if truth is not None and truth.is_tree:
+            robot = robots.as_body(robot)
+        if robot.is_tree and robot.chain.compliance is not None and not self.known:  # the robot file's own
+            if self.enabled:  # its coefficients are the prior mean, learned
+                return robot
+            return robot.with_chain(robot.chain.with_fixed([b for b, _ in robot.chain.compliance.block_specs()]))
+        if self.known:
+            if truth is None or not truth.is_tree or truth.chain.compliance is None:
+                raise ConfigError("compliance.known=true gives the learner the simulated truth's compliance: it needs "
+                                  "world=sim with world.compliance.joint_deg or lateral_deg > 0")  # fmt: skip
+            known = truth.chain.compliance
+            body = robot.chain._replace(compliance=known)
+            return robot.with_chain(body.with_fixed([b for b, _ in known.block_specs()]))
+        return robots.with_compliance(robot, self.structure(robot))
+
+    def prior_variance(self, robot: robots.Robot, var: np.ndarray) -> np.ndarray:
+        """``var`` (p,) with the compliance blocks' prior variances (see the class docstring)."""
+        body = robot.chain
+        if isinstance(body, robots.Chain) or body.compliance is None:
+            return var
+        var = var.copy()
+        layout = body.layout
+        peak = robots.peak_moments(robot)
+        deflection = math.radians(self.prior_deflection_deg)
+        for j, name in enumerate(body.joint_names):
+            for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
+                if block in layout and not layout.block(block).fixed:
+                    load = peak[j, dirs]  # no load: unobservable, any finite sd (1 N·m's worth)
+                    var[layout.block(block).slice] = (deflection / np.where(load > robots.NO_MOMENT, load, 1.0)) ** 2
+        if "gravity" in layout and not layout.block("gravity").fixed:
+            var[layout.block("gravity").slice] = math.radians(self.gravity_prior_deg) ** 2
+        return var
+
+
+@dataclass
+class WorldComplianceConfig:
+    """The simulated truth bends (docs/compliance.md): every joint with a gravity load sags by up to
+    ``joint_deg`` at its largest torque in the joint box (each joint's own peak drawn in
+    ``[1 − spread, 1 + spread]`` × it, seeded by the run's seed), and turns by up to ``lateral_deg`` about
+    each lateral axis; unit masses at the joint centres and markers. ``tilt_deg``: the base frame is not
+    level — gravity turned by these angles about x, then y."""
+
+    joint_deg: float = 0.0
+    lateral_deg: float = 0.0
+    spread: float = 0.5
+    tilt_deg: list[float] = field(default_factory=lambda: [0.0, 0.0])
+
+    @property
+    def enabled(self) -> bool:
+        return self.joint_deg > 0 or self.lateral_deg > 0 or any(t != 0 for t in self.tilt_deg)
+
+    def check(self) -> None:
+        for key in ("joint_deg", "lateral_deg"):
+            if not 0 <= getattr(self, key) <= 10:
+                raise ConfigError(f"world.compliance.{key} must be in [0, 10] degrees (small deflections), got "
+                                  f"{getattr(self, key)}")  # fmt: skip
+        if not 0 <= self.spread < 1:
+            raise ConfigError(f"world.compliance.spread must be in [0, 1), got {self.spread}")
+        if len(self.tilt_deg) != 2 or not all(abs(t) <= 45 for t in self.tilt_deg):
+            raise ConfigError(f"world.compliance.tilt_deg must be two angles within ±45 degrees, got {self.tilt_deg}")
+
+    def apply(self, robot: robots.Robot, seed: int) -> robots.Robot:
+        """The true robot, bent (unchanged when nothing bends)."""
+        if not self.enabled:
+            return robot
+        body = robots.as_body(robot).chain
+        names = body.joint_names
+        tilt = np.radians(self.tilt_deg)
+        lateral = names if self.lateral_deg > 0 else ()
+        shape = robots.with_compliance(robot, robots.Compliance(names, lateral, tilt=tilt))
+        peak = robots.peak_moments(shape)
+        rng = np.random.default_rng([seed, 11])  # the truth's own stream: no other draw of the run moves
+        scale = 1.0 + self.spread * rng.uniform(-1.0, 1.0, (len(names), 3))
+        loaded = peak > robots.NO_MOMENT
+        coeffs = np.where(loaded, scale * np.radians([self.joint_deg, self.lateral_deg, self.lateral_deg])
+                          / np.where(loaded, peak, 1.0), 0.0)  # fmt: skip
+        truth = replace(shape.chain.compliance, joint_coeffs=coeffs[:, 0],
+                        lateral_coeffs=coeffs[:, 1:] if lateral else np.zeros((0, 2)))  # fmt: skip
+        return shape.with_chain(shape.chain._replace(compliance=truth))
+
+
 @dataclass
 class WorldConfig:
     """Where observations come from: ``sim`` (the robot config is the truth) or ``dataset``
@@ -538,6 +700,7 @@ class WorldConfig:
     skip_bad_rows: bool = False
     align: Any = "auto"  # recorded positions: auto | true | false (the tracker frame, docs/howto.md)
     units: str = "m"  # the unit of recorded positions: m or mm
+    compliance: WorldComplianceConfig = field(default_factory=WorldComplianceConfig)  # sim: the truth bends
 
     @property
     def align_mode(self) -> str:
@@ -571,6 +734,7 @@ class RunConfig:
     head: HeadConfig = field(default_factory=HeadConfig)
     converged: ConvergedConfig = field(default_factory=ConvergedConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
+    compliance: ComplianceConfig = field(default_factory=ComplianceConfig)
     estimator: Any = None
     selector: Any = None
     resume: bool = True  # run control, not part of the experiment: excluded from config_digest
@@ -634,6 +798,11 @@ class RunConfig:
             raise ConfigError(f"camera={self.camera.name} is the field-of-view cone of a 3-D sensor; a camera sensor "
                               f"(sensor={self.sensor.name}) sees what its image shows: use camera=none")  # fmt: skip
         self.sensor.check()
+        self.compliance.check()
+        self.world.compliance.check()
+        if self.world.name == "dataset" and self.world.compliance.enabled:
+            raise ConfigError("world.compliance bends the simulated truth: world=sim only (a recorded robot bends "
+                              "as it does; model it with compliance=joint)")  # fmt: skip
         if not 0 < self.init.orientation_sd_deg <= 180:
             raise ConfigError(f"init.orientation_sd_deg must be in (0, 180], got {self.init.orientation_sd_deg}")
 

@@ -29,6 +29,9 @@ __all__ = ["diagnose", "batch_comparison", "AXIS_SD_WARN_DEG", "POINT_SD_WARN_M"
 
 AXIS_SD_WARN_DEG = 5.0
 POINT_SD_WARN_M = 0.05
+#: a compliance coefficient whose gravity moment in the data is below this fraction of the largest
+#: joint's is not determined (a vertical axis carries none)
+NO_LOAD_FRACTION = 1e-2
 #: a marker closer than this to the last joint's axis hardly moves when that joint turns
 MARKER_ON_AXIS_M = 0.005
 #: an estimate whose RMS whitened training residual is more than this × a batch fit's is far worse
@@ -161,8 +164,39 @@ def diagnose(chain: Chain, joint_names: tuple[str, ...], thetas: np.ndarray, cov
                                 "collect configurations that turn this joint through a wider range")  # fmt: skip
         joints.append(entry)
     out["joints"] = joints
+    if tree and chain.compliance is not None:
+        out["compliance"] = _compliance_diagnostics(chain, thetas, P, warnings)
     out["warnings"] = warnings
     return out
+
+
+def _compliance_diagnostics(body, thetas: np.ndarray, P: np.ndarray | None, warnings: list[str]) -> dict:
+    """Each compliance coefficient's value, posterior sd and the largest gravity moment the data put on
+    it; the ones the data do not determine (a moment below :data:`NO_LOAD_FRACTION` of the largest joint's:
+    a vertical axis carries no gravity torque) are named."""
+    layout = body.layout
+    own = body.with_torques_from(body)  # the moments the estimate itself implies
+    peak = np.abs(own.compliance.torques(own, body.joint_angles(thetas))).max(axis=0) if len(thetas) \
+        else np.zeros((body.n_joints, 3))  # fmt: skip
+    largest = max(float(peak.max()), 1e-300)
+    entries, idle = [], []
+    for j, name in enumerate(body.joint_names):
+        for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
+            if block not in layout:
+                continue
+            b = layout.block(block)
+            x = body.params()[b.slice]
+            entry = {"block": block, "value_rad_per_nm": x.tolist(), "peak_moment_nm": peak[j, dirs].tolist(),
+                     "sd_rad_per_nm": None if P is None else np.sqrt(np.diag(P)[b.slice]).tolist()}  # fmt: skip
+            if not b.fixed and peak[j, dirs].min() < NO_LOAD_FRACTION * largest:
+                entry["unobservable"] = True
+                idle.append(block)
+            entries.append(entry)
+    if idle:
+        warnings.append(f"the data put (almost) no gravity moment on {', '.join(idle)} (below "
+                        f"{NO_LOAD_FRACTION:g} of the largest joint's; a vertical axis carries none): those "
+                        "compliance coefficients are not determined and keep their prior")  # fmt: skip
+    return {"coefficients": entries, "unobservable": idle}
 
 
 def _whitened_rms(chain: Chain, thetas: np.ndarray, ys: np.ndarray, sensor: Sensor, sigma: np.ndarray) -> float:

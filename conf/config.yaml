@@ -11,6 +11,7 @@ defaults:
   - sensor: point                # what is measured: point, pixel, stereo, baltazar_stereo, head_stereo, pose
   - head: free                   # free: the selector chooses the head too; servo: it centres the marker
   - world: sim                   # or world=dataset world.path=data.csv (recorded data)
+  - compliance: none             # what the learner models of its bending: none, joint, lateral (docs/compliance.md)
   - method: null                 # a named estimator+selector pair, e.g. method=rls_direct
   - setup: null                  # a robot with its sensor, head and prior, e.g. setup=icub_upper (docs/body.md)
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar

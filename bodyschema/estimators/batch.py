@@ -121,7 +121,9 @@ class BatchMAP(Estimator):
         return self
 
     def fit(self) -> BatchMAP:
-        """Refit on every observation so far (warm-started from the last solution)."""
+        """Refit on every observation so far (warm-started from the last solution; a bending body's gravity
+        torques from that solution)."""
+        self.prior_ = self.prior_.with_torques_from(self.prior_.with_params(self.x_))
         fit = map_fit(self.x_, np.array(self.thetas_), np.array(self.ys_), self.sensor.sd(self.noise_), self.prior_,
                       self.prior_sd_, self.max_nfev, self.tol, sensor=self.sensor)  # fmt: skip
         self._check_estimate(fit.x)

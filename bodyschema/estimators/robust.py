@@ -32,7 +32,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior
+from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, measures_positions
 from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import ParameterFilter, restrict
@@ -257,8 +257,10 @@ class RobustFilter(ParameterFilter):
         """Start again from the configured noise, with the prior re-aligned to the measurement frame
         when the observations show it elsewhere, by a multi-start re-solve over every observation."""
         self.R = self._floored(self.configured_var_ if self.configured_var_ is not None else float(self.R[0, 0]))
-        if self.sensor.position_columns and len(self.ys_) >= MIN_ALIGN_ROWS:
-            ys = np.array(self.ys_)[:, :3]
+        tree = not isinstance(self.prior_, Chain)
+        if measures_positions(self.sensor, tree) and len(self.ys_) >= MIN_ALIGN_ROWS:
+            ys = np.array(self.ys_)
+            ys = ys if tree else ys[:, :3]  # a tree's: every marker's point (NaN: not seen)
             alignment = align_prior(self.prior_, np.array(self.thetas_), ys, seed=self.seed)
             if alignment.applied:
                 aligned = alignment.apply(self.prior_)
@@ -272,6 +274,9 @@ class RobustFilter(ParameterFilter):
     def resolve(self, multistart: bool = True) -> RobustFilter:
         """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
+        # a bending body's gravity torques from the current estimate, not the prior's geometry
+        self.prior_ = self.prior_.with_torques_from(self.chain_)
+        self.chain_ = self.chain_.with_torques_from(self.chain_)
         starts = [self.x]
         if multistart:
             starts += [self.x_prior_, *box_starts(self.prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
