@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from bodyschema import robots
 from bodyschema.alignment import ALIGN_MODES, MIN_ALIGN_ROWS, align_prior, check_units, measures_positions, seen_points
@@ -68,19 +69,31 @@ class Learner:
         it at least halves their median residual), start again from the prior in that frame with the
         observations so far; ``alignment_`` is what was found
     units : ``m`` | ``mm`` — the unit of the measured positions given to :meth:`observe`
+    compliance : ``none`` | ``joint`` | ``lateral`` — what the model learns of the body bending under
+        gravity (``conf/compliance/``, docs/compliance.md), ``compliance_params`` overriding its keys; a
+        robot whose file already bends keeps its compliance (learned, or known with ``none``)
     """
 
     def __init__(self, robot: Robot, estimator: str = "robust", selector: str = "direct", noise_var_m2: float = 1e-4,
                  state_noise_var: float = 1e-8, prior_var: np.ndarray | None = None, seed: int = 0,
                  estimator_params: dict | None = None, selector_params: dict | None = None, init: str = "nominal",
                  sensor: str = "point", sensor_params: dict | None = None, align: str = "auto",
-                 align_after_obs: int = 10, units: str = "m"):  # fmt: skip
-        from bodyschema.config import load_sensor_preset
+                 align_after_obs: int = 10, units: str = "m", compliance: str = "none",
+                 compliance_params: dict | None = None):  # fmt: skip
+        from bodyschema.config import ComplianceConfig, load_sensor_preset
         from bodyschema.datasets import UNITS
 
         self.sensor_name, self.sensor_params = sensor, sensor_params
         sensor_cfg = load_sensor_preset(sensor, **(sensor_params or {}))
         robot = sensor_cfg.orient(robot)  # already in the sensor's measurement frame: camera 1 for cameras
+        self.compliance_name, self.compliance_params = compliance, compliance_params
+        try:
+            compliance_cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ComplianceConfig),
+                                                                 _node("compliance", compliance, compliance_params)))
+        except OmegaConfBaseException as exc:
+            raise ConfigError(f"compliance_params: {str(exc).splitlines()[0]}") from None
+        compliance_cfg.check()
+        robot = compliance_cfg.attach(robot)
         robot = robot.with_sensor(sensor_cfg.build(None, robot).calibrated(robot.chain, robot.home))
         self.estimator_name, self.selector_name = estimator, selector
         self.estimator_params, self.selector_params = estimator_params, selector_params
@@ -91,8 +104,8 @@ class Learner:
             from bodyschema.config import InitConfig
 
             init_node = OmegaConf.load(str(importlib.resources.files("bodyschema.conf") / "init" / f"{init}.yaml"))
-            prior_var = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(InitConfig), init_node)
-                                            ).prior_variance_for(robot.chain)  # fmt: skip
+            prior_var = compliance_cfg.prior_variance(robot, OmegaConf.to_object(OmegaConf.merge(
+                OmegaConf.structured(InitConfig), init_node)).prior_variance_for(robot.chain))  # fmt: skip
         if align not in ALIGN_MODES:
             raise ConfigError(f"align must be one of {', '.join(ALIGN_MODES)}, got {align!r}")
         if units not in UNITS:
@@ -227,6 +240,7 @@ class Learner:
             "align": self.align, "align_after_obs": self.align_after_obs, "units": self.units,
             "alignment": self.alignment_, "observations": [[t.tolist(), y.tolist()] for t, y in self.observations_],
             "sensor": self.sensor_name, "sensor_params": self.sensor_params or {},
+            "compliance": self.compliance_name, "compliance_params": self.compliance_params or {},
             "prior": robots.robot_to_dict(self.prior_robot_),
             "estimator_state": self.estimator_.state(),
             "rng_state": self.rng_.bit_generator.state,
@@ -247,7 +261,8 @@ class Learner:
                       selector_params=state["selector_params"] or None, init=state["init"],
                       sensor=state.get("sensor", "point"), sensor_params=state.get("sensor_params") or None,
                       align=state.get("align", "auto"), align_after_obs=state.get("align_after_obs", 10),
-                      units=state.get("units", "m"))  # fmt: skip
+                      units=state.get("units", "m"), compliance=state.get("compliance", "none"),
+                      compliance_params=state.get("compliance_params") or None)  # fmt: skip
         learner.alignment_ = state.get("alignment")
         learner.observations_ = [(np.array(t), np.array(y)) for t, y in state.get("observations", [])]
         learner.estimator_.restore(state["estimator_state"])

@@ -157,6 +157,9 @@ class Recorder:
         observed, n_hidden, comparison = state.observed, state.n_hidden, state.comparison
         final = state.learner_robot.with_chain(estimator.chain)
         write_atomic(out_dir / "model.urdf", _model_urdf(cfg, final, state.world.alignment))
+        if final.chain.compliance is not None:  # URDF has no field for it: the sidecar, in model.urdf's frame
+            write_atomic(out_dir / "model.compliance.yaml",
+                         robots.compliance_sidecar_text(_in_urdf_frame(cfg, final, state.world.alignment)))
         var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
         seen = generic = None
         if final.is_tree:  # which markers each observation had; the rank at configurations of the joint box
@@ -185,12 +188,9 @@ class Recorder:
         (out_dir / CHECKPOINT).unlink(missing_ok=True)
 
 
-def _model_urdf(cfg: RunConfig, final: robots.Robot, alignment) -> str:
-    """model.urdf: the user's own URDF with the learned joints written in place (robot=urdf), else a
-    URDF of the learned chain. The chain is in the measurement frame: the sensor's (camera 1), then
-    the tracker's found by the alignment; in place it goes back to the base link's frame."""
-    if cfg.robot.name != "urdf":
-        return urdf.to_urdf_text(final)
+def _measurement_from_base(cfg: RunConfig, alignment) -> np.ndarray:
+    """4 × 4: the base link's frame to the measurement frame (the sensor's, camera 1, then the tracker's
+    found by the alignment)."""
     measurement_from_base = np.eye(4)
     if cfg.sensor.frame is not None:
         measurement_from_base[:3, :3], measurement_from_base[:3, 3] = cfg.sensor.frame
@@ -198,6 +198,24 @@ def _model_urdf(cfg: RunConfig, final: robots.Robot, alignment) -> str:
         aligned = np.eye(4)
         aligned[:3, :3], aligned[:3, 3] = alignment.rotation, alignment.translation
         measurement_from_base = aligned @ measurement_from_base
+    return measurement_from_base
+
+
+def _in_urdf_frame(cfg: RunConfig, final: robots.Robot, alignment) -> robots.Robot:
+    """The learned robot in model.urdf's frame: the measurement frame, or the base link's (robot=urdf)."""
+    if cfg.robot.name != "urdf":
+        return final
+    back = np.linalg.inv(_measurement_from_base(cfg, alignment))
+    return final.with_chain(final.chain.transformed(back[:3, :3], back[:3, 3]))
+
+
+def _model_urdf(cfg: RunConfig, final: robots.Robot, alignment) -> str:
+    """model.urdf: the user's own URDF with the learned joints written in place (robot=urdf), else a
+    URDF of the learned chain. The chain is in the measurement frame: the sensor's (camera 1), then
+    the tracker's found by the alignment; in place it goes back to the base link's frame."""
+    if cfg.robot.name != "urdf":
+        return urdf.to_urdf_text(final)
+    measurement_from_base = _measurement_from_base(cfg, alignment)
     moved = not np.array_equal(measurement_from_base, np.eye(4))
     return urdf.calibrated_urdf_text(cfg.robot.path, cfg.robot.base_link, cfg.robot.tip_link, final.chain,
                                      np.linalg.inv(measurement_from_base) if moved else None)  # fmt: skip

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from bodyschema.body.compliance import STANDARD_GRAVITY, Compliance, Mass
 from bodyschema.body.kinematics import Chain, canonicalize, forward, matrix_to_rotvec, rotvec_to_matrix
 from bodyschema.body.layout import chain_layout
 from bodyschema.body.tree import BASE, Body, Marker, Mount
@@ -27,7 +28,9 @@ from bodyschema.camera import Camera
 from bodyschema.sensors import POINT, Sensor
 from bodyschema.servo import Servo
 
-__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "perturb", "prior_variance", "BUILTIN", "PERTURB_MODES"]
+__all__ = ["Robot", "load", "from_yaml", "to_yaml", "robot_to_dict", "robot_from_dict", "perturb", "prior_variance", "BUILTIN",
+           "PERTURB_MODES", "as_body", "with_compliance", "peak_moments", "compliance_sidecar_text",
+           "with_compliance_sidecar"]
 
 _DEG40 = math.radians(40.0)
 
@@ -53,6 +56,8 @@ class Robot:
     servo : Servo or None
         ``head=servo``: the head coordinates it moves to centre marker ``servo_marker`` in the cameras
         before every observation (:mod:`bodyschema.servo`); selectors choose the other coordinates.
+    masses : tuple of Mass — the links' masses at their centres of mass (a URDF's inertials), each on
+        the link of a joint of the model; empty when unknown (compliance then uses unit masses)
     """
 
     name: str
@@ -65,6 +70,7 @@ class Robot:
     sensor: Sensor = POINT
     servo: Servo | None = None
     servo_marker: int = 0
+    masses: tuple = ()
 
     def __post_init__(self) -> None:
         n = self.chain.n_actuated
@@ -342,7 +348,112 @@ def _tree_to_dict(robot: Robot) -> dict:
         doc["known"] = list(body.fixed)
     if np.any(robot.home != 0.0):
         doc["home"] = [float(h) for h in robot.home]
+    if body.compliance is not None:
+        doc["compliance"] = _compliance_to_dict(body)
     return doc
+
+
+#: what model.yaml says its compliance numbers mean (docs/compliance.md)
+COMPLIANCE_MEANING = (
+    "joints: each joint's sag in rad per N·m of gravity torque about its axis (the torque from the masses "
+    "beyond it, kg, with gravity in m/s²; unit masses: per kg·m of load); lateral: its turns about the two "
+    "axes perpendicular to it, rad per N·m of moment; gravity: g0 in the model's frame, m/s², turned by tilt "
+    "(rad, about x then y); torque_reference: the geometry the torques are computed from"
+)
+
+
+def _compliance_to_dict(body: Body) -> dict:
+    c = body.compliance
+
+    def joint(k: int):
+        return None if k == BASE else body.joint_names[k]
+
+    return {"meaning": COMPLIANCE_MEANING,
+            "joints": {n: float(v) for n, v in zip(c.joints, c.joint_coeffs)},
+            "lateral": {n: [float(a) for a in v] for n, v in zip(c.lateral, c.lateral_coeffs)},
+            "gravity": [float(g) for g in c.gravity], "tilt": [float(t) for t in c.tilt],
+            "learn_gravity": bool(c.learn_gravity), "unit_masses": bool(c.unit),
+            "masses": [{"joint": joint(m.joint), "position": list(m.position), "kg": m.kg} for m in c.masses],
+            "torque_reference": [{"joint": n, "axis": [float(a) for a in ax], "point": [float(p) for p in pt]}
+                                 for n, ax, pt in zip(body.joint_names, c.ref_axes, c.ref_points)]}  # fmt: skip
+
+
+def compliance_sidecar_text(robot: Robot) -> str:
+    """The sidecar YAML of a bending robot's URDF (a URDF has no field for compliance): the ``compliance``
+    section of its robot file, with the joint names it refers to."""
+    body = robot.chain
+    doc = {"robot": robot.name, "joint_names": list(body.joint_names), "compliance": _compliance_to_dict(body)}
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+
+
+def with_compliance_sidecar(robot: Robot, path: str | Path) -> Robot:
+    """``robot`` bending as the sidecar YAML at ``path`` says (:func:`compliance_sidecar_text`); its joint
+    names must be the robot's (a one-line error otherwise)."""
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read compliance file ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(doc, dict) or "compliance" not in doc:
+        raise ValueError(f"{path}: expected a mapping with key 'compliance' (a model.compliance.yaml)")
+    body = as_body(robot).chain
+    names = list(body.joint_names)
+    if doc.get("joint_names", names) != names:
+        raise ValueError(f"{path}: key 'joint_names' {doc.get('joint_names')} is not robot '{robot.name}''s joints {names}")
+    compliance = _compliance_from_dict(doc["compliance"], names, f"{path}: compliance")
+    return robot.with_chain(body._replace(compliance=compliance))
+
+
+def _compliance_from_dict(doc, names: list[str], label: str) -> Compliance:
+    """The compliance section of a tree's YAML document; errors name the file and the key."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{label}: expected a mapping (joints, lateral, gravity, masses, ...)")
+    unknown = sorted(set(doc) - {"meaning", "joints", "lateral", "gravity", "tilt", "learn_gravity", "unit_masses",
+                                 "masses", "torque_reference"})  # fmt: skip
+    if unknown:
+        raise ValueError(f"{label}: unknown key '{unknown[0]}'")
+
+    def named(key: str) -> dict:
+        value = doc.get(key) or {}
+        if not isinstance(value, dict):
+            raise ValueError(f"{label}: key '{key}' must map joint names to coefficients")
+        for name in value:
+            if name not in names:
+                raise ValueError(f"{label}: key '{key}': '{name}' is not a joint; joints: {', '.join(names)}")
+        return value
+
+    joints, lateral = named("joints"), named("lateral")
+    masses = []
+    for k, m in enumerate(doc.get("masses") or []):
+        where = f"{label}: mass {k + 1}"
+        if not isinstance(m, dict) or m.get("joint") not in [None, *names]:
+            raise ValueError(f"{where}: expected a mapping with 'joint' (a joint name or null), 'position', 'kg'")
+        masses.append(Mass(BASE if m["joint"] is None else names.index(m["joint"]),
+                           tuple(_vector(m.get("position"), f"{where}: key 'position'", MAX_ABS_LENGTH_M)),
+                           _number(m.get("kg"), f"{where}: key 'kg'")))  # fmt: skip
+    reference = doc.get("torque_reference")
+    ref_axes = ref_points = None
+    if reference is not None:
+        if not isinstance(reference, list) or [r.get("joint") if isinstance(r, dict) else None
+                                                for r in reference] != names:  # fmt: skip
+            raise ValueError(f"{label}: key 'torque_reference' must list every joint in order, with 'axis' and 'point'")
+        ref_axes = [_vector(r.get("axis"), f"{label}: torque_reference '{r['joint']}': key 'axis'") for r in reference]
+        ref_points = [_vector(r.get("point"), f"{label}: torque_reference '{r['joint']}': key 'point'",
+                              MAX_ABS_LENGTH_M) for r in reference]  # fmt: skip
+    gravity = _vector(doc.get("gravity", [0.0, 0.0, -STANDARD_GRAVITY]), f"{label}: key 'gravity'")
+    tilt = doc.get("tilt", [0.0, 0.0])
+    if not isinstance(tilt, list) or len(tilt) != 2:
+        raise ValueError(f"{label}: key 'tilt' must be two angles in radians, got {tilt!r}")
+    for name, value in lateral.items():
+        if not isinstance(value, list) or len(value) != 2:
+            raise ValueError(f"{label}: key 'lateral': '{name}' must be two coefficients [κ_u, κ_v], got {value!r}")
+    return Compliance(tuple(joints), tuple(lateral), tuple(masses), ref_axes, ref_points, gravity,
+                      bool(doc.get("learn_gravity", False)),
+                      [_number(v, f"{label}: key 'joints': '{n}'") for n, v in joints.items()],
+                      [[_number(a, f"{label}: key 'lateral': '{n}'") for a in v] for n, v in lateral.items()],
+                      [_angle(t, f"{label}: key 'tilt'") for t in tilt], bool(doc.get("unit_masses", False)))  # fmt: skip
 
 
 def robot_to_dict(robot: Robot) -> dict:
@@ -529,8 +640,10 @@ def _tree_from_dict(doc: dict, source: str, default_name: str) -> Robot:
     if not isinstance(name, str):
         raise ValueError(f"{source}: key 'name' must be a string")
     try:
+        compliance = None if doc.get("compliance") is None else \
+            _compliance_from_dict(doc["compliance"], names, f"{source}: compliance")  # fmt: skip
         body = Body(tuple(names), tuple(parents), axes, points, markers, mounts, C, offset, tuple(actuated),
-                    tuple(doc.get("known") or ()))  # fmt: skip
+                    tuple(doc.get("known") or ()), compliance)  # fmt: skip
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
     home = np.zeros(len(actuated))
@@ -713,3 +826,38 @@ def prior_variance(n_joints: int, angle_rad: float, length_m: float, mode: str) 
     box (:func:`box_variances`): axis components, axis points and the marker."""
     axis_var, point_var = box_variances(angle_rad, length_m, mode)
     return chain_layout(n_joints).prior_variance({"twist": (axis_var, point_var), "marker": point_var})
+
+
+# --- compliance: a body that bends under gravity (docs/compliance.md) ---------------------------
+
+#: configurations (seeded, not a run's streams) over which a joint's largest gravity moment is found
+PEAK_SAMPLES = 2000
+
+#: a moment below this (N·m) counts as none: the joint carries no gravity load (a vertical axis)
+NO_MOMENT = 1e-9
+
+
+def as_body(robot: Robot) -> Robot:
+    """The robot with its model as a tree (:class:`Body`): a serial chain becomes the one-branch tree of
+    the same joints and its marker (``marker``); a tree is returned as it is."""
+    chain = robot.chain
+    if not isinstance(chain, Chain):
+        return robot
+    body = Body.serial(chain.axes, chain.points, chain.marker, chain.marker_rotation, robot.joint_names)
+    return robot.with_chain(body)
+
+
+def with_compliance(robot: Robot, compliance: Compliance | None) -> Robot:
+    """The robot whose model bends by ``compliance`` (None: rigid)."""
+    body = as_body(robot).chain if compliance is not None else robot.chain
+    if isinstance(body, Chain):
+        return robot
+    return robot.with_chain(body._replace(compliance=compliance))
+
+
+def peak_moments(robot: Robot, samples: int = PEAK_SAMPLES) -> np.ndarray:
+    """The largest |gravity moment| (n, 3) of every joint over configurations drawn in the joint box
+    (seeded): about its axis and its two lateral axes, N·m with the model's masses."""
+    body = robot.chain
+    thetas = body.joint_angles(robot.sample(np.random.default_rng(0), samples))
+    return np.abs(body.compliance.torques(body, thetas)).max(axis=0)

@@ -202,8 +202,8 @@ def test_reference_lists_every_option_and_key():
     ticked = set(re.findall(r"`([^`]+)`", reference))
     words = {w for t in ticked for w in re.split(r"[\s.=,()\[\]]+", t) if w}
     missing = []
-    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "sensor", "head", "world", "method",
-                  "setup", "experiment"):  # fmt: skip
+    for group in ("robot", "estimator", "selector", "noise", "init", "camera", "sensor", "head", "world", "compliance",
+                  "method", "setup", "experiment"):  # fmt: skip
         for option in sorted((ROOT / "conf" / group).glob("*.yaml")):
             if option.stem not in ticked:
                 missing.append(f"{group}={option.stem}")
@@ -218,10 +218,11 @@ def test_reference_lists_every_option_and_key():
                 if key not in words:
                     missing.append(f"selector.criterion_params.{key}")
     for cls in (config.RunConfig, config.RobotConfig, config.NoiseConfig, config.InitConfig, config.CameraConfig,
-                config.WorldConfig, config.ConvergedConfig, config.HeadConfig):  # fmt: skip
+                config.WorldConfig, config.ConvergedConfig, config.HeadConfig, config.ComplianceConfig,
+                config.WorldComplianceConfig):  # fmt: skip
         for field in dataclasses.fields(cls):
             if field.name not in ("name", "estimator", "selector", "robot", "noise", "init", "camera", "world",
-                                  "converged", "head") and field.name not in words:  # fmt: skip
+                                  "converged", "head", "compliance") and field.name not in words:  # fmt: skip
                 missing.append(f"{cls.__name__}.{field.name}")
     assert missing == []
 
