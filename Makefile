@@ -63,6 +63,7 @@ bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_kinematics.py
 	$(PY) scripts/bench_selection.py
 	$(PY) scripts/bench_estimators.py
+	$(PY) scripts/bench_compliance.py
 
 ## reproduce: every paper preset as a sweep on all cores (resumable), collected into $(RESULTS)/NAME/
 ## (compact tables); wall times go to outputs/reproduce-times-DATE.txt (not tracked)

@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from bodyschema.body.kinematics import joint_frames
 from bodyschema.observations import NoiseModel
 from bodyschema.results import check_output_file
 from bodyschema.robots import Robot
@@ -222,58 +221,35 @@ def _check_marker_cells(path: Path, sensor: Sensor, empty: dict, bad: np.ndarray
     return bad, first_problem
 
 
-def gravity_torque(chain, theta: np.ndarray) -> np.ndarray:
-    """A gravity-torque proxy per joint (n,) at configuration ``theta`` (n,): the torque of equal point
-    masses at every later joint point and at the marker, about each joint's moved axis, with gravity
-    along −z of the measurement frame (units of mass × metres; only its shape matters here)."""
-    axes, points = joint_frames(chain, theta)
-    masses = np.vstack([points[1:], chain.forward(theta)[None]])  # the arm beyond each joint
-    g = np.array([0.0, 0.0, -1.0])
-    torque = np.empty(chain.n_joints)
-    for i in range(chain.n_joints):
-        arm = masses[i:] - points[i]
-        torque[i] = float(axes[i] @ np.cross(arm, g).sum(axis=0))
-    return torque
-
-
-def deflected(chain, theta: np.ndarray, deflection_rad: float, scale: np.ndarray) -> np.ndarray:
-    """Joint angles (m, n) actually reached when each joint sags by ``deflection_rad`` × its gravity
-    torque / ``scale`` (n,): a non-geometric error no axis or point of the chain can represent."""
-    return np.array([t + deflection_rad * gravity_torque(chain, t) / scale for t in np.atleast_2d(theta)])
-
-
 def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int, rng: np.random.Generator,
-                  deflection_rad: float = 0.0) -> Dataset:  # fmt: skip
+                  named: bool | None = None) -> Dataset:  # fmt: skip
     """Simulate ``n_rows`` measurements of ``robot`` by its sensor (uniform in its box, seen by its camera
     and sensor) with the sensor noise (``noise`` for points) and write them in the recorded format.
 
-    ``deflection_rad`` > 0 adds joint compliance: each joint deflects by up to about that angle in
-    proportion to its gravity torque (:func:`deflected`), while the file records the commanded angles —
-    as a real arm whose encoders sit on the motor side."""
+    A ``robot`` that bends (its model carries a compliance, docs/compliance.md) is measured where it
+    sags, while the file records the commanded angles — as a real arm whose encoders sit on the motor
+    side. ``named``: joint columns by name (a tree's format; default: when ``robot`` is a tree), else
+    ``q1 … qn`` (a chain's, also for a chain made to bend)."""
     sigma = math.sqrt(noise.simulated_var_m2)
-    scale = None
-    if deflection_rad:
-        sample = robot.sample(np.random.default_rng(0), 200)
-        scale = np.maximum(np.abs([gravity_torque(robot.chain, t) for t in sample]).max(axis=0), 1e-12)
+    named = robot.is_tree if named is None else named
     thetas, ys = [], []
     while sum(len(t) for t in thetas) < n_rows:
         theta = robot.sample(rng, n_rows)
-        reached = deflected(robot.chain, theta, deflection_rad, scale) if deflection_rad else theta
         if robot.sensor.name == "point" and not robot.is_tree:
-            y_true = robot.chain.forward(reached)
+            y_true = robot.chain.forward(theta)
             seen = np.ones(n_rows, bool) if robot.camera is None else robot.camera.visible(y_true)
             thetas.append(theta[seen])
             ys.append(y_true[seen] + sigma * rng.standard_normal((int(seen.sum()), 3)))
             continue
-        measured = [robot.sensor.simulate(robot.chain, t, rng, noise) for t in reached]
+        measured = [robot.sensor.simulate(robot.chain, t, rng, noise) for t in theta]
         if robot.is_tree:  # a marker the cameras cannot see is left empty
-            shown = robot.sees_markers(robot.chain, reached)
+            shown = robot.sees_markers(robot.chain, theta)
             measured = [None if y is None else robot.sensor.hide_unseen(y, k) for y, k in zip(measured, shown)]
-        seen = np.array([y is not None for y in measured]) & robot.sees(robot.chain, reached)
+        seen = np.array([y is not None for y in measured]) & robot.sees(robot.chain, theta)
         thetas.append(theta[seen])
         ys.append(np.array([y for y, ok in zip(measured, seen) if ok]).reshape(-1, robot.sensor.dim))
     theta, y = np.vstack(thetas)[:n_rows], np.vstack(ys)[:n_rows]
-    names = list(robot.joint_names) if robot.is_tree else [f"q{i + 1}" for i in range(robot.n_joints)]
+    names = list(robot.joint_names) if named else [f"q{i + 1}" for i in range(robot.n_joints)]
     table = pd.DataFrame(theta, columns=names)  # a tree's data set names every joint
     table[list(robot.sensor.columns)] = robot.sensor.to_columns(y) if len(y) else np.zeros((0, len(robot.sensor.columns)))
     table.to_csv(path, index=False, float_format="%.17g")
@@ -305,9 +281,17 @@ def main(argv: list[str] | None = None) -> None:
                         help="simulate a real arm that differs from --robot: axes tilted by up to this angle")
     parser.add_argument("--build-error-m", type=float, default=0.0,
                         help="... and axis points and marker off by up to this length (metres)")
-    parser.add_argument("--gravity-deflection-deg", type=float, default=0.0,
-                        help="joint compliance: each joint sags by up to this angle with its gravity torque "
-                             "(a non-geometric error the model cannot represent)")  # fmt: skip
+    parser.add_argument("--compliance-deg", type=float, default=0.0,
+                        help="the robot bends (docs/compliance.md): each loaded joint sags by up to this angle "
+                             "at its largest gravity torque (unit masses at the joint centres and markers)")
+    parser.add_argument("--gravity-deflection-deg", type=float, default=None,
+                        help="the same as --compliance-deg (its earlier name)")
+    parser.add_argument("--compliance-spread", type=float, default=0.0,
+                        help="each joint's peak sag drawn in [1 - s, 1 + s] x --compliance-deg (seeded)")
+    parser.add_argument("--lateral-deg", type=float, default=0.0,
+                        help="... and turns by up to this about each of its two lateral axes")
+    parser.add_argument("--tilt-deg", type=float, nargs=2, default=(0.0, 0.0), metavar=("ALPHA", "BETA"),
+                        help="the measurement frame is not level: gravity turned about x, then y (degrees)")
     parser.add_argument("--truth-out", type=Path, help="also write the true robot (YAML)")
     parser.add_argument("--prior-out", type=Path, help="also write a perturbed prior robot (YAML)")
     parser.add_argument("--prior-angle-deg", type=float, default=5.0)
@@ -328,9 +312,19 @@ def main(argv: list[str] | None = None) -> None:
         if args.build_error_deg or args.build_error_m:  # the arm as built, not as drawn
             built = perturb(robot.chain, rng, math.radians(args.build_error_deg), args.build_error_m)
             robot = robot.with_chain(built)
-        if args.gravity_deflection_deg < 0:
-            raise ValueError("--gravity-deflection-deg must be >= 0")
-        from bodyschema.config import CameraSensorConfig, load_sensor_preset
+        from bodyschema.config import CameraSensorConfig, ConfigError, WorldComplianceConfig, load_sensor_preset
+
+        sag = args.compliance_deg if args.gravity_deflection_deg is None else args.gravity_deflection_deg
+        bend = WorldComplianceConfig(sag, args.lateral_deg, args.compliance_spread, list(args.tilt_deg))
+        try:
+            bend.check()
+        except ConfigError as exc:  # name the command line's options, not the run config's keys
+            raise ValueError(str(exc).replace("world.compliance.joint_deg", "--compliance-deg")
+                             .replace("world.compliance.lateral_deg", "--lateral-deg")
+                             .replace("world.compliance.spread", "--compliance-spread")
+                             .replace("world.compliance.tilt_deg", "--tilt-deg")) from None  # fmt: skip
+        named, rigid = robot.is_tree, robot
+        robot = bend.apply(robot, args.seed)
 
         sensor_cfg = load_sensor_preset(args.sensor)
         if isinstance(sensor_cfg, CameraSensorConfig) and sensor_cfg.triangulate:
@@ -338,13 +332,12 @@ def main(argv: list[str] | None = None) -> None:
                              "(sensor.triangulate=true)")  # fmt: skip
         measured = sensor_cfg.place(robot)
         measured = measured.with_sensor(sensor_cfg.build(measured.chain, measured))
-        write_dataset(args.out, measured, NoiseModel(args.sensor_var_m2), args.rows, rng,
-                      math.radians(args.gravity_deflection_deg))  # fmt: skip
+        write_dataset(args.out, measured, NoiseModel(args.sensor_var_m2), args.rows, rng, named)
         if args.truth_out:
-            robots.to_yaml(robot, args.truth_out)
-        if args.prior_out:
-            prior = perturb(robot.chain, rng, math.radians(args.prior_angle_deg), args.prior_length_m)
-            robots.to_yaml(robot.with_chain(prior), args.prior_out)
+            robots.to_yaml(robot, args.truth_out)  # a bending truth with its compliance section
+        if args.prior_out:  # what a user has: the rigid drawing, a little off
+            prior = perturb(rigid.chain, rng, math.radians(args.prior_angle_deg), args.prior_length_m)
+            robots.to_yaml(rigid.with_chain(prior), args.prior_out)
     except ValueError as exc:
         print(f"bodyschema-dataset: error: {exc}", file=sys.stderr)
         sys.exit(2)

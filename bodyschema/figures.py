@@ -344,6 +344,28 @@ def whole_body_figure(metrics: pd.DataFrame, panels: dict[str, tuple[str, float,
     return _finish_bands(fig, axes, metrics, "selector", title)
 
 
+#: experiment=compliance: the setups, in panel order
+COMPLIANCE_SETUPS = ("bending_dual_arm", "bending_arm12")
+
+
+def compliance_figure(metrics: pd.DataFrame, title: str) -> plt.Figure:
+    """experiment=compliance: one panel per bending setup, the held-out error (mm) against observations,
+    median and IQR per learner model (rigid, joint, joint + lateral, the compliance known) and selector."""
+    known = metrics["compliance_known"].astype(str).str.lower() == "true" if "compliance_known" in metrics \
+        else pd.Series(False, index=metrics.index)  # fmt: skip
+    model = metrics["compliance"].astype(str).map({"none": "rigid", "joint": "joint", "lateral": "joint + lateral"})
+    model = model.where(~known, "known")
+    table = metrics.assign(model=model + ", " + metrics["selector"].astype(str), pred_err_mm=metrics["pred_err_m"] * 1e3)
+    present = [s for s in COMPLIANCE_SETUPS if s in set(table["setup"])]
+    fig, axes = plt.subplots(1, len(present), figsize=(5.6 * len(present), 4.2), squeeze=False)
+    for ax, setup, letter in zip(axes[0], present, "abcd"):
+        rows = table[table["setup"] == setup]
+        _band(ax, rows, "pred_err_mm", "model")
+        ax.set_ylabel("held-out error (mm)", fontsize=8)
+        ax.set_title(f"({letter}) {setup}", fontsize=10)
+    return _finish_bands(fig, axes, table, "model", title)
+
+
 def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
     """The sensor comparisons of ``scripts/measure_sensors.py`` (one row per run, a ``comparison``
     column): final orientation error per stereo variant, the wrist axes' errors with poses and points,

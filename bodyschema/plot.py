@@ -87,6 +87,11 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
         emit(figures.whole_body_figure(whole_body, figures.WHOLE_BODY_METRICS, "The whole body (experiment=whole_body)"),
              "whole_body", f"bodyschema-plot {results_dir / 'whole_body' / 'metrics.csv.xz'} --by selector")  # fmt: skip
 
+    compliance = read_table(results_dir / "compliance", "metrics")
+    if compliance is not None:
+        emit(figures.compliance_figure(compliance, "A body that bends (experiment=compliance)"), "compliance",
+             f"bodyschema-plot {results_dir / 'compliance' / 'metrics.csv.xz'} --by compliance")  # fmt: skip
+
     sensors = sensor_tables(results_dir)
     if sensors is not None:
         emit(figures.sensor_figure(sensors, "Sensors (seeds 200-219; scripts/measure_sensors.py)"), "sensors",

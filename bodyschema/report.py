@@ -352,6 +352,86 @@ def body_claims(results: str | Path) -> list[Claim]:
     return claims
 
 
+def _compliance_column(metrics: pd.DataFrame) -> pd.Series:
+    """experiment=compliance's learner model per row: ``none``, ``joint``, ``lateral`` or ``known``."""
+    known = metrics["compliance_known"].astype(str).str.lower() == "true" if "compliance_known" in metrics \
+        else pd.Series(False, index=metrics.index)  # fmt: skip
+    return metrics["compliance"].astype(str).where(~known, "known")
+
+
+def _final(metrics: pd.DataFrame, setup: str, model: str, selector: str, column: str) -> pd.Series:
+    """Per seed: ``column`` at the last step of one setup, learner model and selector."""
+    rows = metrics[(metrics["setup"] == setup) & (metrics["model"] == model) & (metrics["selector"] == selector)]
+    return rows[rows["step"] == rows["step"].max()].set_index("seed")[column].astype(float)
+
+
+def compliance_claims(results: str | Path) -> list[Claim]:
+    """The compliance targets (docs/compliance.md) from ``experiment=compliance`` and
+    ``scripts/measure_compliance.py``."""
+    results = Path(results)
+    claims = []
+    metrics = _load(results, "compliance", "metrics")
+    if metrics is not None:
+        metrics = metrics.assign(model=_compliance_column(metrics))
+        if "bending_dual_arm" in set(metrics["setup"]):
+            last = int(metrics.loc[metrics["setup"] == "bending_dual_arm", "step"].max())
+            learned, known, rigid = (_final(metrics, "bending_dual_arm", m, "random", "pred_err_m") * 1e3
+                                     for m in ("joint", "known", "none"))  # fmt: skip
+            seeds = learned.index.intersection(known.index).intersection(rigid.index)
+            ratio = learned.loc[seeds].median() / known.loc[seeds].median()
+            claims.append(Claim(f"A bending dual arm (about 5 mm of sag, 1 mm tracker): compliance learned vs known, "
+                                f"{last} observations", "—",
+                                f"{learned.loc[seeds].median():.3f} vs {known.loc[seeds].median():.3f} mm median "
+                                f"held-out error ({ratio:.2f}×), {len(seeds)} seeds (random selection)",
+                                "yes" if ratio <= 1.2 else "no", "within 1.2× of the known compliance's"))  # fmt: skip
+            worse = rigid.loc[seeds].median() / learned.loc[seeds].median()
+            claims.append(Claim(f"A bending dual arm: the geometric model against joint compliance, {last} "
+                                "observations", "—",
+                                f"{rigid.loc[seeds].median():.3f} vs {learned.loc[seeds].median():.3f} mm ({worse:.1f}×)",
+                                "yes" if worse >= 3.0 else "no", "the rigid model's error ≥ 3× the compliance model's"))
+            rows = metrics[(metrics["setup"] == "bending_dual_arm") & (metrics["model"] == "joint")]
+            level = _final(metrics, "bending_dual_arm", "joint", "random", "pred_err_m").median()
+            needed = {s: _reached(rows, "bending_dual_arm", s, "pred_err_m", level) for s in ("direct", "random")}
+            if len(needed["direct"]) and len(needed["random"]):
+                share = needed["direct"].median() / needed["random"].median()
+                claims.append(Claim("A bending dual arm: observations to the compliance model's error after "
+                                    f"{last} random ones ({level * 1e3:.3f} mm), DIRECT-L vs random", "—",
+                                    f"{needed['direct'].median():.0f} vs {needed['random'].median():.0f} (median; "
+                                    f"{share:.2f}×)", "yes" if share <= 0.5 else "no",
+                                    "DIRECT-L needs at most half of random's observations"))  # fmt: skip
+        if "bending_arm12" in set(metrics["setup"]):
+            last = int(metrics.loc[metrics["setup"] == "bending_arm12", "step"].max())
+            by = {(m, s): _final(metrics, "bending_arm12", m, s, "pred_err_m").median() * 1e3
+                  for m in ("none", "joint", "lateral", "known") for s in ("direct", "random")}  # fmt: skip
+            text = "; ".join(f"{m} {by[(m, 'direct')]:.3f} / {by[(m, 'random')]:.3f}" for m in ("none", "joint", "lateral"))
+            claims.append(Claim(f"arm12 bending at its joints and laterally: held-out error after {last} observations, "
+                                "DIRECT-L / random (mm, median)", "—",
+                                f"{text}; known (random) {by[('known', 'random')]:.3f}",
+                                "yes" if by[("lateral", "direct")] < by[("joint", "direct")] < by[("none", "direct")]
+                                else "no", "each richer model below the simpler one (DIRECT-L)"))  # fmt: skip
+    recorded = read_table(results / "compliance", "recorded")
+    if recorded is not None:
+        online = recorded[recorded["compliance"] == "joint"]
+        worst_ratio = float(online["batch_ratio"].max())
+        claims.append(Claim(f"Recorded bending data (our own: {online['seed'].nunique()} data sets per robot, tilted "
+                            "gravity, 200 rows): the robust learner online against batch MAP of the same model and "
+                            "rows", "—",
+                            f"RMS training residual {online['batch_ratio'].median():.4f}× the batch fit's (median; "
+                            f"worst {worst_ratio:.4f}×); worst evaluated step {online['worst_over_prior'].max():.3f}× "
+                            "the prior's held-out error", "yes" if worst_ratio <= 1.05 and
+                            online["worst_over_prior"].max() < 1.0 else "no",
+                            "within 5 % of the batch optimum; never worse than the prior at any evaluated step"))
+        final = recorded.pivot_table(index=["robot", "seed"], columns="label", values="final_err_m")
+        if {"joint, pool", "joint, random", "geometry only, pool"} <= set(final.columns):
+            pool, rand, rigid = (final[c].median() * 1e3 for c in ("joint, pool", "joint, random", "geometry only, pool"))
+            claims.append(Claim("Recorded bending data: held-out error, joint compliance by pool and by random, "
+                                "and geometry only", "—",
+                                f"{pool:.3f} / {rand:.3f} mm / {rigid:.3f} mm (median over both robots; the "
+                                "tracker's 1 mm noise is in the held-out rows)", "yes" if pool <= rand else "no",
+                                "pool no worse than random"))  # fmt: skip
+    return claims
+
+
 def convergence_table(results: str | Path) -> list[str]:
     """Markdown rows: converged-at per metric, per preset and method (median [IQR], never counted)."""
     rows = []
@@ -395,7 +475,7 @@ def _claims_table(claims: list[Claim]) -> list[str]:
 
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
            robust: list[Claim] | None = None, sensors: list[Claim] | None = None,
-           body: list[Claim] | None = None) -> str:  # fmt: skip
+           body: list[Claim] | None = None, compliance: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -444,6 +524,14 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "`results/whole_body/`; the known-head reference `setup=humanoid_known_head`, DIRECT-L, as "
                   "conf/experiment/whole_body.yaml says) and `scripts/measure_shared_torso.py` (`results/body/`).", "",
                   *_claims_table(body)]  # fmt: skip
+    if compliance:
+        lines += ["", "## Beyond the paper: a body that bends", "",
+                  "Joint and lateral compliance under gravity, learned with the geometry (docs/compliance.md): "
+                  "`bodyschema-run -m experiment=compliance` (the robust learner; the bending dual arm and arm12 "
+                  "as rigid, joint and joint + lateral models, DIRECT-L and random, 20 seeds; the known-compliance "
+                  "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
+                  "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
+                  "`results/compliance/recorded.csv.xz`).", "", *_claims_table(compliance)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
@@ -496,7 +584,8 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     claims = evaluate_claims(results)
     robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
     robust = [c for c in robust if c.holds != "n/a"]
-    return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results)), claims
+    return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results),
+                  compliance_claims(results)), claims  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -12,7 +12,7 @@ import pytest
 
 from bodyschema import robots, urdf
 from bodyschema.body.kinematics import Chain
-from bodyschema.datasets import gravity_torque, main, read_dataset
+from bodyschema.datasets import main, read_dataset
 
 DATA = Path(__file__).parent / "data"
 
@@ -92,19 +92,6 @@ def test_skipping_bad_rows_warns_with_the_first_problem(tmp_path, capsys):
         read_dataset(_table(tmp_path / "all.csv", rows), 2, skip_bad_rows=True)
 
 
-def test_gravity_torque_of_a_horizontal_link_is_its_closed_form():
-    # one joint at the origin, marker 1 m along x, gravity along −z: the torque r × g = (0, 1, 0) per unit
-    # mass, so 1 about +y, −1 about −y and none about the vertical axis
-    for axis, expected in (((0.0, 1.0, 0.0), 1.0), ((0.0, -1.0, 0.0), -1.0), ((0.0, 0.0, 1.0), 0.0), ((1.0, 0.0, 0.0), 0.0)):
-        chain = Chain(np.array([axis]), np.zeros((1, 3)), np.array([1.0, 0.0, 0.0]))
-        assert gravity_torque(chain, np.zeros(1)) == pytest.approx([expected], abs=1e-15)
-    # two joints about y, 0.5 m apart: the first carries the second joint's point and the marker
-    chain = Chain(np.array([[0.0, 1.0, 0.0]] * 2), np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]]), np.array([1.0, 0.0, 0.0]))
-    assert gravity_torque(chain, np.zeros(2)) == pytest.approx([0.5 + 1.0, 0.5], abs=1e-15)
-    # turned by 90° about y the arm hangs straight down: no torque
-    assert gravity_torque(chain, np.array([-np.pi / 2, 0.0])) == pytest.approx([0.0, 0.0], abs=1e-15)
-
-
 def test_bodyschema_dataset_writes_rows_of_the_robot_it_names(tmp_path, capsys):
     """From a URDF without --marker the marker is the tip link's origin; rows are the truth plus the noise
     asked for (σ = 1 mm, so every residual is below 5 mm), the prior is perturbed and written too."""
@@ -168,37 +155,32 @@ def test_the_held_out_split_is_disjoint_covering_sorted_and_seeded():
         Dataset(data.theta[:2], data.y[:2], data.lines[:2], "d.csv").split(0.9, np.random.default_rng(0))
 
 
-def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tmp_path):
-    """--gravity-deflection-deg: the file holds the commanded θ, the marker is where the deflected θ puts it;
-    each joint sags by at most about the deflection asked for (torque scaled by its largest in 200 draws)."""
-    from bodyschema.datasets import deflected, write_dataset
-    from bodyschema.observations import NoiseModel
-
-    robot = robots.load("baltazar4")
-    sag = np.radians(0.5)
-    data = write_dataset(tmp_path / "d.csv", robot, NoiseModel(1e-16), 200, np.random.default_rng(0), sag)
-    back = read_dataset(tmp_path / "d.csv", 4)  # what was returned is what the file holds, line for line
-    np.testing.assert_array_equal(back.lines, data.lines)
-    np.testing.assert_array_equal(back.theta, data.theta)
-    np.testing.assert_array_equal(back.y, data.y)
-    sample = robot.sample(np.random.default_rng(0), 200)
-    scale = np.abs([gravity_torque(robot.chain, t) for t in sample]).max(axis=0)
-    reached = deflected(robot.chain, data.theta, sag, scale)
-    np.testing.assert_allclose(data.y, robot.chain.forward(reached), atol=1e-6)  # σ = 1e-8 m
-    offset = np.abs(reached - data.theta)
-    assert offset.max() <= 1.2 * sag and offset.max() > 0.5 * sag
-    assert np.linalg.norm(data.y - robot.chain.forward(data.theta), axis=1).mean() > 1e-3  # it does move
-    # and it sags: with gravity along −z a horizontal link about +y turns its tip down, and the arm's
-    # marker ends lower on average
-    link = Chain(np.array([[0.0, 1.0, 0.0]]), np.zeros((1, 3)), np.array([1.0, 0.0, 0.0]))
-    assert link.forward(deflected(link, np.zeros((1, 1)), 0.01, np.ones(1)))[0, 2] == pytest.approx(-np.sin(0.01))
-    assert np.mean(data.y[:, 2] - robot.chain.forward(data.theta)[:, 2]) < 0
+def test_a_sagging_arm_records_the_commanded_angles_of_deflected_measurements(tmp_path, capsys):
+    """--compliance-deg (and its earlier name --gravity-deflection-deg): the file holds the commanded θ in
+    the chain's q1..qn columns, the marker is where the bending truth (written by --truth-out, with its
+    compliance) puts it; each joint sags by at most the angle asked for, the arm ends lower."""
+    for option in ("--compliance-deg", "--gravity-deflection-deg"):
+        out, truth_out = tmp_path / f"d{option}.csv", tmp_path / f"t{option}.yaml"
+        main(["--robot", "baltazar4", "--rows", "200", "--sensor-var-m2", "1e-16", option, "0.5", "--out", str(out),
+              "--truth-out", str(truth_out)])  # fmt: skip
+        data = read_dataset(out, 4)
+        truth = robots.from_yaml(truth_out)
+        assert truth.chain.compliance is not None
+        np.testing.assert_allclose(data.y, truth.chain.forward(data.theta)[:, 0], atol=1e-6)  # σ = 1e-8 m
+        rigid = robots.load("baltazar4")
+        sag = np.degrees(truth.chain.compliance.joint_coeffs * robots.peak_moments(truth)[:, 0])
+        assert np.all(sag <= 0.5 + 1e-9) and sag.max() == pytest.approx(0.5)  # no spread: every loaded joint's peak
+        moved = np.linalg.norm(data.y - rigid.chain.forward(data.theta), axis=1)
+        assert 1e-3 < moved.mean() < 1e-2  # millimetres
+        assert np.mean(data.y[:, 2] - rigid.chain.forward(data.theta)[:, 2]) < 0
+    capsys.readouterr()
 
 
 @pytest.mark.parametrize("args, message", [
     (["--rows", "0"], "--rows must be >= 1, got 0"),
     (["--build-error-deg", "-1"], "--build-error-deg and --build-error-m must be >= 0"),
-    (["--gravity-deflection-deg", "-0.5"], "--gravity-deflection-deg must be >= 0"),
+    (["--gravity-deflection-deg", "-0.5"], "--compliance-deg must be in [0, 10] degrees (small deflections), got -0.5"),
+    (["--tilt-deg", "50", "0"], "--tilt-deg must be two angles within ±45 degrees, got [50.0, 0.0]"),
     (["--sensor", "stereo", "--robot", "baltazar4"], None),  # fine: stereo pixels are recorded
     (["--build-error-deg", "2", "--build-error-m", "0.01"], None),  # fine: an arm built off its drawing
 ])  # fmt: skip

@@ -1,0 +1,48 @@
+"""Benchmark: what learning compliance costs per step (docs/compliance.md).
+
+The same bending truth (setup=bending_dual_arm, setup=bending_arm12) learned by the robust learner with
+DIRECT-L, as a rigid tree (compliance=none), with joint compliance and with joint + lateral compliance:
+the mean step time (selection + update, re-solves included) over the same steps of one run each, as a
+ratio to the rigid tree's measured in the same run of this script (bar: joint <= 1.5x).
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+
+import pandas as pd
+from hydra import compose, initialize_config_module
+
+from bodyschema.config import RunConfig
+from bodyschema.runner import run
+
+
+def mean_step_s(overrides: list[str]) -> float:
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        cfg = RunConfig.from_dictconfig(compose(config_name="config", overrides=overrides))
+    with tempfile.TemporaryDirectory() as out:
+        run(cfg, out)
+        timing = pd.read_csv(f"{out}/timing.csv")
+    steps = timing[timing["step"] > 1]  # step 1 includes compiling the kernels once
+    return float((steps["select_time_s"] + steps["update_time_s"]).mean())
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=150)
+    args = parser.parse_args(argv)
+    for setup in ("bending_dual_arm", "bending_arm12"):
+        base = [f"setup={setup}", "selector=direct", f"steps={args.steps}", "eval_every=50", "n_heldout=50",
+                "progress=false", "seed=0"]  # fmt: skip
+        rigid = mean_step_s([*base, "compliance=none"])
+        print(f"{setup}: mean step (DIRECT-L + robust), {args.steps} steps")
+        print(f"  rigid tree                 {rigid * 1e3:8.2f} ms   1.00x")
+        for model in ("joint", "lateral"):
+            t = mean_step_s([*base, f"compliance={model}"])
+            bar = " (bar: <= 1.5x)" if model == "joint" else ""
+            print(f"  compliance={model:8s}      {t * 1e3:8.2f} ms   {t / rigid:.2f}x{bar}")
+
+
+if __name__ == "__main__":
+    main()
