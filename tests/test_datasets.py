@@ -11,7 +11,6 @@ import pandas as pd
 import pytest
 
 from bodyschema import robots, urdf
-from bodyschema.body.kinematics import Chain
 from bodyschema.datasets import main, read_dataset
 
 DATA = Path(__file__).parent / "data"
