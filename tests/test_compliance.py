@@ -284,6 +284,12 @@ def test_compliance_config_errors_name_the_key():
         ComplianceConfig(name="joint", known=True).attach(robot, robot)
     with pytest.raises(ConfigError, match="world.compliance.joint_deg must be in"):
         WorldComplianceConfig(joint_deg=-1).check()
+    from bodyschema.estimators.hersch import Hersch
+    from bodyschema.observations import NoiseModel
+
+    bending = _bending("arm12", lateral=False).chain
+    with pytest.raises(ValueError, match="estimator Hersch learns a rigid serial chain, not a tree or a body that bends"):
+        Hersch().start(bending, np.ones(bending.n_params), NoiseModel(1e-4))
 
 
 def test_prior_sd_is_the_configured_sag_at_each_joints_largest_torque():
@@ -346,3 +352,31 @@ def test_robust_recovery_of_a_tree_realigns_on_every_markers_points():
         est.update(t, truth.chain.forward(t).reshape(-1))
     report, _ = est.report()
     assert report["resolves"]["runaway_noise_alarms"] + report["resolves"]["inconsistency_alarms"] >= 1
+
+
+@pytest.mark.parametrize("name", ["rls", "ukf", "batch", "robust"])
+def test_every_geometric_estimator_learns_the_sag(name):
+    """A two-link arm sagging by up to about 0.3° (c = 1e-3 and 2e-3 rad/N·m), seen by a 3-D point sensor
+    with 0.1 mm noise: from zero compliance and the geometry 2 mm off, each estimator that learns geometry
+    finds both coefficients to 10 % in 80 observations (a rigid learner's residual would stay at the
+    sag's millimetres)."""
+    from bodyschema.estimators.batch import BatchMAP
+    from bodyschema.estimators.rls import RLS
+    from bodyschema.estimators.robust import RobustFilter
+    from bodyschema.estimators.ukf import UKF
+    from bodyschema.observations import NoiseModel
+
+    truth = _two_link(1e-3, 2e-3)
+    rng = np.random.default_rng(21)
+    x = truth.params()
+    x[:15] += rng.uniform(-2e-3, 2e-3, 15)  # the twists and the marker; the two coefficients start at 0
+    x[15:] = 0.0
+    prior = truth.with_params(x)
+    var = np.r_[np.full(15, 1e-5), np.full(2, (5e-3) ** 2)]
+    make = {"rls": RLS, "ukf": UKF, "batch": lambda: BatchMAP(refit_every=20), "robust": lambda: RobustFilter(seed=0)}
+    est = make[name]().start(prior, var, NoiseModel(1e-8))
+    q = rng.uniform(-1.4, 1.4, (80, 2))
+    for t in q:
+        est.update(t, truth.forward(t)[0] + 1e-4 * rng.standard_normal(3))
+    assert np.allclose(est.chain.compliance.joint_coeffs, [1e-3, 2e-3], rtol=0.1)
+    assert np.abs(est.chain.forward(q) - truth.forward(q)).max() < 5e-4

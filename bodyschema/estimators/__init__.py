@@ -112,6 +112,9 @@ class Estimator(ABC):
     def check_sensor(self, sensor: Sensor | None, prior: Chain) -> Sensor:
         """The sensor to learn from (None: the 3-D point); a one-line error if this estimator cannot."""
         sensor = POINT if sensor is None else sensor
+        if not self.any_sensor and not isinstance(prior, Chain):  # its steps are a serial chain's
+            raise ValueError(f"estimator {type(self).__name__} learns a rigid serial chain, not a tree or a body that "
+                             "bends (compliance, world.compliance); use estimator=rls, robust, ukf or batch")  # fmt: skip
         if not self.any_sensor and not (sensor.dim == 3 and sensor.linear and sensor.unit == "m"):
             what = f"{sensor.n_markers} markers" if sensor.n_markers > 1 else f"sensor '{sensor.name}'"
             raise ValueError(f"estimator {type(self).__name__} learns from 3-D marker positions only, not from "
