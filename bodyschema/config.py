@@ -520,16 +520,15 @@ def _composed_sensor(name: str) -> dict:
     from hydra import compose, initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
-    global_hydra = GlobalHydra.instance()
-    previous = global_hydra.hydra  # inside a Hydra app: set aside, then restored
-    global_hydra.clear()
+    previous = GlobalHydra.instance().hydra  # inside a Hydra app or context: set aside, then restored
+    GlobalHydra.instance().clear()
     try:
         with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
             return OmegaConf.to_container(compose(overrides=[f"+sensor={name}"]).sensor)
-    finally:
-        global_hydra.clear()
+    finally:  # the context's exit may replace the singleton: ask for it again
+        GlobalHydra.instance().clear()
         if previous is not None:
-            global_hydra.initialize(previous)
+            GlobalHydra.instance().initialize(previous)
 
 
 COMPLIANCE_MODELS = ("none", "joint", "lateral")

@@ -670,3 +670,17 @@ def test_a_wrong_sensor_key_kind_type_or_target_is_one_line_naming_it(preset, ov
     with pytest.raises(ConfigError, match=message) as caught:
         load_sensor_preset(preset, **overrides)
     assert "\n" not in str(caught.value)
+
+
+def test_a_sensor_preset_composed_inside_a_hydra_context_leaves_the_context_usable():
+    """The measurement scripts compose run configs inside ``initialize_config_module`` and write data sets
+    that compose a sensor preset; the preset's own Hydra context must hand the outer one back (it used to
+    leave Hydra uninitialised: the next compose failed)."""
+    from hydra import compose, initialize_config_module
+
+    from bodyschema.config import _composed_sensor, load_sensor_preset
+
+    _composed_sensor.cache_clear()
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        assert load_sensor_preset("pose").kind == "pose"
+        assert compose("config", ["robot=arm12"]).robot.name == "arm12"
