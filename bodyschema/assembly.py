@@ -104,10 +104,12 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         elif truth.chain.oriented:  # a tree: each marker's orientation, in marker order
             prior_chain = prior_chain._replace(markers=tuple(
                 replace(m, rotation=_turned(m.rotation, cfg, streams.init)) for m in prior_chain.markers))
-        world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
         if truth.is_tree and truth.chain.compliance is not None:  # the guess knows nothing of how the truth bends
             prior_chain = prior_chain._replace(compliance=None)
         learner = cfg.compliance.attach(truth.with_chain(prior_chain), truth)  # names, limits, camera, a guess
+        if learner.is_tree and not truth.is_tree:  # a chain learned as a bending tree: judged as the same tree
+            truth = robots.as_body(truth)
+        world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
         return world, learner.with_sensor(truth.sensor.calibrated(learner.chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
     prior = prior.with_sensor(cfg.sensor.build(None, prior))

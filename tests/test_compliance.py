@@ -380,3 +380,27 @@ def test_every_geometric_estimator_learns_the_sag(name):
         est.update(t, truth.forward(t)[0] + 1e-4 * rng.standard_normal(3))
     assert np.allclose(est.chain.compliance.joint_coeffs, [1e-3, 2e-3], rtol=0.1)
     assert np.abs(est.chain.forward(q) - truth.forward(q)).max() < 5e-4
+
+
+def test_a_optimality_weighs_a_coefficient_as_the_sag_at_its_largest_torque():
+    """In raw units a coefficient's variance ((rad/N·m)², about 1e-7) would vanish beside an axis's
+    (about 1e-3): G scales it by the joint's peak moment² so both read as rad²; the geometry's weights
+    stay 1 (a rigid chain's G is the identity, as before)."""
+    from bodyschema import criteria
+
+    learner = ComplianceConfig(name="lateral").attach(robots.load("arm12"))
+    body = learner.chain
+    G = criteria.get("a_opt").weight(body, learner, np.random.default_rng(0))
+    peak = robots.peak_moments(learner)
+    layout = body.layout
+    j = body.joint_names.index("elbow")
+    assert G[layout.block("elbow.compliance").offset, layout.block("elbow.compliance").offset] == pytest.approx(
+        peak[j, 0] ** 2, rel=1e-12)
+    lateral = layout.block("elbow.lateral").slice
+    assert np.allclose(np.diag(G)[lateral], peak[j, 1:] ** 2, rtol=1e-12) and peak[j, 0] > 1.0
+    assert np.all(np.diag(G)[: layout.block("marker").offset + 3] == 1.0)
+    weighted = criteria.get("a_opt_weighted", length_scale_m=0.5).weight(body, learner, np.random.default_rng(0))
+    assert weighted[layout.block("elbow.compliance").offset, layout.block("elbow.compliance").offset] == \
+        pytest.approx(0.25 * peak[j, 0] ** 2, rel=1e-12)  # fmt: skip
+    rigid = robots.load("arm12")
+    assert np.array_equal(criteria.get("a_opt").weight(rigid.chain, rigid, None), np.eye(rigid.chain.n_params))

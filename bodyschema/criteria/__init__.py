@@ -40,10 +40,11 @@ from bodyschema.criteria.kernel import (
     _gain_pixels_batch,
     _tree_gain,
 )
+from bodyschema import robots
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, CameraSensor, Sensor
 
-__all__ = ["Criterion", "Prepared", "get", "available", "TRACE", "LOGDET", "VIEW_CONFIDENCE_SD"]
+__all__ = ["Criterion", "Prepared", "get", "available", "number_scales", "TRACE", "LOGDET", "VIEW_CONFIDENCE_SD"]
 
 #: A tree's marker under cameras counts as seen by a candidate only if its predicted pixels, widened by
 #: this many predicted standard deviations (from the current covariance), stay inside the image band:
@@ -174,6 +175,33 @@ class Prepared:
     def max_gain(self) -> float:
         """Upper bound of any gain for trace criteria: tr(G P) (no bound for log-det)."""
         return float(np.trace(self.G @ self.P)) if self.G is not None else np.inf
+
+
+def number_scales(chain, robot: Robot) -> np.ndarray:
+    """Each number's scale (p,) in a weight matrix G: 1, but a compliance coefficient's (rad/(N·m)) its
+    joint's largest gravity moment in the joint box squared (N·m)², so that its variance reads as rad² of
+    sag at that load, as an axis's does — in raw units tr(P) would not see compliance at all. Cached per
+    torque reference (it moves only at re-solves)."""
+    scale = np.ones(chain.n_params)
+    compliance = chain.compliance
+    if compliance is None:
+        return scale
+    key = (id(compliance.ref_axes), robot.name)
+    cached = _PEAKS.get(key)
+    if cached is None or cached[0] is not compliance.ref_axes:
+        cached = (compliance.ref_axes, robots.peak_moments(robot.with_chain(chain)))
+        _PEAKS.clear()  # one reference at a time: the current estimate's
+        _PEAKS[key] = cached
+    peak = cached[1]
+    layout = chain.layout
+    for j, name in enumerate(chain.joint_names):
+        for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
+            if block in layout:
+                scale[layout.block(block).slice] = np.maximum(peak[j, dirs], robots.NO_MOMENT) ** 2
+    return scale
+
+
+_PEAKS: dict = {}
 
 
 class Criterion(ABC):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bodyschema.body.kinematics import forward_and_jacobian
+from bodyschema.body.kinematics import Chain, forward_and_jacobian
 from bodyschema.body.layout import identifiable_rank
 
 __all__ = ["Sensor", "KnownDistance"]
@@ -37,9 +37,14 @@ class KnownDistance:
     sd_m: float = 1e-3
 
     def residual_and_jacobian(self, chain) -> tuple[float, np.ndarray]:
-        """(distance_m − ‖y(θ_a) − y(θ_b)‖, its Jacobian (p,) in the chain parameters)."""
-        ya, Ha = forward_and_jacobian(chain, np.asarray(self.theta_a, dtype=float))
-        yb, Hb = forward_and_jacobian(chain, np.asarray(self.theta_b, dtype=float))
+        """(distance_m − ‖y(θ_a) − y(θ_b)‖, its Jacobian (p,) in the model's parameters; a chain, or a
+        one-marker tree such as a bending chain)."""
+        if isinstance(chain, Chain):
+            ya, Ha = forward_and_jacobian(chain, np.asarray(self.theta_a, dtype=float))
+            yb, Hb = forward_and_jacobian(chain, np.asarray(self.theta_b, dtype=float))
+        else:
+            (ya,), (Ha,) = chain.marker_points(np.asarray(self.theta_a, dtype=float), want_jac=True)
+            (yb,), (Hb,) = chain.marker_points(np.asarray(self.theta_b, dtype=float), want_jac=True)
         diff = ya - yb
         length = float(np.linalg.norm(diff))
         return self.distance_m - length, diff @ (Ha - Hb) / max(length, 1e-12)
