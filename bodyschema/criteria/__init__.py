@@ -28,6 +28,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from bodyschema import robots
 from bodyschema.body.kinematics import Chain
 from bodyschema.body.layout import normal_plane_basis
 from bodyschema.camera import Camera
@@ -40,7 +41,6 @@ from bodyschema.criteria.kernel import (
     _gain_pixels_batch,
     _tree_gain,
 )
-from bodyschema import robots
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, CameraSensor, Sensor
 
