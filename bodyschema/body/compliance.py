@@ -145,6 +145,9 @@ class Compliance:
 
     def __post_init__(self) -> None:
         def frozen(value, shape, name):
+            if isinstance(value, np.ndarray) and value.dtype == float and not value.flags.writeable and \
+                    value.ndim == len(shape) and all(d < 0 or d == v for d, v in zip(shape, value.shape)):
+                return  # frozen by an earlier instance (this one is its replace): kept, so caches keyed on it hold
             arr = np.zeros(shape) if value is None else np.array(value, dtype=float, copy=True).reshape(shape)
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"compliance {name} must be finite, got {arr.tolist()}")
@@ -197,7 +200,16 @@ class Compliance:
 
     def pack(self, body, layout) -> tuple:
         """The arrays :func:`_deflect` reads: reference axes and points, masses, lateral bases, each
-        joint's (n, 3) coefficient values and columns (−1: none), g, dg (2, 3) and the tilt's column."""
+        joint's (n, 3) coefficient values and columns (−1: none), g, dg (2, 3) and the tilt's column
+        (computed once per compliance and layout)."""
+        cached = self.__dict__.get("_packed")
+        if cached is not None and cached[0] is layout:
+            return cached[1]
+        packed = self._pack(body, layout)
+        object.__setattr__(self, "_packed", (layout, packed))
+        return packed
+
+    def _pack(self, body, layout) -> tuple:
         n = body.n_joints
         names = body.joint_names
         ref_axes = body.axes if self.ref_axes is None else self.ref_axes
@@ -219,7 +231,7 @@ class Compliance:
         return (np.ascontiguousarray(ref_axes, dtype=float), np.ascontiguousarray(ref_points, dtype=float),
                 np.array([m.joint for m in masses], dtype=np.int64),
                 np.ascontiguousarray(np.reshape([m.position for m in masses], (-1, 3)), dtype=float),
-                np.array([m.kg for m in masses], dtype=float), normal_plane_basis(ref_axes), k_val, k_col,
+                np.array([m.kg for m in masses], dtype=float), _lateral_basis(ref_axes), k_val, k_col,
                 np.ascontiguousarray(g), np.ascontiguousarray(dg), g_col)  # fmt: skip
 
     # --- what it says -----------------------------------------------------------------------------
@@ -249,6 +261,20 @@ class Compliance:
         data = dict(data)
         data["masses"] = tuple(Mass(**m) for m in data.get("masses", ()))
         return cls(**data)
+
+
+_BASES: dict = {}
+
+
+def _lateral_basis(ref_axes: np.ndarray) -> np.ndarray:
+    """The lateral axes (n, 3, 2) of a torque reference, computed once per reference (an estimate's
+    parameters change far more often than the reference, which moves only at re-solves)."""
+    cached = _BASES.get(id(ref_axes))
+    if cached is None or cached[0] is not ref_axes:
+        if len(_BASES) > 64:
+            _BASES.clear()
+        cached = _BASES[id(ref_axes)] = (ref_axes, normal_plane_basis(ref_axes))
+    return cached[1]
 
 
 # --- compiled kernels ---------------------------------------------------------------------------
