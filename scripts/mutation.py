@@ -66,6 +66,9 @@ MODULES = {
     "results": ("bodyschema/results.py", ["test_trust", "test_runner", "test_reliability"]),
     "config": ("bodyschema/config.py", ["test_sensors", "test_runner", "test_body"]),
     "kernel": ("bodyschema/criteria/kernel.py", ["test_criteria", "test_body", "test_sensors"]),
+    "compliance": ("bodyschema/body/compliance.py", ["test_compliance"]),
+    "sensor_tree": ("bodyschema/sensors/tree.py", ["test_compliance", "test_body", "test_criteria"]),
+    "robots": ("bodyschema/robots.py", ["test_compliance", "test_robots", "test_body"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
