@@ -21,9 +21,11 @@ footer: |-
     camera      which configurations can be observed (a field-of-view cone)
     sensor      what is measured: point (3-D), pixel, stereo, baltazar_stereo, head_stereo, pose
     head        free (the selector chooses the head too) or servo (the head centres the marker first)
-    world       sim (simulated robot) or dataset (world.path= a recorded CSV; world.align, world.units)
+    world       sim (simulated robot; world.compliance.joint_deg= makes it bend) or dataset (world.path= a
+                recorded CSV; world.align, world.units)
+    compliance  what the learner models of the body bending under gravity: none, joint, lateral
     setup       a tree robot with its sensor, head and prior: dual_arm, humanoid, icub_upper, ...
-    experiment  the paper's experiments (and whole_body) as sweep presets
+    experiment  the paper's experiments (and whole_body, compliance) as sweep presets
 
   Main keys: seed, steps, eval_every, n_heldout, converged.{orient_err_deg,loc_err_m,pred_err_m},
   resume, progress, progress_every_s, checkpoint_every, overwrite, strict; any key of the config below, e.g. selector.max_evals=2000.
