@@ -379,11 +379,14 @@ def compliance_claims(results: str | Path) -> list[Claim]:
                                      for m in ("joint", "known", "none"))  # fmt: skip
             seeds = learned.index.intersection(known.index).intersection(rigid.index)
             ratio = learned.loc[seeds].median() / known.loc[seeds].median()
+            active = _final(metrics, "bending_dual_arm", "joint", "direct", "pred_err_m") * 1e3
+            also = f"; learned with DIRECT-L {active.median():.3f} mm" if len(active) else ""
             claims.append(Claim(f"A bending dual arm (about 5 mm of sag, 1 mm tracker): compliance learned vs known, "
                                 f"{last} observations", "—",
                                 f"{learned.loc[seeds].median():.3f} vs {known.loc[seeds].median():.3f} mm median "
-                                f"held-out error ({ratio:.2f}×), {len(seeds)} seeds (random selection)",
-                                "yes" if ratio <= 1.2 else "no", "within 1.2× of the known compliance's"))  # fmt: skip
+                                f"held-out error ({ratio:.2f}×), {len(seeds)} seeds, random selection{also}",
+                                "yes" if ratio <= 1.2 else "no", "within 1.2× of the known compliance's (both "
+                                "random)"))  # fmt: skip
             worse = rigid.loc[seeds].median() / learned.loc[seeds].median()
             claims.append(Claim(f"A bending dual arm: the geometric model against joint compliance, {last} "
                                 "observations", "—",
@@ -391,13 +394,13 @@ def compliance_claims(results: str | Path) -> list[Claim]:
                                 "yes" if worse >= 3.0 else "no", "the rigid model's error ≥ 3× the compliance model's"))
             rows = metrics[(metrics["setup"] == "bending_dual_arm") & (metrics["model"] == "joint")]
             level = _final(metrics, "bending_dual_arm", "joint", "random", "pred_err_m").median()
-            needed = {s: _reached(rows, "bending_dual_arm", s, "pred_err_m", level) for s in ("direct", "random")}
-            if len(needed["direct"]) and len(needed["random"]):
-                share = needed["direct"].median() / needed["random"].median()
+            needed = _reached(rows, "bending_dual_arm", "direct", "pred_err_m", level)
+            if len(needed):  # random's own count is the last step: the level is its median there
+                share = needed.median() / last
                 claims.append(Claim("A bending dual arm: observations to the compliance model's error after "
                                     f"{last} random ones ({level * 1e3:.3f} mm), DIRECT-L vs random", "—",
-                                    f"{needed['direct'].median():.0f} vs {needed['random'].median():.0f} (median; "
-                                    f"{share:.2f}×)", "yes" if share <= 0.5 else "no",
+                                    f"{needed.median():.0f} vs {last} (median over {len(needed)} seeds; {share:.2f}×)",
+                                    "yes" if share <= 0.5 else "no",
                                     "DIRECT-L needs at most half of random's observations"))  # fmt: skip
         if "bending_arm12" in set(metrics["setup"]):
             last = int(metrics.loc[metrics["setup"] == "bending_arm12", "step"].max())

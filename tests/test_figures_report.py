@@ -355,3 +355,50 @@ def test_whole_body_claims_on_hand_computed_tables(tmp_path):
     medians = {tuple(line.get_xdata()): line.get_ydata() for line in icub.get_lines()}
     assert np.allclose(medians[(0, 20, 40, 60, 80, 100)][-1], 0.95)  # mm: the median of 0.8 … 1.1 mm
     assert humanoid.get_yscale() == "log" and len(humanoid.get_lines()) == 2
+
+
+def test_compliance_claims_on_hand_computed_tables(tmp_path):
+    """experiment=compliance's targets from constructed tables: learned vs known at the last step (random),
+    the rigid model's factor, and DIRECT-L's observations to random's last-step median; recorded data
+    against batch MAP and pool against random."""
+    import numpy as np
+
+    from bodyschema import figures
+
+    rows = []
+    for seed in range(4):
+        for model, known, selector, final in (("none", "", "random", 2.0), ("joint", "", "random", 0.40),
+                                              ("joint", "True", "random", 0.36), ("joint", "", "direct", 0.30)):
+            for step in (0, 100, 200, 300):
+                if selector == "direct":  # reaches random's final median (0.40 + 0.01 × 1.5) at 200
+                    err = {0: 30.0, 100: 0.9, 200: 0.40, 300: final}[step]
+                else:
+                    err = {0: 30.0, 100: 1.0, 200: 0.6, 300: final + 0.01 * seed}[step]
+                rows.append({"setup": "bending_dual_arm", "compliance": model, "compliance_known": known,
+                             "selector": selector, "seed": seed, "step": step, "pred_err_m": err * 1e-3})
+    folder = tmp_path / "compliance"
+    folder.mkdir()
+    metrics = pd.DataFrame(rows).replace({"compliance_known": {"": np.nan}})
+    metrics.to_csv(folder / "metrics.csv", index=False)
+    pd.DataFrame([{"robot": r, "seed": s, "label": label, "compliance": c, "selector": sel, "final_err_m": e,
+                   "worst_over_prior": w, "batch_ratio": b}
+                  for r in ("dual_arm", "arm12") for s in (1, 2)
+                  for label, c, sel, e, w, b in (("joint, pool", "joint", "pool", 1.6e-3, 0.5, 1.01 + 0.01 * s),
+                                                 ("joint, random", "joint", "random", 1.7e-3, 0.6, 1.0),
+                                                 ("geometry only, pool", "none", "pool", 2.5e-3, 0.7, 1.0))]
+                 ).to_csv(folder / "recorded.csv", index=False)  # fmt: skip
+    by_name = {c.claim: c for c in report.compliance_claims(tmp_path)}
+    known = by_name["A bending dual arm (about 5 mm of sag, 1 mm tracker): compliance learned vs known, 300 observations"]
+    # medians 0.415 (0.40 … 0.43) and 0.375 (0.36 … 0.39): 1.11×
+    assert known.ours.startswith("0.415 vs 0.375 mm median held-out error (1.11×), 4 seeds") and known.holds == "yes"
+    rigid = by_name["A bending dual arm: the geometric model against joint compliance, 300 observations"]
+    assert rigid.ours == "2.015 vs 0.415 mm (4.9×)" and rigid.holds == "yes"
+    active = next(c for name, c in by_name.items() if name.startswith("A bending dual arm: observations to"))
+    assert active.ours == "200 vs 300 (median over 4 seeds; 0.67×)" and active.holds == "no"  # the bar is half
+    batch = next(c for name, c in by_name.items() if name.startswith("Recorded bending data (our own"))
+    # pool 1.02, 1.03 and random 1.00 per robot: median 1.01, worst 1.03
+    assert "1.0100× the batch fit's (median; worst 1.0300×)" in batch.ours and batch.holds == "yes"
+    pool = by_name["Recorded bending data: held-out error, joint compliance by pool and by random, and geometry only"]
+    assert pool.ours.startswith("1.600 / 1.700 mm / 2.500 mm") and pool.holds == "yes"
+    fig = figures.compliance_figure(metrics, "t")
+    assert len(fig.axes) == 1 and len(fig.axes[0].get_lines()) == 4  # rigid, joint, known (random); joint (direct)
