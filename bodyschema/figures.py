@@ -137,10 +137,12 @@ def shared_range(ranges: list[tuple[float, float] | None]) -> tuple[float, float
     return (min(r[0] for r in ranges), max(r[1] for r in ranges)) if ranges else None
 
 
-def _band(ax, table: pd.DataFrame, metric: str, by: str, ylim: tuple[float, float] | None = None) -> None:
+def _band(ax, table: pd.DataFrame, metric: str, by: str, ylim: tuple[float, float] | None = None,
+          groups: list[str] | None = None) -> None:
     """Median line and inter-quartile band over seeds, one per group (``ylim``: a range shared with
-    other figures, log-scaled when it spans decades)."""
-    groups = sorted(table[by].astype(str).unique())
+    other figures, log-scaled when it spans decades; ``groups``: every panel's, so that a group keeps
+    its colour where another panel lacks some)."""
+    groups = sorted(table[by].astype(str).unique()) if groups is None else groups
     for group in groups:
         rows = table[table[by].astype(str) == group].dropna(subset=[metric])
         if rows.empty:  # e.g. no orientation error on recorded data
@@ -178,7 +180,11 @@ def convergence_figure(metrics: pd.DataFrame, title: str, by: str = "auto", pane
 
 def _finish_bands(fig, axes, table: pd.DataFrame, by: str, title: str) -> plt.Figure:
     """A band figure's shared legend below and its title with the seed count."""
-    handles, labels = axes[0][0].get_legend_handles_labels()
+    found = {}  # every panel's groups, in the order first seen
+    for ax in np.ravel(axes):
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            found.setdefault(label, handle)
+    handles, labels = list(found.values()), list(found)
     fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), frameon=False, fontsize=9)
     fig.suptitle(f"{title} — median and inter-quartile range {seed_phrase(table, by)}", fontsize=11)
     fig.tight_layout(rect=(0, 0.08, 1, 0.95))
@@ -353,17 +359,22 @@ def compliance_figure(metrics: pd.DataFrame, title: str) -> plt.Figure:
     median and IQR per learner model (rigid, joint, joint + lateral, the compliance known) and selector."""
     known = metrics["compliance_known"].astype(str).str.lower() == "true" if "compliance_known" in metrics \
         else pd.Series(False, index=metrics.index)  # fmt: skip
-    model = metrics["compliance"].astype(str).map({"none": "rigid", "joint": "joint", "lateral": "joint + lateral"})
+    model = metrics["compliance"].astype(str).map({"none": "rigid", "joint": "joint", "lateral": "joint & lateral"})
     model = model.where(~known, "known")
     table = metrics.assign(model=model + ", " + metrics["selector"].astype(str), pred_err_mm=metrics["pred_err_m"] * 1e3)
     present = [s for s in COMPLIANCE_SETUPS if s in set(table["setup"])]
+    groups = sorted(table["model"].unique())
     fig, axes = plt.subplots(1, len(present), figsize=(5.6 * len(present), 4.2), squeeze=False)
     for ax, setup, letter in zip(axes[0], present, "abcd"):
         rows = table[table["setup"] == setup]
-        _band(ax, rows, "pred_err_mm", "model")
+        _band(ax, rows, "pred_err_mm", "model", groups=groups)
         ax.set_ylabel("held-out error (mm)", fontsize=8)
-        ax.set_title(f"({letter}) {setup}", fontsize=10)
-    return _finish_bands(fig, axes, table, "model", title)
+        seeds = rows.groupby("model")["seed"].nunique()
+        count = f"{seeds.min()}" if seeds.min() == seeds.max() else f"{seeds.min()}–{seeds.max()}"
+        ax.set_title(f"({letter}) {setup}, {count} seeds", fontsize=10)
+    fig = _finish_bands(fig, axes, table, "model", title)
+    fig.suptitle(f"{title} — median and inter-quartile range over seeds", fontsize=11)
+    return fig
 
 
 def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
