@@ -674,7 +674,7 @@ def test_a_learned_tree_exports_to_urdf_and_reimports_to_the_same_kinematics(rob
     path.write_text(urdf.to_urdf_text(robot.with_chain(body)))
     markers = {m.name: (m.name, (0.0, 0.0, 0.0)) for m in body.markers}
     cameras = {c.name: (c.name, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)) for c in body.mounts}
-    back, lower, upper = urdf.body_from_urdf(path, "base_link", markers, cameras)
+    back, lower, upper, _ = urdf.body_from_urdf(path, "base_link", markers, cameras)
     assert back.actuated == robot.joint_names
     np.testing.assert_allclose(lower, robot.lower) and np.testing.assert_allclose(upper, robot.upper)
     q = robot.sample(np.random.default_rng(25), 20)

@@ -33,7 +33,7 @@ BIN = Path(sys.executable).parent
      (["estimator=kalman"], "estimator=kalman: no such estimator; choose one of batch, hersch, rls"),
      (["selector=simplex"], "selector=simplex: no such selector; choose one of bayesopt, direct, pool, random"),
      (["hydra/launcher=slurmm"], "hydra/launcher=slurmm: no such hydra/launcher; choose one of basic, joblib"),
-     (["experiment=fig7"], "experiment=fig7: no such experiment; choose one of criteria"),
+     (["experiment=fig7"], "experiment=fig7: no such experiment; choose one of compliance, criteria"),
      (["method=rls_random,rls_bogus"], "method=rls_bogus: no such method"),
      (["selector.criterion=e_opt"], "selector has no key 'criterion'; its keys: _target_, max_tries, name"),
      (["selector=direct,pool", "selector.max_evals=5"], "selector has no key 'max_evals'; its keys: _target_, "
