@@ -631,11 +631,10 @@ class ComplianceConfig:
         layout = body.layout
         peak = robots.peak_moments(robot)
         deflection = math.radians(self.prior_deflection_deg)
-        for j, name in enumerate(body.joint_names):
-            for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
-                if block in layout and not layout.block(block).fixed:
-                    load = peak[j, dirs]  # no load: unobservable, any finite sd (1 N·m's worth)
-                    var[layout.block(block).slice] = (deflection / np.where(load > robots.NO_MOMENT, load, 1.0)) ** 2
+        for block, j, dirs in body.compliance.coefficient_blocks(body.joint_names):
+            if not layout.block(block).fixed:
+                load = peak[j, dirs]  # no load: unobservable, any finite sd (1 N·m's worth)
+                var[layout.block(block).slice] = (deflection / np.where(load > robots.NO_MOMENT, load, 1.0)) ** 2
         if "gravity" in layout and not layout.block("gravity").fixed:
             var[layout.block("gravity").slice] = math.radians(self.gravity_prior_deg) ** 2
         return var

@@ -180,18 +180,15 @@ def _compliance_diagnostics(body, thetas: np.ndarray, P: np.ndarray | None, warn
         else np.zeros((body.n_joints, 3))  # fmt: skip
     largest = max(float(peak.max()), 1e-300)
     entries, idle = [], []
-    for j, name in enumerate(body.joint_names):
-        for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
-            if block not in layout:
-                continue
-            b = layout.block(block)
-            x = body.params()[b.slice]
-            entry = {"block": block, "value_rad_per_nm": x.tolist(), "peak_moment_nm": peak[j, dirs].tolist(),
-                     "sd_rad_per_nm": None if P is None else np.sqrt(np.diag(P)[b.slice]).tolist()}  # fmt: skip
-            if not b.fixed and peak[j, dirs].min() < NO_LOAD_FRACTION * largest:
-                entry["unobservable"] = True
-                idle.append(block)
-            entries.append(entry)
+    x = body.params()
+    for block, j, dirs in body.compliance.coefficient_blocks(body.joint_names):
+        b = layout.block(block)
+        entry = {"block": block, "value_rad_per_nm": x[b.slice].tolist(), "peak_moment_nm": peak[j, dirs].tolist(),
+                 "sd_rad_per_nm": None if P is None else np.sqrt(np.diag(P)[b.slice]).tolist()}  # fmt: skip
+        if not b.fixed and peak[j, dirs].min() < NO_LOAD_FRACTION * largest:
+            entry["unobservable"] = True
+            idle.append(block)
+        entries.append(entry)
     if idle:
         warnings.append(f"the data put (almost) no gravity moment on {', '.join(idle)} (below "
                         f"{NO_LOAD_FRACTION:g} of the largest joint's; a vertical axis carries none): those "

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_module
+from measure_sensors import seeds_from  # scripts/ is on the path when this script runs
 
 from bodyschema.config import RunConfig
 from bodyschema.datasets import main as write_data
@@ -36,11 +37,6 @@ ROBOTS = ("dual_arm", "arm12")
 #: (label, compliance model, selector)
 RUNS = [("joint, pool", "joint", "pool"), ("joint, random", "joint", "random"), ("geometry only, pool", "none", "pool")]
 STEPS = 200
-
-
-def seeds_from(text: str) -> list[int]:
-    first, _, last = text.partition("-")
-    return list(range(int(first), int(last or first) + 1))
 
 
 def data_set(tmp: Path, robot: str, seed: int) -> tuple[Path, Path]:

@@ -181,6 +181,17 @@ class Compliance:
             specs.append(("gravity", "gravity"))
         return specs
 
+    def coefficient_blocks(self, joint_names) -> list[tuple[str, int, list[int]]]:
+        """(block name, joint index, its moments' directions — 0 the axis, 1 and 2 the lateral axes) of every
+        coefficient block, joint by joint (the sag before the lateral turns)."""
+        out = []
+        for j, name in enumerate(joint_names):
+            if name in self.joints:
+                out.append((f"{name}.compliance", j, [AXIS]))
+            if name in self.lateral:
+                out.append((f"{name}.lateral", j, [LATERAL_U, LATERAL_V]))
+        return out
+
     def write(self, layout, x: np.ndarray) -> None:
         """Its values into the flat parameter vector ``x`` (p,) of ``layout``."""
         for name, c in zip(self.joints, self.joint_coeffs):

@@ -194,10 +194,8 @@ def number_scales(chain, robot: Robot) -> np.ndarray:
         _PEAKS[key] = cached
     peak = cached[1]
     layout = chain.layout
-    for j, name in enumerate(chain.joint_names):
-        for block, dirs in ((f"{name}.compliance", [0]), (f"{name}.lateral", [1, 2])):
-            if block in layout:
-                scale[layout.block(block).slice] = np.maximum(peak[j, dirs], robots.NO_MOMENT) ** 2
+    for block, j, dirs in compliance.coefficient_blocks(chain.joint_names):
+        scale[layout.block(block).slice] = np.maximum(peak[j, dirs], robots.NO_MOMENT) ** 2
     return scale
 
 
