@@ -37,19 +37,22 @@ def sensor_tables(results_dir: str | Path) -> pd.DataFrame | None:
     return pd.concat(tables, ignore_index=True) if tables else None
 
 
-def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, verbose: bool = False) -> list[Path]:
+def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, verbose: bool = False,
+              draw: bool = True) -> list[Path]:  # fmt: skip
     """Every figure that the tables in ``results_dir`` support, into ``results_dir/figures``.
 
     ``commands``, if given, receives figure stem -> the command that regenerates it (for the report);
-    ``verbose`` says each figure on stderr as it is written.
+    ``verbose`` says each figure on stderr as it is written; ``draw=False`` only lists the figures (into
+    ``commands``; nothing is drawn or written, the report's text needs no more).
     """
     results_dir = Path(results_dir)
     out = results_dir / "figures"
     written: list[Path] = []
 
-    def emit(fig, stem: str, command: str) -> None:
-        written.extend(figures.save(fig, out / stem))
-        if verbose:
+    def emit(stem: str, command: str, make_figure, *args, **kwargs) -> None:
+        if draw:
+            written.extend(figures.save(make_figure(*args, **kwargs), out / stem))
+        if verbose and draw:
             print(f"  figure {out / stem}.png", file=sys.stderr, flush=True)
         if commands is not None:
             commands[stem] = command
@@ -67,48 +70,49 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
     converged_lim = (float(counts.min()), float(counts.max())) if len(counts) else None
     for preset, metrics in tables.items():
         title = PAPER_FIGURES[preset]
-        emit(figures.convergence_figure(metrics, title, ylims=ylims), preset,
-             f"bodyschema-plot {results_dir / preset / 'metrics.csv.xz'} --out {out / preset}")  # fmt: skip
+        emit(preset, f"bodyschema-plot {results_dir / preset / 'metrics.csv.xz'} --out {out / preset}",
+             figures.convergence_figure, metrics, title, ylims=ylims)  # fmt: skip
         if summaries[preset] is not None:
-            emit(figures.converged_at_figure(summaries[preset], converged, f"{title}: observations to converge",
-                                             converged_lim), f"{preset}_converged", "make figures")  # fmt: skip
+            emit(f"{preset}_converged", "make figures", figures.converged_at_figure, summaries[preset], converged,
+                 f"{title}: observations to converge", converged_lim)  # fmt: skip
 
     joints = read_table(results_dir / "fig5_real", "joints")
     if joints is not None:
         run = joints[(joints["method"] == "rls_direct") & (joints["seed"] == 0)]
         if not run.empty:
             truth = robots.load("baltazar4")
-            emit(figures.joint_convergence_figure(run, truth.chain.axes, truth.chain.points, list(truth.joint_names),
-                                                  "Fig. 6: joint convergence, one active run of fig5_real (seed 0)"),
-                 "fig6_joints", "make figures")  # fmt: skip
+            emit("fig6_joints", "make figures", figures.joint_convergence_figure, run, truth.chain.axes,
+                 truth.chain.points, list(truth.joint_names),
+                 "Fig. 6: joint convergence, one active run of fig5_real (seed 0)")  # fmt: skip
 
     whole_body = read_table(results_dir / "whole_body", "metrics")
     if whole_body is not None:
-        emit(figures.whole_body_figure(whole_body, figures.WHOLE_BODY_METRICS, "The whole body (experiment=whole_body)"),
-             "whole_body", f"bodyschema-plot {results_dir / 'whole_body' / 'metrics.csv.xz'} --by selector")  # fmt: skip
+        emit("whole_body", f"bodyschema-plot {results_dir / 'whole_body' / 'metrics.csv.xz'} --by selector",
+             figures.whole_body_figure, whole_body, figures.WHOLE_BODY_METRICS,
+             "The whole body (experiment=whole_body)")  # fmt: skip
 
     compliance = read_table(results_dir / "compliance", "metrics")
     if compliance is not None:
-        emit(figures.compliance_figure(compliance, "A body that bends (experiment=compliance)"), "compliance",
-             f"bodyschema-plot {results_dir / 'compliance' / 'metrics.csv.xz'} --by compliance")  # fmt: skip
+        emit("compliance", f"bodyschema-plot {results_dir / 'compliance' / 'metrics.csv.xz'} --by compliance",
+             figures.compliance_figure, compliance, "A body that bends (experiment=compliance)")  # fmt: skip
 
     sensors = sensor_tables(results_dir)
     if sensors is not None:
-        emit(figures.sensor_figure(sensors, "Sensors (seeds 200-219; scripts/measure_sensors.py)"), "sensors",
-             "make figures")  # fmt: skip
+        emit("sensors", "make figures", figures.sensor_figure, sensors,
+             "Sensors (seeds 200-219; scripts/measure_sensors.py)")  # fmt: skip
 
     criteria = [read_table(results_dir / name, "metrics") for name in ("criteria", "criteria_bayesopt")]
     if criteria[0] is not None:
         table = pd.concat([c for c in criteria if c is not None], ignore_index=True)
-        emit(figures.criteria_figure(table, "Design criteria and search methods (RLS, sim noise, 300 observations)"),
-             "criteria", "make figures")  # fmt: skip
+        emit("criteria", "make figures", figures.criteria_figure, table,
+             "Design criteria and search methods (RLS, sim noise, 300 observations)")  # fmt: skip
 
     timing_tables = [t for t in (read_table(results_dir / preset, "timing") for preset in KNOWN_PRESETS) if t is not None]
     if timing_tables:
         timing = pd.concat(timing_tables, ignore_index=True)
         n_joints = {name: robots.load(name).n_joints for name in timing["robot"].unique() if name in robots.BUILTIN}
-        emit(figures.selection_time_figure(timing[timing["robot"].isin(n_joints)], n_joints),
-             "selection_time", "make figures")  # fmt: skip
+        emit("selection_time", "make figures", figures.selection_time_figure, timing[timing["robot"].isin(n_joints)],
+             n_joints)  # fmt: skip
     return written
 
 

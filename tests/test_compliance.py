@@ -308,16 +308,16 @@ def test_prior_sd_is_the_configured_sag_at_each_joints_largest_torque():
 
 
 def test_learner_learns_the_sag_and_saves_it(tmp_path):
-    """The Python Learner with compliance='joint' on a bending dual arm's points (0.1 mm noise): after 150
-    observations its held-out error is below a third of the rigid learner's on the same data (measured
-    0.2 vs 1.6 mm), and Learner.load continues with the same predictions."""
+    """The Python Learner with compliance='joint' on a bending dual arm's points (0.1 mm noise): after 80
+    observations its held-out error is below a third of the rigid learner's on the same data and below
+    0.3 mm (measured 0.14 vs 2.0 mm), and Learner.load continues with the same predictions."""
     from bodyschema import Learner
 
     truth = WorldComplianceConfig(joint_deg=0.5).apply(robots.load("dual_arm"), seed=2)
     rng = np.random.default_rng(12)
     prior = robots.load("dual_arm").with_chain(robots.perturb_body(robots.load("dual_arm").chain, rng,
                                                                     math.radians(2.0), 0.01))  # fmt: skip
-    q = truth.sample(rng, 150)
+    q = truth.sample(rng, 80)
     y = truth.chain.forward(q).reshape(len(q), -1) + 1e-4 * rng.standard_normal((len(q), 6))
     held = truth.sample(rng, 200)
     errors = {}
@@ -328,7 +328,7 @@ def test_learner_learns_the_sag_and_saves_it(tmp_path):
             learner.observe(t, row)
         errors[model] = np.median(np.linalg.norm(learner.robot.chain.forward(held) - truth.chain.forward(held),
                                                  axis=-1))  # fmt: skip
-    assert errors["joint"] < errors["none"] / 3 and errors["joint"] < 5e-4
+    assert errors["joint"] < errors["none"] / 3 and errors["joint"] < 3e-4
     learner.save(tmp_path / "model.yaml")
     back = Learner.load(tmp_path / "model.yaml")
     assert np.array_equal(back.predict(held), learner.predict(held))

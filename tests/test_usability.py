@@ -106,9 +106,10 @@ def test_committed_report_rebuilds_identically_from_the_committed_tables(tmp_pat
         if folder.is_dir() and folder.name != "figures":
             shutil.copytree(folder, tmp_path / folder.name)
     commands: dict[str, str] = {}
-    build_all(tmp_path, commands)
+    build_all(tmp_path, commands, draw=False)  # the text needs the figures' commands; drawing them is another test's
     text = report.report_text(tmp_path, commands)[0].replace(str(tmp_path), "results")
     assert text == (ROOT / "results" / "REPORT.md").read_text()
+    assert not (tmp_path / "figures").exists()
 
 
 # --- plotting a plain sweep -----------------------------------------------------------------------------
