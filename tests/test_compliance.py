@@ -404,3 +404,53 @@ def test_a_optimality_weighs_a_coefficient_as_the_sag_at_its_largest_torque():
         pytest.approx(0.25 * peak[j, 0] ** 2, rel=1e-12)  # fmt: skip
     rigid = robots.load("arm12")
     assert np.array_equal(criteria.get("a_opt").weight(rigid.chain, rigid, None), np.eye(rigid.chain.n_params))
+
+
+@pytest.mark.parametrize("criterion", ["a_opt", "d_opt"])
+def test_a_bending_trees_compiled_gain_equals_the_numpy_gain(criterion):
+    """The compiled gain of a bending tree forms H U by the layout's reduction plan (U's few nonzeros per
+    column) instead of the dense product: it equals the numpy gain (dense H U) to 1e-12, and differs
+    from the rigid tree's gain at the same estimate (the compliance columns count)."""
+    from bodyschema import criteria
+
+    robot = _bending("dual_arm", lateral=True)
+    body = robot.chain
+    robot = robot.with_sensor(POINT.for_markers(body.marker_names))
+    rng = np.random.default_rng(31)
+    A = rng.standard_normal((body.n_params, body.n_params))
+    P = A @ A.T * 1e-6
+    R = np.eye(6) * 1e-6
+    prepared = criteria.get(criterion).prepare(body, P, R, robot, rng)
+    assert prepared._tree is not None
+    thetas = robot.sample(rng, 50)
+    fast = prepared.gains(thetas)
+    np.testing.assert_allclose(fast, prepared._gains_numpy(thetas), rtol=1e-12, atol=0)
+    rigid_body = body._replace(compliance=None)
+    assert body.layout.names[: len(rigid_body.layout.names)] == rigid_body.layout.names  # the compliance after
+    rigid = criteria.get(criterion).prepare(rigid_body, P[: rigid_body.n_params, : rigid_body.n_params], R,
+                                            robot.with_chain(rigid_body), rng)  # fmt: skip
+    assert np.min(np.abs(fast - rigid.gains(thetas)) / np.abs(fast)) > 1e-6
+
+
+def test_map_fit_moves_only_the_free_numbers():
+    """``free``: LM moves those numbers and keeps the others at x0 exactly; with the held numbers at the
+    truth it reaches the full fit's optimum (noise-free two-link sag data, the geometry 2 mm off)."""
+    from bodyschema.estimators.batch import map_fit
+
+    truth = _two_link(1e-3, 2e-3)
+    rng = np.random.default_rng(5)
+    thetas = rng.uniform(-1.5, 1.5, (40, 2))
+    ys = truth.forward(thetas).reshape(40, -1)
+    prior = _two_link()
+    x_true = truth.params()
+    x0 = x_true.copy()
+    geometry = ~prior.layout.free_mask(["joint_compliance"])
+    assert geometry.sum() == prior.n_params - 2
+    x0[geometry] += 2e-3 * rng.standard_normal(geometry.sum())
+    sd = np.full(prior.n_params, 1.0)
+    held = map_fit(x0, thetas, ys, 1e-5, prior, sd, 100, free=geometry)
+    assert np.array_equal(held.x[~geometry], x_true[~geometry])
+    full = map_fit(x0, thetas, ys, 1e-5, prior, sd, 100)
+    for fit in (held, full):  # both fit the data (the sag is 0.3 mm at most); the full fit finds the coefficients
+        np.testing.assert_allclose(truth.with_params(fit.x).forward(thetas).reshape(40, -1), ys, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(full.x[~geometry], x_true[~geometry], rtol=1e-3)

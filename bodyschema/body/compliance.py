@@ -113,6 +113,10 @@ def gravity_vector(g0: np.ndarray, tilt: np.ndarray) -> tuple[np.ndarray, np.nda
     return g, np.array([d_rx @ _ry(b) @ g0, _rx(a) @ d_ry @ g0])
 
 
+#: the kinds of layout block a compliance adds (its coefficients and the gravity tilt)
+BLOCK_KINDS = ("joint_compliance", "lateral_compliance", "gravity")
+
+
 @dataclass(frozen=True, eq=False)
 class Compliance:
     """Which joints of a body bend, the torque model, and the coefficients' current values.

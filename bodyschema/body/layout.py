@@ -201,6 +201,14 @@ class Layout:
         keep = {b.name for b in self.blocks if b.fixed} | set(names)
         return Layout.of(((b.name, b.kind) for b in self.blocks), keep)
 
+    def free_mask(self, kinds: Iterable[str]) -> np.ndarray:
+        """Bool (p,): the numbers of the free blocks whose kind is one of ``kinds``."""
+        kinds = set(kinds)
+        mask = np.zeros(self.size, dtype=bool)
+        for b in self.blocks:
+            mask[b.slice] = b.kind in kinds and not b.fixed
+        return mask
+
     def fixed_mask(self) -> np.ndarray:
         """Bool (p,): the numbers of fixed blocks."""
         mask = np.zeros(self.size, dtype=bool)

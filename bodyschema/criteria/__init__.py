@@ -96,6 +96,7 @@ class Prepared:
             from bodyschema.sensors.tree import CompiledTree
 
             self._tree = CompiledTree.for_sensor(chain, sensor)  # a tree's points or pixels, compiled
+            self._plan = layout.reduction_plan()
         if not self._compiled:
             return
         # the kernels' leading arguments: the chain, then (after θ) the layout's offsets and reduction
@@ -123,7 +124,7 @@ class Prepared:
             return self._kernel(*self._head, theta, *self._tail)
         if self._tree is not None:
             return _tree_gain(np.ascontiguousarray(theta, dtype=float), *self._tree.args, self.sensor.marker_dim,
-                              self._U, self.Q, self.R, self.kind, self._view_sd)  # fmt: skip
+                              self._U, self._plan, self._basis, self.Q, self.R, self.kind, self._view_sd)  # fmt: skip
         return float(self._gains_numpy(np.asarray(theta, dtype=float)[None, :])[0])
 
     def gains(self, thetas: np.ndarray) -> np.ndarray:

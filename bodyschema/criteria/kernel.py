@@ -265,11 +265,15 @@ def _confidently_seen(z, H, U, Q, cams, view_sd, seen):
 
 @numba.njit(cache=True)
 def _tree_gain(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos, m_col, c_joint, c_rot, c_trans, c_col,
-               c_jl, cams, bend, marker_dim, U, Q, R, kind, view_sd):  # fmt: skip
+               c_jl, cams, bend, marker_dim, U, plan, basis, Q, R, kind, view_sd):  # fmt: skip
     """The criterion's gain at one configuration (see :class:`~bodyschema.criteria.Prepared`): the rows of the
     markers seen, H U, S = jr Qᵣ jrᵀ + R and T = jr Q_G jrᵀ on them; 0 when no marker is seen. Under
     cameras a marker counts as seen only if its predicted pixels lie inside the image (by the margin) by
-    ``view_sd`` of their predicted standard deviations too (:func:`_confidently_seen`)."""
+    ``view_sd`` of their predicted standard deviations too (:func:`_confidently_seen`).
+
+    A bending body forms H U by the layout's reduction ``plan`` and ``basis`` (:func:`_reduce`, U's 1-3
+    nonzeros per column); a rigid one by the dense product, which its committed results were made with
+    (the two agree to rounding, not to the bit)."""
     d = m_joint.shape[0] * marker_dim
     z = np.empty(d)
     H = np.zeros((d, U.shape[0]))
@@ -290,7 +294,11 @@ def _tree_gain(q, coupling, offset, axes, points, parents, cols, m_joint, m_pos,
             for a in range(marker_dim):
                 rows[i] = k * marker_dim + a
                 i += 1
-    jr = np.ascontiguousarray(H[rows]) @ U
+    if bend[11]:
+        jr = np.empty((rows.shape[0], U.shape[1]))
+        _reduce(np.ascontiguousarray(H[rows]), plan, basis, jr)
+    else:
+        jr = np.ascontiguousarray(H[rows]) @ U
     jrT = np.ascontiguousarray(jr.T)
     r = U.shape[1]
     hq = jr @ Q

@@ -54,7 +54,8 @@ def _whitened(x, thetas, ys, sigma, prior, prior_sd, sensor=POINT):
 
 
 def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: Chain, prior_sd: np.ndarray,
-            max_nfev: int, tol: float = 1e-10, covariance: bool = True, sensor: Sensor = POINT) -> MapFit:  # fmt: skip
+            max_nfev: int, tol: float = 1e-10, covariance: bool = True, sensor: Sensor = POINT,
+            free: np.ndarray | None = None) -> MapFit:  # fmt: skip
     """MAP estimate by Levenberg–Marquardt from ``x0``: minimise ½ Σ ‖(y_k − h(x, θ_k))/σ‖² + ½ ‖(x − x_prior)/sd‖²,
     ``x_prior = prior.params()``.
 
@@ -65,6 +66,7 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: 
         units (metres for the point sensor); prior : the prior model (its layout and values x_prior);
         prior_sd : (p,)
     sensor : the measurement model (default the 3-D point); its known distance, if any, is one more row
+    free : bool (p,) or None — the numbers LM moves (None: all); the others stay at ``x0``
 
     The prior rows keep the problem well posed along the unobservable directions and when
     d m < p. ``P`` is the Gauss–Newton covariance (P0⁻¹ + Σ Hᵀ R⁻¹ H)⁻¹ at the solution.
@@ -72,23 +74,35 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: 
     in the first coordinate's units, so that it estimates σ_1² for any sensor.
     """
     cache: dict = {}
+    moved = None if free is None else np.flatnonzero(free)
 
-    def both(x):
-        key = x.tobytes()
+    def both(z):
+        key = z.tobytes()
         if key not in cache:
             cache.clear()
-            cache[key] = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)
+            if moved is None:
+                cache[key] = _whitened(z, thetas, ys, sigma_m, prior, prior_sd, sensor)
+            else:  # the held numbers at x0: their columns leave the problem (their prior rows are constant)
+                x = x0.copy()
+                x[moved] = z
+                r, J = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)
+                cache[key] = (r, np.ascontiguousarray(J[:, moved]))
         return cache[key]
 
-    res = least_squares(lambda x: both(x)[0], x0, jac=lambda x: both(x)[1], method="lm", xtol=tol, ftol=tol,
+    start = x0 if moved is None else x0[moved]
+    res = least_squares(lambda z: both(z)[0], start, jac=lambda z: both(z)[1], method="lm", xtol=tol, ftol=tol,
                         gtol=tol, max_nfev=max_nfev)  # fmt: skip
+    x_end = res.x
+    if moved is not None:
+        x_end = x0.copy()
+        x_end[moved] = res.x
     n_data = int(sensor.seen_entries(ys).sum())  # m d when every marker is seen
     scale = float(np.ravel(sigma_m)[0])  # the first coordinate's σ, whether one number or one per coordinate
     residual_ss = float(np.sum((res.fun[:n_data] * scale) ** 2))
     # Predictions depend only on each axis's direction, and LM is free to shrink an axis, where the
     # Jacobian's 1/‖w‖ swamps the prior rows in floating point: normalise the axes, then take the
     # Gauss–Newton covariance there.
-    x = prior.layout.unit_axes(res.x)
+    x = prior.layout.unit_axes(x_end)
     P = None
     if covariance:
         _, J = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, measures_positions
+from bodyschema.body.compliance import BLOCK_KINDS
 from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import ParameterFilter, restrict
@@ -76,11 +77,19 @@ def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma
 
     Each start (k, p) is screened with ``start_max_nfev`` Levenberg–Marquardt evaluations; the one
     with the lowest cost is polished with ``polish_max_nfev``. A single start is polished directly.
+    A bending body's starts are screened over the geometry only, its compliance held at the first
+    start's (the current estimate's): a correction of millimetres that does not decide the basin, while
+    LM's cost grows with the square of the numbers it moves. The polish moves everything.
     """
     best = starts[0]
     if len(starts) > 1:
+        bends = prior.layout.free_mask(BLOCK_KINDS)
+        free = ~bends if bends.any() else None
+        if free is not None:
+            starts = np.array(starts)
+            starts[:, bends] = starts[0, bends]
         screened = [map_fit(s, thetas, ys, sigma_m, prior, prior_sd, start_max_nfev, covariance=False,
-                            sensor=sensor) for s in starts]  # fmt: skip
+                            sensor=sensor, free=free) for s in starts]  # fmt: skip
         best = screened[int(np.argmin([f.cost for f in screened]))].x
     return map_fit(best, thetas, ys, sigma_m, prior, prior_sd, polish_max_nfev, sensor=sensor)
 
