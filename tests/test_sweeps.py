@@ -3,6 +3,7 @@ a rerun does no work, and an interrupted sweep resumes to exactly the result of 
 
 import filecmp
 import itertools
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -121,7 +122,11 @@ def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
 
     # interrupted: a subset (seed 0) finished, one of its runs killed midway; then the full sweep
     resumed = tmp_path / "resumed"
-    _sweep(resumed, "seed=0")
+    shutil.copytree(fresh, resumed)
+    not_started = sorted(resumed.glob("*,seed=1"))
+    assert len(not_started) == len(methods)
+    for job in not_started:
+        shutil.rmtree(job)
     killed = resumed / "method=rls_direct,seed=0"
     (killed / COMPLETE_MARKER).unlink()
     lines = (killed / "metrics.csv").read_text().splitlines(keepends=True)
