@@ -534,7 +534,7 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "as rigid, joint and joint + lateral models, DIRECT-L and random, 20 seeds; the known-compliance "
                   "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
                   "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
-                  "`results/compliance/recorded.csv.xz`).", "", *_claims_table(compliance)]  # fmt: skip
+                  "`results/compliance/recorded.csv`).", "", *_claims_table(compliance)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
