@@ -52,8 +52,8 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
     def emit(stem: str, command: str, make_figure, *args, **kwargs) -> None:
         if draw:
             written.extend(figures.save(make_figure(*args, **kwargs), out / stem))
-        if verbose and draw:
-            print(f"  figure {out / stem}.png", file=sys.stderr, flush=True)
+            if verbose:
+                print(f"  figure {out / stem}.png", file=sys.stderr, flush=True)
         if commands is not None:
             commands[stem] = command
 
