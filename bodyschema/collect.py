@@ -16,6 +16,7 @@ times) is the one table that differs between reruns: it holds wall-clock times.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -33,11 +34,27 @@ _RUN_LABELS = ("robot", "estimator", "selector", "noise", "init", "seed")  # fro
 
 
 def job_dirs(sweep_dir: Path) -> tuple[list[Path], list[Path]]:
-    """(complete job directories, incomplete ones) below ``sweep_dir``, sorted by path."""
+    """(complete job directories, incomplete ones) below ``sweep_dir``, sorted by path — folders reached
+    through symbolic links too (a sweep assembled from links to runs elsewhere), each real folder once."""
     complete, incomplete = [], []
-    for metrics in sorted(sweep_dir.rglob("metrics.csv")):
+    for metrics in sorted(_metrics_files(sweep_dir)):
         (complete if (metrics.parent / COMPLETE_MARKER).exists() else incomplete).append(metrics.parent)
     return complete, incomplete
+
+
+def _metrics_files(root: Path) -> list[Path]:
+    """Every ``metrics.csv`` below ``root``, following links to folders (``Path.rglob`` does not); a folder
+    seen before is not entered again, so a link back up the tree ends the walk."""
+    seen, found = set(), []
+    for folder, subfolders, files in os.walk(root, followlinks=True):
+        real = os.path.realpath(folder)
+        if real in seen:
+            subfolders[:] = []
+            continue
+        seen.add(real)
+        if "metrics.csv" in files:
+            found.append(Path(folder) / "metrics.csv")
+    return found
 
 
 def job_keys(job: Path) -> dict[str, str]:

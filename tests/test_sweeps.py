@@ -148,3 +148,20 @@ def test_collect_reports_missing_and_incomplete_sweeps(tmp_path):
 def test_submitit_local_launcher_runs_a_job(tmp_path):
     out = _sweep(tmp_path / "submitit", "method=rls_random", "seed=0", launcher=("hydra/launcher=submitit_local",))
     assert (tmp_path / "submitit" / "method=rls_random,seed=0" / COMPLETE_MARKER).exists(), out
+
+
+def test_collect_finds_runs_reached_through_links_and_ends_a_link_loop(tmp_path):
+    """A sweep folder assembled from links to runs elsewhere is collected like any other (Path.rglob skips
+    linked folders: those runs used to be left out without a word); a link back up the tree is walked once."""
+    from bodyschema.collect import job_dirs
+
+    (tmp_path / "elsewhere" / "run_a").mkdir(parents=True)
+    (tmp_path / "elsewhere" / "run_a" / "metrics.csv").write_text("step\n0\n")
+    (tmp_path / "elsewhere" / "run_a" / COMPLETE_MARKER).write_text("{}")
+    sweep = tmp_path / "sweep"
+    (sweep / "run_b").mkdir(parents=True)
+    (sweep / "run_b" / "metrics.csv").write_text("step\n0\n")  # no marker: incomplete
+    (sweep / "linked").symlink_to(tmp_path / "elsewhere" / "run_a")
+    (sweep / "run_b" / "up").symlink_to(sweep)  # a loop
+    complete, incomplete = job_dirs(sweep)
+    assert complete == [sweep / "linked"] and incomplete == [sweep / "run_b"]
