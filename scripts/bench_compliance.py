@@ -34,6 +34,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=150)
     parser.add_argument("--repeats", type=int, default=3, help="runs of each model, in turn; the least counts")
     args = parser.parse_args(argv)
+    if args.steps < 2 or args.repeats < 1:
+        parser.error(f"--steps must be >= 2 and --repeats >= 1, got {args.steps} and {args.repeats}")
     models = ("none", "joint", "lateral")
     for setup in ("bending_dual_arm", "bending_arm12"):
         base = [f"setup={setup}", "selector=direct", f"steps={args.steps}", "eval_every=50", "n_heldout=50",

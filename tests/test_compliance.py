@@ -454,3 +454,37 @@ def test_map_fit_moves_only_the_free_numbers():
     for fit in (held, full):  # both fit the data (the sag is 0.3 mm at most); the full fit finds the coefficients
         np.testing.assert_allclose(truth.with_params(fit.x).forward(thetas).reshape(40, -1), ys, rtol=0, atol=1e-8)
     np.testing.assert_allclose(full.x[~geometry], x_true[~geometry], rtol=1e-3)
+
+
+def test_a_bending_bodys_starts_are_screened_over_the_geometry_at_the_current_compliance(monkeypatch):
+    """multistart_map screens every start with the compliance numbers of the first start (the current
+    estimate) and LM moving only the geometry; the polish moves every number. A rigid body's screening
+    moves everything, as before."""
+    from bodyschema.estimators import robust
+
+    calls = []
+    real = robust.map_fit
+
+    def spy(x0, *args, free=None, **kwargs):
+        calls.append((x0.copy(), None if free is None else free.copy()))
+        return real(x0, *args, free=free, **kwargs)
+
+    monkeypatch.setattr(robust, "map_fit", spy)
+    truth = _two_link(1e-3, 2e-3)
+    rng = np.random.default_rng(9)
+    thetas = rng.uniform(-1.5, 1.5, (30, 2))
+    ys = truth.forward(thetas).reshape(30, -1)
+    prior = _two_link()
+    bends = prior.layout.free_mask(["joint_compliance"])
+    starts = truth.params() + 1e-3 * rng.standard_normal((4, prior.n_params))
+    robust.multistart_map(starts, thetas, ys, 1e-4, prior, np.ones(prior.n_params), 3, 5)
+    screened, polish = calls[:-1], calls[-1]
+    assert len(screened) == 4 and polish[1] is None
+    for x0, free in screened:
+        assert np.array_equal(free, ~bends)
+        assert np.array_equal(x0[bends], starts[0, bends])
+    assert np.array_equal(screened[2][0][~bends], starts[2, ~bends])
+    calls.clear()
+    rigid = prior._replace(compliance=None)
+    robust.multistart_map(starts[:, : rigid.n_params], thetas, ys, 1e-4, rigid, np.ones(rigid.n_params), 3, 5)
+    assert all(free is None for _, free in calls)
