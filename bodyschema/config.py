@@ -19,7 +19,7 @@ from typing import Any
 
 import hydra.utils
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import Container, DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from bodyschema import robots, sensors, urdf
@@ -808,7 +808,10 @@ class RunConfig:
     def from_dictconfig(cls, cfg: DictConfig) -> RunConfig:
         """Validate a composed config; extra top-level keys (hydra, experiment) are ignored."""
         keys = {f for f in cls.__dataclass_fields__}
-        plain = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k in keys}
+        # each of its own keys resolved where it sits (interpolations reach the whole config), the hydra
+        # node never: outside a running job its runtime keys are unset
+        plain = {k: OmegaConf.to_container(v, resolve=True) if isinstance(v, Container) else v
+                 for k, v in ((k, cfg[k]) for k in cfg if k in keys)}  # fmt: skip
         plain["sensor"] = sensor_config(plain.get("sensor"))
         try:
             typed = OmegaConf.merge(OmegaConf.structured(cls), plain)
@@ -861,18 +864,11 @@ def check_group_choices(args: list[str]) -> None:
         raise ConfigError(f"cannot parse the command line: {str(exc).splitlines()[0]}") from None
     with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
         loader = GlobalHydra.instance().config_loader()
-
-        def groups(parent: str = "") -> set[str]:
-            found = set()
-            for name in loader.list_groups(parent):
-                path = f"{parent}/{name}" if parent else name
-                found |= {path} | groups(path)
-            return found
-
-        known = groups()
+        # one lookup per override (walking every group, Hydra's own included, took 0.3 s of each start)
+        is_group = loader.repository.group_exists
         for override in overrides:
             group = override.key_or_group
-            if override.is_delete() or group not in known:
+            if override.is_delete() or not is_group(group):
                 continue
             options = loader.get_group_options(group)
             values = list(override.sweep_string_iterator()) if override.is_sweep_override() else [
@@ -902,7 +898,7 @@ def check_group_choices(args: list[str]) -> None:
         ]  # fmt: skip
         base = None
         for changed, typed, variant in variants:
-            if base is not None and changed.key_or_group not in known and not changed.is_add():
+            if base is not None and not is_group(changed.key_or_group) and not changed.is_add():
                 # a plain key's other value (seed=range(0,20)): set on the first composition, which is what
                 # Hydra's own composition gives, without composing again (20 values: 1.4 s instead of 4.9)
                 composed = base.copy()

@@ -4,9 +4,10 @@
 file, CI, a batch job) it prints a plain line every ``every_s`` seconds instead, so a long run is
 never silent. :class:`SweepProgress` is a Hydra callback (``hydra.callbacks`` in ``conf/config.yaml``):
 at the start of a multirun it counts the jobs, and after each job it prints
-``sweep: 7/40 jobs done (2 skipped as complete), 1m20s elapsed, about 6m left``. Jobs may finish in
-other processes (joblib workers, Slurm nodes), so the count is read from the sweep folder itself
-(the ``complete.json`` markers) rather than kept in memory.
+``sweep: 7/40 jobs done, 1m20s elapsed, about 6m left``. Jobs may finish in other processes (joblib
+workers, Slurm nodes), so the count is read from the sweep folder itself (the ``complete.json``
+markers) rather than kept in memory: of the sweep's own job folders where the launcher named them
+(:func:`note_sweep_jobs`, ``hydra/launcher=local``), else of every run folder below the sweep's.
 """
 
 from __future__ import annotations
@@ -97,8 +98,27 @@ def count_sweep_jobs(hydra_cfg: DictConfig) -> int | None:
         return None
 
 
-def _complete_jobs(sweep_dir: Path) -> int:
+def _complete_jobs(sweep_dir: Path, folders: list | None = None) -> int:
+    """Finished runs: of this sweep's own job folders where the launcher named them (``local``), else every
+    run folder below the sweep's (which counts finished runs of other configs there too)."""
+    if folders and all(folders):
+        return sum((Path(folder) / COMPLETE_MARKER).is_file() for folder in folders)
     return sum(1 for _ in sweep_dir.rglob(COMPLETE_MARKER))
+
+
+def note_sweep_jobs(sweep_dir, folders: list, n_finished: int) -> None:
+    """The launcher's word on a sweep (called before any job starts): its jobs' folders, and how many
+    held a finished run of their config and were skipped. Says so in one line; the progress lines after
+    each job count those folders only."""
+    path = Path(str(sweep_dir)) / _STATE_FILE
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return  # a sweep without the progress callback
+    state.update(folders=[str(f) if f is not None else None for f in folders], already_complete=n_finished)
+    path.write_text(json.dumps(state) + "\n")
+    if n_finished:
+        _say(f"sweep: {n_finished} of {len(folders)} jobs already finished: skipped, no worker started for them")
 
 
 class SweepProgress(Callback):
@@ -108,11 +128,11 @@ class SweepProgress(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         sweep_dir.mkdir(parents=True, exist_ok=True)
         total = count_sweep_jobs(config.hydra)
-        already = _complete_jobs(sweep_dir)
+        already = _complete_jobs(sweep_dir)  # until the launcher says which of them are this sweep's
         state = {"start": time.time(), "total": total, "already_complete": already}
         (sweep_dir / _STATE_FILE).write_text(json.dumps(state) + "\n")
         jobs = f"{total} jobs" if total is not None else "jobs"
-        _say(f"sweep: {jobs} into {sweep_dir}" + (f" ({already} already complete)" if already else ""))
+        _say(f"sweep: {jobs} into {sweep_dir}")
         if re.search(r"\d{4}-\d{2}-\d{2}", str(sweep_dir)):  # Hydra's dated default: a rerun would start afresh
             _say(f"sweep: to resume it if interrupted, rerun the same command with hydra.sweep.dir={sweep_dir}")
 
@@ -124,7 +144,7 @@ class SweepProgress(Callback):
             state = json.loads((sweep_dir / _STATE_FILE).read_text())
         except (OSError, ValueError, KeyError, AttributeError):
             return  # a single run, or a sweep started without this callback
-        done = _complete_jobs(sweep_dir)
+        done = _complete_jobs(sweep_dir, state.get("folders"))
         elapsed = time.time() - state["start"]
         total = state["total"]
         new = done - state["already_complete"]

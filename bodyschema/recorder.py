@@ -56,6 +56,15 @@ def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
         return False
 
 
+def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None) -> None:
+    """Write the completion marker: the typed config's digest and, from a sweep's job, the composed
+    config's (:func:`bodyschema.resume.job_digest`, which lets a resumed sweep skip the job without a worker)."""
+    marker = {"config_sha256": cfg.config_digest()}
+    if job_sha256 is not None:
+        marker["job_sha256"] = job_sha256
+    write_atomic(Path(out_dir) / COMPLETE_MARKER, json.dumps(marker) + "\n")
+
+
 def load_checkpoint(cfg: RunConfig, out_dir: Path) -> RunState | None:
     """The checkpoint of this very config in ``out_dir`` whose logs are all there, else None."""
     try:
@@ -75,11 +84,12 @@ class Recorder:
     """The logs of one run in ``out_dir`` (a context manager: they close on exit).
 
     ``state`` is the run's :class:`~bodyschema.assembly.RunState`; ``resumed``: continue the logs from
-    the byte lengths of its checkpoint.
+    the byte lengths of its checkpoint; ``job_sha256``: see :func:`mark_complete`.
     """
 
-    def __init__(self, cfg: RunConfig, out_dir: Path, state: RunState, resumed: bool):
+    def __init__(self, cfg: RunConfig, out_dir: Path, state: RunState, resumed: bool, job_sha256: str | None = None):
         self.cfg, self.out_dir, self.state = cfg, out_dir, state
+        self.job_sha256 = job_sha256  # the composed config's digest, for the completion marker
         robot = state.learner_robot
         self.labels = {
             "robot": robot.name,
@@ -184,7 +194,7 @@ class Recorder:
         with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
             log.append(summary)
         os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
-        write_atomic(out_dir / COMPLETE_MARKER, json.dumps({"config_sha256": cfg.config_digest()}) + "\n")
+        mark_complete(out_dir, cfg, self.job_sha256)
         (out_dir / CHECKPOINT).unlink(missing_ok=True)
 
 

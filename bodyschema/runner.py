@@ -34,6 +34,7 @@ from bodyschema.recorder import (
     Recorder,
     is_complete,
     load_checkpoint,
+    mark_complete,
     summarise,
 )
 from bodyschema.results import COMPLETE_MARKER
@@ -43,7 +44,7 @@ __all__ = ["run", "main", "summarise", "is_complete", "build_world", "METRIC_COL
            "TIMING_COLUMNS", "SUMMARY_COLUMNS", "COMPLETE_MARKER", "RunStreams"]
 
 
-def run(cfg: RunConfig, out_dir: str | Path) -> Path:
+def run(cfg: RunConfig, out_dir: str | Path, job_sha256: str | None = None) -> Path:
     """Run one learning experiment and write its result files into ``out_dir``.
 
     Writes ``metrics.csv`` (one row per evaluated step; step 0 always),
@@ -55,7 +56,8 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     lets a resumed sweep skip it. Returns the path of ``metrics.csv``.
 
     Every ``checkpoint_every`` steps the run's state goes to ``checkpoint.pkl``; with ``resume``
-    an interrupted run of the same config continues from there, with the same results.
+    an interrupted run of the same config continues from there, with the same results. ``job_sha256``
+    (a sweep job's composed config, :func:`bodyschema.resume.job_digest`) goes into the marker too.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -65,7 +67,7 @@ def run(cfg: RunConfig, out_dir: str | Path) -> Path:
     resumed = state is not None
     if state is None:
         state = fresh_state(cfg, noise)
-    with Recorder(cfg, out_dir, state, resumed) as recorder:
+    with Recorder(cfg, out_dir, state, resumed, job_sha256) as recorder:
         if not resumed:
             recorder.evaluate(0)
         _learn(cfg, state, recorder, noise)
@@ -131,7 +133,10 @@ def main(cfg: DictConfig) -> None:
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         run_cfg = RunConfig.from_dictconfig(cfg)
+        job_sha256 = _job_digest(cfg)
         if run_cfg.resume and is_complete(run_cfg, out_dir):
+            if job_sha256 is not None and _marker(out_dir).get("job_sha256") != job_sha256:
+                mark_complete(out_dir, run_cfg, job_sha256)  # a marker from before: the next resume needs no worker
             print(f"{out_dir / 'metrics.csv'} (complete, skipped)")
             return
         if (out_dir / COMPLETE_MARKER).is_file() and not run_cfg.overwrite and not is_complete(run_cfg, out_dir):
@@ -146,7 +151,7 @@ def main(cfg: DictConfig) -> None:
         # A diverging learner overflows before the run's own checks stop it (exit code 3); numpy's
         # warnings would bury that one line.
         with threadpool_limits(limits=1), np.errstate(over="ignore", invalid="ignore"):
-            path = run(run_cfg, out_dir)
+            path = run(run_cfg, out_dir, job_sha256)
     except (ValueError, NoVisibleConfiguration, NumericalError) as exc:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
@@ -181,6 +186,24 @@ def main(cfg: DictConfig) -> None:
             print(f"bodyschema-run: error: strict=true: the run has {len(warnings)} warning(s) (above, and in "
                   f"{_display_path(path.parent / 'diagnostics.json')})", file=sys.stderr)  # fmt: skip
             sys.exit(4)
+
+
+def _job_digest(cfg: DictConfig) -> str | None:
+    """The composed config's digest (None where it does not resolve without the hydra node: then a
+    resumed sweep leaves the job to its worker)."""
+    from bodyschema.resume import job_digest
+
+    try:
+        return job_digest(cfg)
+    except Exception:  # an interpolation into hydra's node: the typed digest alone decides
+        return None
+
+
+def _marker(out_dir: Path) -> dict:
+    try:
+        return json.loads((out_dir / COMPLETE_MARKER).read_text())
+    except (OSError, ValueError):
+        return {}
 
 
 def _display_path(path: Path) -> Path:

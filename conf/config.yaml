@@ -16,7 +16,7 @@ defaults:
   - setup: null                  # a robot with its sensor, head and prior, e.g. setup=icub_upper (docs/body.md)
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
   - override hydra/help: bodyschema   # bodyschema-run --help: groups, keys, usage
-  - override hydra/launcher: joblib   # multiruns use every core (n_jobs=-1); hydra/launcher=slurm for a cluster
+  - override hydra/launcher: local    # every core (joblib, n_jobs=-1), finished jobs skipped up front; hydra/launcher=slurm for a cluster
 
 init:            # keys every init option takes (init=sim, real, doubled, nominal set the rest)
   axis_sd: null             # override the prior standard deviation of each axis component

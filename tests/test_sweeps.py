@@ -77,6 +77,7 @@ def test_wheel_holds_every_module_and_config_file(tmp_path):
     (wheel,) = tmp_path.glob("bodyschema-*.whl")
     shipped = set(zipfile.ZipFile(wheel).namelist())
     expected = {p.relative_to(ROOT).as_posix() for p in (ROOT / "bodyschema").rglob("*.py")}
+    expected |= {p.relative_to(ROOT).as_posix() for p in (ROOT / "hydra_plugins").rglob("*.py")}  # the launcher
     expected |= {"bodyschema/" + p.relative_to(ROOT).as_posix() for p in (ROOT / "conf").rglob("*")
                  if p.is_file() and p.suffix in (".py", ".yaml")}  # fmt: skip
     assert expected - shipped == set()
@@ -115,9 +116,10 @@ def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
     assert len(pd.read_csv(tables["joints"])) == jobs * 5 * 4
     assert (m["experiment"] == "smoke").all()
 
-    # the same sweep again does no work and leaves identical files
+    # the same sweep again does no work, starts no worker (the launcher decides) and leaves identical files
+    assert "is launching" in out
     again = _sweep(fresh)
-    assert again.count("(complete, skipped)") == jobs
+    assert again.count("(complete, skipped)") == jobs and "is launching" not in again
     assert _same_tables(tables, collect([fresh], tmp_path / "collected-again"))
 
     # interrupted: a subset (seed 0) finished, one of its runs killed midway; then the full sweep
@@ -134,6 +136,7 @@ def test_smoke_multirun_collects_skips_and_resumes_exactly(tmp_path):
     (killed / "summary.csv").unlink()
     out = _sweep(resumed)
     assert out.count("(complete, skipped)") == len(methods) - 1 and out.count("metrics.csv") == jobs
+    assert f"is launching {len(methods) + 1} jobs" in out  # only the killed run and the ones not started
     assert _same_tables(tables, collect([resumed], tmp_path / "collected-resumed"))
 
 
