@@ -15,7 +15,7 @@ import numpy as np
 from bodyschema import datasets, robots
 from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units, measures_positions, seen_points
 from bodyschema.body import kinematics
-from bodyschema.config import ConfigError, RunConfig, build_component
+from bodyschema.config import ConfigError, RunConfig, build_component, check_positive_int
 from bodyschema.estimators import Estimator
 from bodyschema.observations import DatasetWorld, NoiseModel, SimulatedWorld
 from bodyschema.selectors import Selector
@@ -44,7 +44,9 @@ def start_learning(estimator_node: dict, selector_node: dict, robot: robots.Robo
     ``conf/selector/`` give them), the estimator started at ``robot``'s model with diagonal prior variance
     ``prior_var`` (p,); a one-line error for a selector that needs a covariance the estimator lacks."""
     estimator: Estimator = build_component(estimator_node, "estimator")
-    selector: Selector = build_component(selector_node, "selector")
+    batch_size = selector_node.get("batch_size", 1)  # every selector's: how many it plans at once
+    selector: Selector = build_component({k: v for k, v in selector_node.items() if k != "batch_size"}, "selector")
+    selector.batch_size = check_positive_int(batch_size, "selector.batch_size")
     if selector.needs_covariance and not estimator.has_covariance:
         raise ConfigError(f"selector '{selector_node['name']}' needs a covariance, which estimator "
                           f"'{estimator_node['name']}' does not keep; use estimator=rls or selector=random")  # fmt: skip
@@ -59,6 +61,9 @@ def _check_run(estimator: Estimator, selector: Selector, cfg: RunConfig, world) 
                           f"(estimator=robust); estimator '{cfg.estimator['name']}' needs a variance in m²")  # fmt: skip
     if cfg.noise.measurement_var_m2 == "auto" and cfg.world.name == "sim" and cfg.noise.sensor_var_m2 is None:
         raise ConfigError("noise.measurement_var_m2=auto in simulation needs noise.sensor_var_m2 (the simulated sensor)")
+    if world.finite and selector.batch_size > 1:
+        raise ConfigError(f"selector.batch_size={selector.batch_size} plans configurations in the joint box; the rows of "
+                          "a recorded data set (world=dataset) are chosen one at a time: selector.batch_size=1")  # fmt: skip
     if world.finite and not selector.can_choose:
         raise ConfigError(
             f"selector '{cfg.selector['name']}' searches the continuous joint box and cannot choose among the "
@@ -159,6 +164,7 @@ class RunState:
     observed: list = field(default_factory=list)
     observed_y: list = field(default_factory=list)
     n_hidden: int = 0  # proposals the camera did not see: steps without an observation
+    planned: list = field(default_factory=list)  # the rest of the selector's current batch, observed next
     comparison: dict = field(default_factory=dict)
     log_sizes: dict = field(default_factory=dict)
 

@@ -87,7 +87,9 @@ def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
             t1 = time.perf_counter()
             theta, y = world.take(k)
         else:
-            theta = selector.propose(estimator, robot, state.streams.selector)
+            if not state.planned:  # a batch of selector.batch_size, observed one per step
+                state.planned = selector.plan(estimator, robot, state.streams.selector)
+            theta = state.planned.pop(0)
             t1 = time.perf_counter()
             theta, y = world.measure(theta)  # a servoing head moves first: the angles it reached
         if y is not None:  # out of the camera's view: the step passes without an observation

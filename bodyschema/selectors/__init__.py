@@ -1,6 +1,7 @@
 """Selectors choose the next configuration to observe, sharing one interface::
 
     theta = selector.propose(estimator, robot, rng)   # (n,) radians, within robot limits
+    thetas = selector.plan(estimator, robot, rng)     # the next batch_size of them (selector.batch_size)
 
 ``robot`` is what the learner knows: names, limits, the camera (if any) and its
 current guess of the chain. A new selector is one module here plus one file in
@@ -17,16 +18,57 @@ from bodyschema import criteria
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 
-__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration"]
+__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration", "AsIfObserved"]
 
 
 class NoVisibleConfiguration(RuntimeError):
     """No candidate configuration puts the marker inside the camera's field of view."""
 
 
+class AsIfObserved:
+    """The estimator as a selector sees it while planning a batch (:meth:`Selector.plan`): the same
+    estimate, and the covariance updated as if each configuration planned so far had been observed.
+
+    For the linearised model the update P⁺ = P − P Hᵀ (H P Hᵀ + R)⁻¹ H P does not depend on the
+    measurement y (SPEC's batches): ``observe(θ)`` applies it with H at the estimate, over the entries
+    the estimate predicts seen (none outside the camera's cone), by the estimators' own update
+    (:func:`~bodyschema.estimators.rls.rls_update`, with the predicted value as the measurement).
+    The stabilising noise a filter may add is left out: the plan is of information, not of a filter.
+    """
+
+    def __init__(self, estimator: Estimator, robot: Robot):
+        self.chain = estimator.chain
+        covariance = estimator.covariance
+        self.covariance = None if covariance is None else np.array(covariance)  # (p, p): the estimator's untouched
+        self.measurement_cov = estimator.measurement_cov  # (d, d)
+        self.n_learned = estimator.n_learned
+        self._robot = robot
+
+    def observe(self, theta: np.ndarray) -> None:
+        """P ← P⁺ for an observation at ``theta`` (n,) radians (counted as learned from, so that planned
+        proposals are not taken for unseen ones)."""
+        from bodyschema.estimators import restrict
+        from bodyschema.estimators.rls import rls_update
+
+        self.n_learned += 1
+        if self.covariance is None:
+            return
+        robot, sensor = self._robot, self._robot.sensor
+        y_pred, H = sensor.measure(self.chain, theta)
+        rows = np.repeat(np.asarray(robot.sees_markers(self.chain, theta)), sensor.marker_dim)
+        if robot.camera is not None and not robot.sees(self.chain, theta):
+            rows[:] = False
+        rows &= np.isfinite(y_pred) & np.isfinite(H).all(axis=1)
+        if rows.any():
+            y, y_hat, H_seen, R_seen, _ = restrict(rows, y_pred, y_pred, H, self.measurement_cov)
+            self.covariance = rls_update(self.chain.params(), self.covariance, y, y_hat, H_seen, R_seen)[1]
+
+
 class Selector(ABC):
     #: whether the selector needs the estimator's covariance
     needs_covariance: bool = False
+    #: configurations chosen at once (``selector.batch_size``); the estimator takes them one by one after
+    batch_size: int = 1
     #: whether the selector can choose among a finite set of recorded rows (:meth:`choose`)
     can_choose: bool = False
     # what it learned about its proposals: unseen ones in a row, the estimate they were made for,
@@ -39,6 +81,20 @@ class Selector(ABC):
     @abstractmethod
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """Next configuration (n,) radians within ``robot.lower``/``robot.upper``."""
+
+    def plan(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> list[np.ndarray]:
+        """The next ``batch_size`` configurations, greedily: each proposed against the covariance updated
+        as if the ones before it had been observed (:class:`AsIfObserved`), all at the current estimate. A
+        selector that does not use the covariance draws them one after another from its stream, as
+        sequential proposals would; a batch of 1 is :meth:`propose`."""
+        if self.batch_size == 1:
+            return [self.propose(estimator, robot, rng)]
+        view = AsIfObserved(estimator, robot)
+        planned = []
+        for _ in range(self.batch_size):
+            planned.append(self.propose(view, robot, rng))
+            view.observe(planned[-1])
+        return planned
 
     #: unseen proposals in a row after which the estimate's view is not trusted (see :meth:`unseen_streak`)
     LOST_AFTER = 3

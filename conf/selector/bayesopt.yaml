@@ -9,3 +9,4 @@ max_evals: 60             # criterion evaluations per selection, the Latin-hyper
 n_initial: 30             # Latin-hypercube initial points
 ei_max_evals: 300         # DIRECT-L evaluations of EI per BO iteration
 refit_every: 10           # refit kernel hyperparameters every this many points (warm-started)
+batch_size: 1             # configurations planned at once, each as if the ones before were observed; observed one per step
