@@ -15,10 +15,10 @@ import numpy as np
 from bodyschema import datasets, robots
 from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, check_units, measures_positions, seen_points
 from bodyschema.body import kinematics
-from bodyschema.config import ConfigError, RunConfig, build_component, check_positive_int
+from bodyschema.config import ConfigError, RunConfig, build_component
 from bodyschema.estimators import Estimator
 from bodyschema.observations import DatasetWorld, NoiseModel, SimulatedWorld
-from bodyschema.selectors import Selector
+from bodyschema.selectors import Selector, build_selector
 
 __all__ = ["RunStreams", "RunState", "build_world", "fresh_state", "start_learning"]
 
@@ -44,9 +44,7 @@ def start_learning(estimator_node: dict, selector_node: dict, robot: robots.Robo
     ``conf/selector/`` give them), the estimator started at ``robot``'s model with diagonal prior variance
     ``prior_var`` (p,); a one-line error for a selector that needs a covariance the estimator lacks."""
     estimator: Estimator = build_component(estimator_node, "estimator")
-    batch_size = selector_node.get("batch_size", 1)  # every selector's: how many it plans at once
-    selector: Selector = build_component({k: v for k, v in selector_node.items() if k != "batch_size"}, "selector")
-    selector.batch_size = check_positive_int(batch_size, "selector.batch_size")
+    selector: Selector = build_selector(selector_node)
     if selector.needs_covariance and not estimator.has_covariance:
         raise ConfigError(f"selector '{selector_node['name']}' needs a covariance, which estimator "
                           f"'{estimator_node['name']}' does not keep; use estimator=rls or selector=random")  # fmt: skip
@@ -165,6 +163,8 @@ class RunState:
     observed_y: list = field(default_factory=list)
     n_hidden: int = 0  # proposals the camera did not see: steps without an observation
     planned: list = field(default_factory=list)  # the rest of the selector's current batch, observed next
+    at: np.ndarray | None = None  # the configuration the robot is at (None: its home, before the first move)
+    robot_time_s: float = 0.0  # the simulated clock: every move, settle and measurement so far
     comparison: dict = field(default_factory=dict)
     log_sizes: dict = field(default_factory=dict)
 

@@ -27,6 +27,7 @@ from bodyschema.alignment import ALIGN_MODES
 from bodyschema.body.layout import Layout, chain_layout
 from bodyschema.camera import Camera
 from bodyschema.datasets import UNITS
+from bodyschema.motion import Motion
 from bodyschema.observations import NoiseModel
 from bodyschema.servo import Servo
 
@@ -65,9 +66,36 @@ class RobotConfig:
     marker: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     known: list[str] | None = None  # a tree's parameter blocks that are known, not learned (fnmatch patterns)
     compliance_path: str | None = None  # a model.compliance.yaml: the robot bends as it says (docs/compliance.md)
+    # robot time (bodyschema.motion): per entry or one for all; max_velocity null: the URDF's, else 1 rad/s
+    max_velocity: Any = None  # rad/s: a number, a list (one per entry) or null
+    max_acceleration: Any = 2.0  # rad/s²: a number or a list
+    settle_time_s: float = 0.5  # after each move, before the measurement
+    measure_time_s: float = 0.0  # the measurement itself
+
+    #: rad/s where neither robot.max_velocity nor the URDF gives a joint's velocity limit
+    DEFAULT_VELOCITY = 1.0
+
+    def motion(self, robot: robots.Robot) -> Motion:
+        """The robot's :class:`~bodyschema.motion.Motion`: these keys, one number or one per entry."""
+        n = robot.n_joints
+        limits = {}
+        for key, value in (("max_velocity", self.max_velocity), ("max_acceleration", self.max_acceleration)):
+            if value is None:  # the URDF's velocity limits where it gives them
+                given = robot.max_velocity if robot.max_velocity is not None else np.full(n, np.nan)
+                value = np.where(np.isfinite(given), given, self.DEFAULT_VELOCITY)
+            arr = np.atleast_1d(np.asarray(value, dtype=float))
+            if arr.size not in (1, n):
+                raise ConfigError(f"robot.{key} has {arr.size} entries; robot '{robot.name}' has {n} "
+                                  f"({', '.join(robot.joint_names)}): give one number or {n}")  # fmt: skip
+            limits[key] = np.broadcast_to(arr, (n,))
+        try:
+            return Motion(limits["max_velocity"], limits["max_acceleration"], self.settle_time_s, self.measure_time_s)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
     def load(self) -> robots.Robot:
         robot = self._load()
+        robot = replace(robot, motion=self.motion(robot))
         if self.compliance_path:
             robot = robots.with_compliance_sidecar(robot, self.compliance_path)
         if not self.known:

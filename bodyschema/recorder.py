@@ -26,7 +26,7 @@ __all__ = ["Recorder", "summarise", "is_complete", "load_checkpoint", "METRIC_CO
            "TIMING_COLUMNS", "SUMMARY_COLUMNS", "CHECKPOINT"]
 
 METRIC_COLUMNS = (
-    "robot", "estimator", "selector", "noise", "seed", "step",
+    "robot", "estimator", "selector", "noise", "seed", "step", "robot_time_s",
     "orient_err_deg", "axis_err_deg", "loc_err_m", "marker_err_m", "pred_err_m", "trace_p",
     "n_repairs", "n_rejected", "n_resolves", "measurement_var_m2",
 )  # fmt: skip
@@ -38,6 +38,7 @@ TIMING_COLUMNS = ("step", "select_time_s", "update_time_s")
 SUMMARY_COLUMNS = (
     "robot", "estimator", "selector", "noise", "init", "seed", "steps",
     "converged_at_orient", "converged_at_loc", "converged_at_pred",
+    "converged_at_orient_s", "converged_at_loc_s", "converged_at_pred_s",
     "reached_at_orient", "reached_at_loc", "reached_at_pred",
     "final_orient_err_deg", "final_axis_err_deg", "final_loc_err_m", "final_pred_err_m", "n_observed",
 )  # fmt: skip
@@ -122,7 +123,7 @@ class Recorder:
         state, estimator = self.state, self.state.estimator
         est = estimator.chain
         cov = estimator.covariance
-        row = {**self.labels, "step": step, **state.world.evaluate(est)}
+        row = {**self.labels, "step": step, "robot_time_s": state.robot_time_s, **state.world.evaluate(est)}
         row["trace_p"] = None if cov is None else float(np.trace(cov))
         bad = [k for k, v in row.items() if isinstance(v, float) and not np.isfinite(v)]
         if bad:  # never write NaN metrics silently
@@ -263,13 +264,18 @@ def summarise(history: list[dict], cfg: RunConfig, n_steps: int | None = None) -
         values = [r[key] for r in history]
         return None if any(v is None for v in values) else rule(steps, values, threshold)
 
+    at = {
+        "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
+        "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
+        "converged_at_pred": converged("pred_err_m", conv.pred_err_m),
+    }
+    clock = {r["step"]: r.get("robot_time_s") for r in history}  # the robot time at each evaluated step
     return {
         **{k: last[k] for k in ("robot", "estimator", "selector", "noise", "seed")},
         "init": cfg.init.name,
         "steps": cfg.steps if n_steps is None else n_steps,
-        "converged_at_orient": converged("orient_err_deg", conv.orient_err_deg),
-        "converged_at_loc": converged("loc_err_m", conv.loc_err_m),
-        "converged_at_pred": converged("pred_err_m", conv.pred_err_m),
+        **at,
+        **{f"{key}_s": None if step is None else clock.get(step) for key, step in at.items()},
         "reached_at_orient": converged("orient_err_deg", conv.orient_err_deg, metrics.reached_at),
         "reached_at_loc": converged("loc_err_m", conv.loc_err_m, metrics.reached_at),
         "reached_at_pred": converged("pred_err_m", conv.pred_err_m, metrics.reached_at),

@@ -25,6 +25,7 @@ from bodyschema.body.kinematics import Chain, canonicalize, forward, matrix_to_r
 from bodyschema.body.layout import chain_layout
 from bodyschema.body.tree import BASE, Body, Marker, Mount
 from bodyschema.camera import Camera
+from bodyschema.motion import Motion
 from bodyschema.sensors import POINT, Sensor
 from bodyschema.servo import Servo
 
@@ -58,6 +59,9 @@ class Robot:
         before every observation (:mod:`bodyschema.servo`); selectors choose the other coordinates.
     masses : tuple of Mass — the links' masses at their centres of mass (a URDF's inertials), each on
         the link of a joint of the model; empty when unknown (compliance then uses unit masses)
+    max_velocity : array (n,) or None — a URDF's velocity limits, rad/s (NaN where it gives none)
+    motion : Motion or None — how it moves between configurations (:mod:`bodyschema.motion`): the
+        robot time of each observation
     """
 
     name: str
@@ -71,6 +75,8 @@ class Robot:
     servo: Servo | None = None
     servo_marker: int = 0
     masses: tuple = ()
+    max_velocity: np.ndarray | None = None
+    motion: Motion | None = None
 
     def __post_init__(self) -> None:
         n = self.chain.n_actuated

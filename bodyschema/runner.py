@@ -88,10 +88,13 @@ def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
             theta, y = world.take(k)
         else:
             if not state.planned:  # a batch of selector.batch_size, observed one per step
-                state.planned = selector.plan(estimator, robot, state.streams.selector)
+                state.planned = selector.plan(estimator, robot, state.streams.selector, at=_at(state))
             theta = state.planned.pop(0)
             t1 = time.perf_counter()
             theta, y = world.measure(theta)  # a servoing head moves first: the angles it reached
+        if robot.motion is not None:  # the robot moved there, settled and measured, seen or not
+            state.robot_time_s += robot.motion.step_time_s(_at(state), theta)
+            state.at = np.array(theta, dtype=float)
         if y is not None:  # out of the camera's view: the step passes without an observation
             estimator.update(theta, y)
             state.observed.append(theta)
@@ -108,6 +111,11 @@ def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
         state.step = step
         if step % cfg.checkpoint_every == 0 and step < n_steps:
             recorder.checkpoint()
+
+
+def _at(state: RunState) -> np.ndarray:
+    """The configuration the robot is at: the last it moved to, or its home before the first move."""
+    return state.learner_robot.home if state.at is None else state.at
 
 
 def _check_against_batch(estimator: Estimator, prior: kinematics.Chain, prior_var: np.ndarray, thetas: list,

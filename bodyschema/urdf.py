@@ -151,7 +151,7 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         raise ValueError(f"{path}: marker must be 3 finite numbers in the '{tip_link}' frame, got {marker.tolist()}")
 
     T = np.eye(4)
-    axes, points, names, lower, upper = [], [], [], [], []
+    axes, points, names, lower, upper, velocity = [], [], [], [], [], []
     for joint in chain_joints:
         if joint.type not in _SUPPORTED:
             raise ValueError(f"{path}: joint '{joint.name}' is {joint.type}; only revolute, continuous and fixed "
@@ -168,12 +168,13 @@ def from_urdf(path: str | Path, base_link: str, tip_link: str, marker=(0.0, 0.0,
         lo, hi = _limits(joint, path)
         lower.append(lo)
         upper.append(hi)
+        velocity.append(joint.limit.velocity if joint.limit is not None and (joint.limit.velocity or 0) > 0 else np.nan)
     if not names:
         raise ValueError(f"{path}: no revolute or continuous joint between '{base_link}' and '{tip_link}'")
     p0 = T[:3, :3] @ marker + T[:3, 3]
     home = np.clip(0.0, lower, upper)
     return Robot(name or model.name, Chain(axes, points, p0), tuple(names), lower, upper, home,
-                 masses=link_masses(model, base_link, names))  # fmt: skip
+                 masses=link_masses(model, base_link, names), max_velocity=np.array(velocity, dtype=float))  # fmt: skip
 
 
 def link_masses(model, base_link: str, joint_names) -> tuple[Mass, ...]:

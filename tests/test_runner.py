@@ -12,7 +12,7 @@ from hydra import compose, initialize_config_module
 from bodyschema.config import ConfigError, RunConfig, build_component
 from bodyschema.estimators import Estimator
 from bodyschema.runner import JOINT_COLUMNS, METRIC_COLUMNS, TIMING_COLUMNS, run
-from bodyschema.selectors import Selector
+from bodyschema.selectors import Selector, build_selector
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 GROUPS = ["robot", "estimator", "selector", "noise", "init", "camera", "world"]
@@ -38,7 +38,7 @@ def test_every_group_option_composes_and_instantiates(group, option):
         overrides.append("world.path=unused.csv")
     cfg = RunConfig.from_dictconfig(_compose(*overrides))
     assert isinstance(build_component(cfg.estimator, "estimator"), Estimator)
-    assert isinstance(build_component(cfg.selector, "selector"), Selector)
+    assert isinstance(build_selector(cfg.selector), Selector)
     assert cfg.robot.load().n_joints >= 1
     assert cfg.noise.model().measurement_var_m2 > 0
 

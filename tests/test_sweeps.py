@@ -17,6 +17,7 @@ from hydra import compose, initialize_config_module
 from bodyschema.collect import collect
 from bodyschema.config import RunConfig, build_component
 from bodyschema.runner import COMPLETE_MARKER
+from bodyschema.selectors import build_selector
 
 ROOT = Path(__file__).resolve().parents[1]
 PRESETS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
@@ -45,7 +46,7 @@ def test_every_preset_composes_and_every_swept_job_instantiates(preset):
         overrides = [f"experiment={preset}"] + [f"{k}={v}" for k, v in zip(swept, combo)]
         cfg = RunConfig.from_dictconfig(_compose(*overrides))
         estimator = build_component(cfg.estimator, "estimator")
-        selector = build_component(cfg.selector, "selector")
+        selector = build_selector(cfg.selector)
         assert not selector.needs_covariance or estimator.has_covariance, combo
         assert cfg.robot.load() is not None and cfg.steps > 0
 

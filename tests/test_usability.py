@@ -19,11 +19,12 @@ from omegaconf import OmegaConf
 from bodyschema import Learner, datasets, robots, urdf
 from bodyschema.collect import collect, default_out_dir
 from bodyschema.collect import main as collect_main
-from bodyschema.config import RunConfig, build_component
+from bodyschema.config import RunConfig
 from bodyschema.figures import group_column
 from bodyschema.plot import build_all
 from bodyschema.progress import RunProgress, count_sweep_jobs, format_duration
 from bodyschema.results import COMPACT_DIGITS, read_table, write_table
+from bodyschema.selectors import build_selector
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -143,13 +144,13 @@ def test_bodyschema_plot_draws_a_collected_plain_sweep(tmp_path):
 def test_documented_criterion_keys_need_no_plus():
     cfg = RunConfig.from_dictconfig(_compose("selector=direct", "selector.criterion=v_opt",
                                              "selector.criterion_params.n_reference=50"))  # fmt: skip
-    assert build_component(cfg.selector, "selector").criterion_.n_reference == 50
+    assert build_selector(cfg.selector).criterion_.n_reference == 50
     cfg = RunConfig.from_dictconfig(_compose("selector=pool", "selector.criterion=a_opt_weighted",
                                              "selector.criterion_params.length_scale_m=0.2"))  # fmt: skip
-    assert build_component(cfg.selector, "selector").criterion_.length_scale_m == 0.2
+    assert build_selector(cfg.selector).criterion_.length_scale_m == 0.2
     cfg = RunConfig.from_dictconfig(_compose("selector=direct", "selector.criterion_params.n_reference=50"))
     with pytest.raises(ValueError, match=r"n_reference=50: criterion 'a_opt' takes no parameters"):
-        build_component(cfg.selector, "selector")
+        build_selector(cfg.selector)
 
 
 def test_shell_completion_installs_and_answers():

@@ -18,7 +18,17 @@ from bodyschema import criteria
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 
-__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration", "AsIfObserved"]
+__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration", "AsIfObserved", "build_selector"]
+
+
+def build_selector(node: dict) -> Selector:
+    """The selector of a ``conf/selector/`` node: its ``_target_`` class built from its own keys, and
+    ``batch_size``, which every selector takes (:meth:`Selector.plan`), set on it."""
+    from bodyschema.config import build_component, check_positive_int
+
+    selector = build_component({k: v for k, v in node.items() if k != "batch_size"}, "selector")
+    selector.batch_size = check_positive_int(node.get("batch_size", 1), "selector.batch_size")
+    return selector
 
 
 class NoVisibleConfiguration(RuntimeError):
@@ -82,11 +92,18 @@ class Selector(ABC):
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         """Next configuration (n,) radians within ``robot.lower``/``robot.upper``."""
 
-    def plan(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> list[np.ndarray]:
+    #: the configuration the robot will be at when the next proposal is observed (set by :meth:`plan`; a
+    #: travel-aware selector divides the gain by the time to move from there)
+    at_: np.ndarray | None = None
+
+    def plan(self, estimator: Estimator, robot: Robot, rng: np.random.Generator,
+             at: np.ndarray | None = None) -> list[np.ndarray]:  # fmt: skip
         """The next ``batch_size`` configurations, greedily: each proposed against the covariance updated
-        as if the ones before it had been observed (:class:`AsIfObserved`), all at the current estimate. A
-        selector that does not use the covariance draws them one after another from its stream, as
-        sequential proposals would; a batch of 1 is :meth:`propose`."""
+        as if the ones before it had been observed (:class:`AsIfObserved`), all at the current estimate,
+        and from where the one before leaves the robot (``at``: where it is now). A selector that does not
+        use the covariance draws them one after another from its stream, as sequential proposals would;
+        a batch of 1 is :meth:`propose`."""
+        self.at_ = at
         if self.batch_size == 1:
             return [self.propose(estimator, robot, rng)]
         view = AsIfObserved(estimator, robot)
@@ -94,6 +111,7 @@ class Selector(ABC):
         for _ in range(self.batch_size):
             planned.append(self.propose(view, robot, rng))
             view.observe(planned[-1])
+            self.at_ = planned[-1]
         return planned
 
     #: unseen proposals in a row after which the estimate's view is not trusted (see :meth:`unseen_streak`)

@@ -78,7 +78,9 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
 class DirectSelector(ActiveSelector):
     """Parameters: criterion, criterion_params (see ActiveSelector); ``max_evals`` criterion
     evaluations per selection; ``algorithm`` an nlopt DIRECT variant (default ``GN_DIRECT_L``);
-    ``box_map`` how the unit cube maps to the joint box (``linear``, default, or ``cosine``)."""
+    ``box_map`` how the unit cube maps to the joint box (``linear``, default, or ``cosine``);
+    ``per_second``: maximise the information per second of robot time, gain(θ) / (move from where the
+    robot is + settle + measure) (:mod:`bodyschema.motion`), instead of per observation."""
 
     def __init__(
         self,
@@ -87,8 +89,10 @@ class DirectSelector(ActiveSelector):
         max_evals: int = 1000,
         algorithm: str = "GN_DIRECT_L",
         box_map: str = "linear",
+        per_second: bool = False,
     ):
         super().__init__(criterion, criterion_params)
+        self.per_second = bool(per_second)
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
         if box_map not in BOX_MAPS:
@@ -97,12 +101,24 @@ class DirectSelector(ActiveSelector):
         self.max_evals = check_positive_int(max_evals, "selector.max_evals")
         self.algorithm = algorithm
 
+    def objective(self, prepared, robot: Robot):
+        """What the search maximises over configurations θ (n,): the gain, or with ``per_second`` the gain
+        per second of robot time from where the robot is (``at_``; its home before the first move)."""
+        if not self.per_second:
+            return prepared.gain
+        if robot.motion is None:
+            raise ValueError("selector.per_second needs the robot's motion limits (robot.max_velocity, ...)")
+        start = robot.home if self.at_ is None else self.at_
+        step_time_s = robot.motion.step_time_s
+        return lambda theta: prepared.gain(theta) / step_time_s(start, theta)
+
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         prepared = self.prepared(estimator, robot, rng)
+        objective = self.objective(prepared, robot)
         seed = int(rng.integers(2**31 - 1))
         if robot.servo is None:
             theta, _, self.last_evals_ = maximise_in_box(
-                prepared.gain, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
+                objective, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
             )
             return self.ensure_visible(theta, estimator, robot, rng)
         # a servoing head: search the other coordinates, each candidate's head where the servo would take it
@@ -110,7 +126,7 @@ class DirectSelector(ActiveSelector):
         tree = robot.servo_tree(model)
 
         def gain(values):
-            return prepared.gain(robot.complete(model, robot.embed(values), tree))
+            return objective(robot.complete(model, robot.embed(values), tree))
 
         best, _, self.last_evals_ = maximise_in_box(gain, robot.lower[free], robot.upper[free], self.max_evals,
                                                     self.algorithm, seed, self.box_map)  # fmt: skip

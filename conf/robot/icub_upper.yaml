@@ -4,3 +4,8 @@
 name: icub_upper
 path: null
 known: ['*.mount']   # the eyes' calibration (iCub's stereo calibration); null learns it too, and the scale is then free
+# robot time (docs/selection.md): rad/s and rad/s^2, one number or one per joint; max_velocity null: the URDF's, else 1
+max_velocity: null
+max_acceleration: 2.0
+settle_time_s: 0.5        # after each move, before the measurement
+measure_time_s: 0.0

@@ -6,3 +6,8 @@ path: ???
 base_link: ???
 tip_link: ???
 marker: [0.0, 0.0, 0.0]   # metres, tip_link frame
+# robot time (docs/selection.md): rad/s and rad/s^2, one number or one per joint; max_velocity null: the URDF's, else 1
+max_velocity: null
+max_acceleration: 2.0
+settle_time_s: 0.5        # after each move, before the measurement
+measure_time_s: 0.0

@@ -8,4 +8,5 @@ criterion_params:         # the chosen criterion's own parameters; null = the cr
 max_evals: 1000           # criterion evaluations per selection (see the README's quality benchmark)
 algorithm: GN_DIRECT_L    # or another nlopt DIRECT variant (GN_DIRECT, GN_DIRECT_L_RAND, ...)
 box_map: linear           # unit cube -> joint box: linear (the paper's) or cosine (reaches the limits sooner)
+per_second: false         # true: information per second of robot time (move + settle + measure), not per observation
 batch_size: 1             # configurations planned at once, each as if the ones before were observed; observed one per step
