@@ -18,7 +18,8 @@ from bodyschema import criteria
 from bodyschema.estimators import Estimator
 from bodyschema.robots import Robot
 
-__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration", "AsIfObserved", "build_selector"]
+__all__ = ["Selector", "ActiveSelector", "NoVisibleConfiguration", "AsIfObserved", "build_selector", "ExpectedGain",
+           "posterior_spread", "posterior_samples"]
 
 
 def build_selector(node: dict) -> Selector:
@@ -139,6 +140,39 @@ class Selector(ABC):
         )
 
 
+def posterior_spread(chain, P: np.ndarray, robot: Robot, rng: np.random.Generator) -> float:
+    """How wide the posterior is where it matters: the predicted measurement sd √mean diag(H P Hᵀ) over
+    ``ActiveSelector.SPREAD_CONFIGURATIONS`` random configurations, in the sensor's units."""
+    thetas = robot.sample_completed(rng, chain, ActiveSelector.SPREAD_CONFIGURATIONS)
+    H = robot.sensor.measure(chain, thetas)[1]  # (m, d, p)
+    return float(np.sqrt(np.nanmean(np.einsum("mdi,ij,mdj->md", H, P, H))))
+
+
+def posterior_samples(chain, P: np.ndarray, k: int, rng: np.random.Generator) -> list:
+    """``k`` models drawn from N(x̂, P) in antithetic pairs x̂ ± L z (L L ᵀ = P, by its eigenvectors: P
+    may be singular along the unobservable directions), axes renormalised."""
+    w, V = np.linalg.eigh(0.5 * (P + P.T))
+    L = V * np.sqrt(np.clip(w, 0.0, None))
+    x = chain.params()
+    z = rng.standard_normal((k // 2, x.size))
+    draws = np.concatenate([x + z @ L.T, x - z @ L.T])
+    return [chain.with_params(row) for row in chain.layout.unit_axes(draws)]
+
+
+class ExpectedGain:
+    """The criterion averaged over models of the posterior: ``gain(θ)`` and ``gains(θs)``, the mean of each
+    model's (:class:`bodyschema.criteria.Prepared`)."""
+
+    def __init__(self, prepared: list):
+        self.prepared = prepared
+
+    def gain(self, theta: np.ndarray) -> float:
+        return float(np.mean([p.gain(theta) for p in self.prepared]))
+
+    def gains(self, thetas: np.ndarray) -> np.ndarray:
+        return np.mean([p.gains(thetas) for p in self.prepared], axis=0)
+
+
 class ActiveSelector(Selector):
     """A selector that maximises a design criterion of the estimator's covariance (docs/selection.md).
 
@@ -148,20 +182,49 @@ class ActiveSelector(Selector):
         Name of a module in :mod:`bodyschema.criteria` (``a_opt``, ``a_opt_weighted``, ``v_opt``, ``d_opt``).
     criterion_params : dict, optional
         Keyword arguments of that criterion (e.g. ``length_scale_m``, ``n_reference``).
+    posterior_samples : int
+        0 (the paper's): the criterion at the point estimate. k > 0: while the posterior is wide, the
+        criterion's expectation over the posterior, the mean of its values at the estimate and at k
+        samples of N(x̂, P) in antithetic pairs (the paper's Monte Carlo alternative); the same P at each.
+    handover_sd : float
+        The posterior counts as wide while its predicted measurement sd (the root mean of diag(H P Hᵀ) over
+        16 random configurations) exceeds this, in the sensor's units (m; px for a camera sensor); from
+        then on the point estimate is used (``n_expected_`` counts the selections that averaged). Not
+        relative to R: a learner that inflates R while its model is wrong (the robust one) would hand
+        over at once.
     """
 
     needs_covariance = True
+    #: configurations the posterior's width is judged at, drawn from the selector's stream
+    SPREAD_CONFIGURATIONS = 16
 
-    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None):
+    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, posterior_samples: int = 0,
+                 handover_sd: float = 0.05):  # fmt: skip
         self.criterion = criterion
         self.criterion_params = criterion_params
         self.criterion_ = criteria.get(criterion, **(criterion_params or {}))
+        if isinstance(posterior_samples, bool) or not isinstance(posterior_samples, int) or posterior_samples < 0 \
+                or posterior_samples % 2:  # fmt: skip
+            raise ValueError(f"selector.posterior_samples must be 0 or an even positive integer (antithetic pairs), "
+                             f"got {posterior_samples!r}")  # fmt: skip
+        if not handover_sd > 0:
+            raise ValueError(f"selector.handover_sd must be > 0, got {handover_sd}")
+        self.posterior_samples = posterior_samples
+        self.handover_sd = float(handover_sd)
+        self.n_expected_ = 0
 
-    def prepared(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> criteria.Prepared:
-        """The criterion at the estimator's current estimate and covariance."""
+    def prepared(self, estimator: Estimator, robot: Robot, rng: np.random.Generator):
+        """The criterion at the estimator's current estimate and covariance, or (``posterior_samples`` > 0,
+        the posterior wide) its expectation over the posterior (:class:`ExpectedGain`)."""
         if estimator.covariance is None:
             raise ValueError(f"selector criterion '{self.criterion}' needs an estimator with a covariance")
-        return self.criterion_.prepare(estimator.chain, estimator.covariance, estimator.measurement_cov, robot, rng)
+        chain, P, R = estimator.chain, estimator.covariance, estimator.measurement_cov
+        point = self.criterion_.prepare(chain, P, R, robot, rng)
+        if self.posterior_samples == 0 or posterior_spread(chain, P, robot, rng) <= self.handover_sd:
+            return point
+        self.n_expected_ += 1
+        return ExpectedGain([point] + [self.criterion_.prepare(c, P, R, robot, rng)
+                                       for c in posterior_samples(chain, P, self.posterior_samples, rng)])  # fmt: skip
 
     def ensure_visible(self, theta: np.ndarray, estimator: Estimator, robot: Robot, rng: np.random.Generator):
         """``theta`` if the camera or sensor sees its predicted marker, else a visible random configuration.

@@ -30,8 +30,10 @@ class BayesOptSelector(ActiveSelector):
         n_initial: int = 30,
         ei_max_evals: int = 300,
         refit_every: int = 10,
+        posterior_samples: int = 0,
+        handover_sd: float = 0.05,
     ):
-        super().__init__(criterion, criterion_params)
+        super().__init__(criterion, criterion_params, posterior_samples, handover_sd)
         self.max_evals = check_positive_int(max_evals, "selector.max_evals")
         self.n_initial = check_positive_int(n_initial, "selector.n_initial")
         self.ei_max_evals = check_positive_int(ei_max_evals, "selector.ei_max_evals")

@@ -90,8 +90,10 @@ class DirectSelector(ActiveSelector):
         algorithm: str = "GN_DIRECT_L",
         box_map: str = "linear",
         per_second: bool = False,
+        posterior_samples: int = 0,
+        handover_sd: float = 0.05,
     ):
-        super().__init__(criterion, criterion_params)
+        super().__init__(criterion, criterion_params, posterior_samples, handover_sd)
         self.per_second = bool(per_second)
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")

@@ -20,8 +20,9 @@ __all__ = ["PoolSelector"]
 class PoolSelector(ActiveSelector):
     can_choose = True
 
-    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, n_candidates: int = 10_000):
-        super().__init__(criterion, criterion_params)
+    def __init__(self, criterion: str = "a_opt", criterion_params: dict | None = None, n_candidates: int = 10_000,
+                 posterior_samples: int = 0, handover_sd: float = 0.05):  # fmt: skip
+        super().__init__(criterion, criterion_params, posterior_samples, handover_sd)
         self.n_candidates = check_positive_int(n_candidates, "selector.n_candidates")
 
     def choose(self, estimator: Estimator, robot: Robot, candidates: np.ndarray, rng: np.random.Generator) -> int:

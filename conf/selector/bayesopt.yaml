@@ -9,4 +9,6 @@ max_evals: 60             # criterion evaluations per selection, the Latin-hyper
 n_initial: 30             # Latin-hypercube initial points
 ei_max_evals: 300         # DIRECT-L evaluations of EI per BO iteration
 refit_every: 10           # refit kernel hyperparameters every this many points (warm-started)
+posterior_samples: 0      # 0: the criterion at the estimate (the paper's); k (even): its mean over the estimate and k posterior samples while the posterior is wide
+handover_sd: 0.05         # wide: the predicted measurement sd above this, in the sensor's units (m; px for cameras)
 batch_size: 1             # configurations planned at once, each as if the ones before were observed; observed one per step
