@@ -304,3 +304,30 @@ def test_the_stabilising_noise_is_the_decayed_nugget_on_the_observable_direction
                                atol=1e-15)  # fmt: skip
     quiet = RobustFilter().start(robot.chain, np.full(robot.chain.n_params, 1e-4), NoiseModel(1e-4, 0.0))
     np.testing.assert_array_equal(quiet.add_state_noise(P.copy()), P)
+
+
+@pytest.mark.parametrize("fractions", [(None, None), (1.0, 0.1), (0.0, 0.0)])
+def test_after_a_re_solve_the_noise_restarts_from_what_the_posterior_justifies(fractions):
+    # resolve_noise_fraction / polish_noise_fraction f: σ_Q² after a re-solve of m observations is at most
+    # f · tr(Uᵀ P U) / (r m) (P the re-solve's posterior), never more than the decay clock's q0 (t0/(t0+m))²;
+    # None keeps the clock (the default); f = 0 switches the noise off until an alarm restarts it
+    resolve_f, polish_f = fractions
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(12)
+    prior = robots.perturb(truth.chain, rng, 0.1, 0.03)
+    est = RobustFilter(resolve_noise_fraction=resolve_f, polish_noise_fraction=polish_f).start(
+        prior, robots.prior_variance(4, 0.1, 0.03, "uniform"), NoiseModel(1e-6, 0.005))
+    for m, multistart in ((13, True), (64, False)):  # the first checkpoint (multi-start) and a doubling (polish)
+        _drive(est, truth, m - len(est.ys_), rng, 1e-3)
+        assert est.last_resolve_obs_ == m
+        U = est.chain_.observable_basis()
+        justified = (resolve_f if multistart else polish_f)
+        clock_q = 0.005 * (20.0 / (20.0 + m)) ** 2
+        q = est.state_noise_var()
+        if justified is None:
+            assert q == pytest.approx(clock_q, rel=1e-12)
+        else:
+            cap = justified * np.trace(U.T @ est.P @ U) / (U.shape[1] * m)
+            assert q == pytest.approx(min(clock_q, cap), rel=1e-9, abs=0.0)
+            if justified > 0:
+                assert q < 0.5 * clock_q  # the posterior justifies far less than the clock would inject

@@ -5,7 +5,11 @@ Four parts around the RLS measurement update (docs/estimators.md, "The robust le
 - **Stabilising noise as a strategy.** Q decays as σ_Q² · (t0 / (t0 + t))², where t counts the
   updates since the filter was last (re)started, and only on the 4n+3 observable directions (a
   nugget on all 6n+3 grows P without bound along the invisible ones). A failed consistency test
-  restarts the decay clock, so noise is injected again exactly when the filter is inconsistent.
+  restarts the decay clock, so noise is injected again exactly when the filter is inconsistent. A
+  re-solve leaves the Gauss–Newton covariance of every observation so far; with
+  ``resolve_noise_fraction`` / ``polish_noise_fraction`` set, the noise then restarts from what that
+  posterior justifies rather than from the decay clock, which after a late re-solve injects as much as the
+  posterior variance in a few dozen steps and forgets what the re-solve found (docs/estimators.md).
 - **Consistency test.** The normalised innovation squared ε = νᵀS⁻¹ν is χ²(d) for a consistent
   filter; the mean over the last ``nis_window_obs`` updates is compared with the upper
   ``1 − nis_alpha`` quantile of χ²(N d)/N.
@@ -30,7 +34,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, measures_positions
 from bodyschema.body.compliance import BLOCK_KINDS
@@ -50,9 +54,15 @@ def nis(innovation: np.ndarray, S: np.ndarray) -> float:
     return float(innovation @ np.linalg.solve(S, innovation))
 
 
+def chi2_quantile(q: float, dof: int) -> float:
+    """The χ²(dof) quantile at ``q``, as ``scipy.stats.chi2.ppf`` computes it (2 P⁻¹(dof/2, q), the inverse
+    regularised gamma), without importing scipy.stats (about a second of every run's start-up)."""
+    return float(2.0 * gammaincinv(dof / 2.0, q))
+
+
 def nis_upper_bound(window: int, d: int, alpha: float) -> float:
     """Upper ``1 − alpha`` bound of the mean NIS over ``window`` steps: χ²⁻¹(1 − α; N d) / N."""
-    return float(chi2.ppf(1.0 - alpha, window * d) / window)
+    return chi2_quantile(1.0 - alpha, window * d) / window
 
 
 def matched_noise_sample(residual: np.ndarray, H: np.ndarray, P_post: np.ndarray) -> float:
@@ -104,6 +114,12 @@ class RobustFilter(ParameterFilter):
     n_starts : int — starts of a multi-start re-solve
     start_max_nfev, polish_max_nfev : int — LM evaluations per start, and for the best start
     polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
+    resolve_noise_fraction : float or None — after a multi-start re-solve of m observations, σ_Q² restarts
+        at no more than this fraction of the posterior's mean variance on the observable directions per
+        observation, f · tr(Uᵀ P U) / (r m), so that the m steps to the next doubling add at most about f
+        of the posterior; and decays from there. None (the default): the decay clock continues from m
+    polish_noise_fraction : float or None — the same after a polishing re-solve (single start, at the
+        doublings): smaller, as the filter it restarts was consistent and its linearisation good
     adapt_noise : bool — estimate R from the data (covariance matching)
     noise_window_obs : float — forgetting window of the R estimate, in observations
     min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
@@ -123,7 +139,9 @@ class RobustFilter(ParameterFilter):
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
-                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, adapt_noise: bool = True,
+                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, resolve_noise_fraction: float | None = None,
+                 polish_noise_fraction: float | None = None,
+                 adapt_noise: bool = True,
                  noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
                  runaway_ratio: float = 10.0, seed: int = 0, canonical: bool = True):  # fmt: skip
         self.decay_obs = decay_obs
@@ -134,6 +152,8 @@ class RobustFilter(ParameterFilter):
         self.start_max_nfev = check_positive_int(start_max_nfev, "estimator.start_max_nfev")
         self.polish_max_nfev = check_positive_int(polish_max_nfev, "estimator.polish_max_nfev")
         self.polish_until_obs = polish_until_obs
+        self.resolve_noise_fraction = resolve_noise_fraction
+        self.polish_noise_fraction = polish_noise_fraction
         self.adapt_noise = adapt_noise
         self.noise_window_obs = noise_window_obs
         self.min_noise_sd_m = min_noise_sd_m
@@ -144,7 +164,11 @@ class RobustFilter(ParameterFilter):
         for key, ok, rule in (("decay_obs", decay_obs > 0, "> 0"), ("noise_window_obs", noise_window_obs >= 1, ">= 1"),
                               ("nis_alpha", 0 < nis_alpha < 1, "in (0, 1)"),
                               ("min_noise_sd_m", min_noise_sd_m > 0, "> 0"),
-                              ("runaway_ratio", runaway_ratio > 1, "> 1")):  # fmt: skip
+                              ("runaway_ratio", runaway_ratio > 1, "> 1"),
+                              ("resolve_noise_fraction", resolve_noise_fraction is None or resolve_noise_fraction >= 0,
+                               ">= 0 (or null)"),
+                              ("polish_noise_fraction", polish_noise_fraction is None or polish_noise_fraction >= 0,
+                               ">= 0 (or null)")):  # fmt: skip
             if not ok:
                 raise ValueError(f"estimator.{key} must be {rule}, got {getattr(self, key)}")
 
@@ -217,14 +241,20 @@ class RobustFilter(ParameterFilter):
         the bound for N d computed once)."""
         if all(d == self.sensor.dim for d in self.nis_dims_):
             return self.nis_bound_
-        return float(chi2.ppf(1.0 - self.nis_alpha, sum(self.nis_dims_)) / len(self.nis_dims_))
+        return chi2_quantile(1.0 - self.nis_alpha, sum(self.nis_dims_)) / len(self.nis_dims_)
 
     def _residual(self, y: np.ndarray, y_pred: np.ndarray) -> np.ndarray | None:
         return None if self.sensor.linear else self.sensor.residual(y, y_pred)
 
+    def state_noise_var(self) -> float:
+        """The decayed σ_Q² of the next update: q0 (t0 / (t0 + t))², t the decay clock."""
+        if math.isinf(self.clock_):
+            return 0.0
+        return self.q0_ * (self.decay_obs / (self.decay_obs + self.clock_)) ** 2
+
     def add_state_noise(self, P: np.ndarray) -> np.ndarray:
         """P + the decayed σ_Q² on the observable directions of the estimate the update linearised at."""
-        q = self.q0_ * (self.decay_obs / (self.decay_obs + self.clock_)) ** 2
+        q = self.state_noise_var()
         if q == 0.0:
             return P
         U = self.chain_.observable_basis()
@@ -298,12 +328,26 @@ class RobustFilter(ParameterFilter):
             fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,
                           sensor=self.sensor)  # fmt: skip
         self.set_estimate(fit.x, fit.P)
-        self.clock_ = float(m)  # the fit holds all m observations: the noise schedule continues from there
+        self.clock_ = self._clock_after_resolve(m, self.resolve_noise_fraction if multistart else self.polish_noise_fraction)
         self.nis_.clear()
         self.nis_dims_.clear()
         self.n_resolves_ += 1
         self.last_resolve_obs_ = m
         return self
+
+    def _clock_after_resolve(self, m: int, f: float | None) -> float:
+        """The decay clock after a re-solve of ``m`` observations: at least m (the fit holds them all),
+        later where the posterior justifies less noise than the schedule's, σ_Q²(t) = f v̄ / m with v̄ the
+        posterior's mean variance on the observable directions (inf: none at all, for f = 0)."""
+        clock = float(m)
+        if f is None or self.q0_ == 0.0:
+            return clock
+        U = self.chain_.observable_basis()
+        target = f * float(np.trace(U.T @ self.P @ U)) / (U.shape[1] * m)
+        if target <= 0.0:
+            return math.inf
+        # q0 (t0 / (t0 + t))² = target  ⇔  t = t0 (√(q0 / target) − 1)
+        return max(clock, self.decay_obs * (math.sqrt(self.q0_ / target) - 1.0))
 
     recovers = True
 
