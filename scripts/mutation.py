@@ -52,8 +52,9 @@ MODULES = {
     "hersch": ("bodyschema/estimators/hersch.py", ["test_components", "test_estimators"]),
     "sgd": ("bodyschema/estimators/sgd.py", ["test_components", "test_estimators", "test_runner"]),
     "criteria": ("bodyschema/criteria/__init__.py", ["test_criteria", "test_sensors"]),
-    "selectors": ("bodyschema/selectors/__init__.py", ["test_selectors", "test_sensors"]),
-    "direct": ("bodyschema/selectors/direct.py", ["test_components", "test_selectors"]),
+    "selectors": ("bodyschema/selectors/__init__.py", ["test_selectors", "test_sensors", "test_batches",
+                                                       "test_expected_criterion"]),
+    "direct": ("bodyschema/selectors/direct.py", ["test_components", "test_selectors", "test_motion"]),
     "bayesopt": ("bodyschema/selectors/bayesopt.py", ["test_components", "test_selectors", "test_surrogate"]),
     "pool": ("bodyschema/selectors/pool.py", ["test_components", "test_selectors", "test_real_robots"]),
     "runner": ("bodyschema/runner.py", ["test_runner", "test_estimators", "test_usability", "test_reliability",
@@ -72,6 +73,8 @@ MODULES = {
     "compliance": ("bodyschema/body/compliance.py", ["test_compliance"]),
     "sensor_tree": ("bodyschema/sensors/tree.py", ["test_compliance", "test_body", "test_criteria"]),
     "robots": ("bodyschema/robots.py", ["test_compliance", "test_robots", "test_body"]),
+    "motion": ("bodyschema/motion.py", ["test_motion"]),
+    "resume": ("bodyschema/resume.py", ["test_resume"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its

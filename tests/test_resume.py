@@ -66,3 +66,17 @@ def test_what_the_shortcut_cannot_decide_goes_to_a_worker(loader_and_master, tmp
     # the worker's to refuse in one line
     assert finished_jobs(master, loader, [job + ["resume=false"]])[0][1] is False
     assert finished_jobs(master, loader, [job + ["no_such_key=1"], ["method=no_such_method"]]) == [(None, False)] * 2
+
+
+def test_deleted_and_force_added_keys_are_composed_and_another_subdir_goes_to_the_workers(loader_and_master, tmp_path):
+    loader, master = loader_and_master
+    jobs = [["method=rls_random", "steps=7", "~selector.max_tries"], ["method=rls_random", "++steps=8"]]
+    for job in jobs:
+        (folder, _), = finished_jobs(master, loader, [job])
+        _finish(folder, {"job_sha256": job_digest(loader.load_sweep_config(master, job))})
+    assert [done for _, done in finished_jobs(master, loader, jobs)] == [True, True]
+    # a sweep whose run folders are not named by override_dirname: not decided here, even where a folder of
+    # that name holds the job's finished run
+    other = loader.load_configuration("config", [f"hydra.sweep.dir={tmp_path}", "hydra.sweep.subdir=${hydra.job.num}"],
+                                      RunMode.MULTIRUN)  # fmt: skip
+    assert finished_jobs(other, loader, jobs[1:]) == [(None, False)]
