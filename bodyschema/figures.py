@@ -40,6 +40,7 @@ _PALETTE = {
     "robust_direct": "#ff7f0e", "rls_pool": "#9467bd", "rls_bayesopt": "#8c564b", "rls_direct_weighted": "#e377c2",
     "rls_direct_v_opt": "#6b8e23", "rls_direct_d_opt": "#000080", "robust_direct_v_opt": "#b8860b",
     "ukf_random": "#4d4d4d", "ukf_direct": "#4b0082", "batch_random": "#000000",
+    "robust_direct_travel": "#d62728",
 }  # fmt: skip
 _SPARE = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#469990", "#9a6324", "#800000", "#808000",
           "#000075", "#f032e6", "#42d4f4"]  # fmt: skip
@@ -49,6 +50,7 @@ METHOD_LABELS = {
     "rls_direct_v_opt": "RLS, V-opt", "rls_direct_d_opt": "RLS, D-opt", "ukf_random": "UKF, random",
     "ukf_direct": "UKF, active", "batch_random": "batch LM, random", "robust_random": "robust, random",
     "robust_direct": "robust, active (DIRECT-L)", "robust_direct_v_opt": "robust, V-opt",
+    "robust_direct_travel": "robust, active per second of robot time",
 }  # fmt: skip
 #: the words of an estimator+selector label (``robust+direct``, ``rls_pool``) a legend spells out
 _WORDS = {"rls": "RLS", "robust": "robust", "ukf": "UKF", "batch": "batch LM", "hersch": "gradient (Hersch)",
@@ -374,6 +376,47 @@ def compliance_figure(metrics: pd.DataFrame, title: str) -> plt.Figure:
         ax.set_title(f"({letter}) {setup}, {count} seeds", fontsize=10)
     fig = _finish_bands(fig, axes, table, "model", title)
     fig.suptitle(f"{title} — median and inter-quartile range over seeds", fontsize=11)
+    return fig
+
+
+def over_robot_time(rows: pd.DataFrame, column: str, grid_s: np.ndarray) -> pd.DataFrame:
+    """Per seed, ``column`` against the run's clock ``robot_time_s``, read at the times ``grid_s`` (s) as the
+    error the estimate had then (the last evaluated step at or before each time; NaN past a run's end):
+    a table (len(grid_s), seeds)."""
+    out = {}
+    for seed, run in rows.sort_values("step").groupby("seed"):
+        times, values = run["robot_time_s"].to_numpy(float), run[column].to_numpy(float)
+        at = np.searchsorted(times, grid_s, side="right") - 1
+        out[seed] = np.where((at >= 0) & (grid_s <= times[-1]), values[np.clip(at, 0, None)], np.nan)
+    return pd.DataFrame(out, index=grid_s)
+
+
+def robot_time_figure(metrics: pd.DataFrame, title: str, column: str = "orient_err_deg") -> plt.Figure:
+    """experiment=robot_time: one panel per robot, ``column`` against the robot's time (minutes), median and
+    inter-quartile range over seeds per method, up to the time every run of the panel has reached."""
+    robots_present = sorted(metrics["robot"].unique())
+    methods = sorted(metrics["method"].unique())
+    fig, axes = plt.subplots(1, len(robots_present), figsize=(5.6 * len(robots_present), 4.2), squeeze=False)
+    for ax, robot, letter in zip(axes[0], robots_present, "abcd"):
+        rows = metrics[metrics["robot"] == robot]
+        end_s = rows.groupby(["method", "seed"])["robot_time_s"].max().min()
+        grid = np.linspace(0.0, end_s, 200)
+        for method in methods:
+            table = over_robot_time(rows[rows["method"] == method], column, grid)
+            if table.empty:
+                continue
+            q = table.quantile([0.25, 0.5, 0.75], axis=1).T
+            colour = method_colour(method, methods)
+            ax.plot(grid / 60, q[0.5], color=colour, lw=1.6, label=_label(method))
+            ax.fill_between(grid / 60, q[0.25], q[0.75], color=colour, alpha=0.2, lw=0)
+        ax.set_yscale("log")
+        ax.set_xlabel("robot time (min): moves, settling, measurements")
+        ax.set_ylabel(METRIC_LABELS.get(column, column))
+        ax.grid(True, which="major", alpha=0.3)
+        ax.set_title(f"({letter}) {robot}, {rows['seed'].nunique()} seeds", fontsize=10)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{title} — median and inter-quartile range over seeds", fontsize=11)
+    fig.tight_layout()
     return fig
 
 

@@ -96,6 +96,11 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
         emit("compliance", f"bodyschema-plot {results_dir / 'compliance' / 'metrics.csv.xz'} --by compliance",
              figures.compliance_figure, compliance, "A body that bends (experiment=compliance)")  # fmt: skip
 
+    robot_time = read_table(results_dir / "robot_time", "metrics")
+    if robot_time is not None:
+        emit("robot_time", "make figures", figures.robot_time_figure, robot_time,
+             "Error against robot time (experiment=robot_time)")  # fmt: skip
+
     sensors = sensor_tables(results_dir)
     if sensors is not None:
         emit("sensors", "make figures", figures.sensor_figure, sensors,

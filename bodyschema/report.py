@@ -202,6 +202,48 @@ def robust_targets(results: str | Path) -> list[Claim]:
     return claims
 
 
+#: the tables of the robust learner's two noise schedules after a re-solve: the default's, and with
+#: estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1 (results/fig5_noise)
+NOISE_SCHEDULES = (("fig5_real", "the decay clock (default)"), ("fig5_noise", "restarted from the posterior"))
+
+
+def _rise_after(metrics: pd.DataFrame, method: str, column: str, start: int = 200) -> float:
+    """How far the median curve over seeds climbs above its running minimum after ``start`` observations
+    (0.1: 10 % above)."""
+    median = metrics[metrics["method"] == method].groupby("step")[column].median()
+    after = median[median.index >= start]
+    return float((after / after.cummin()).max() - 1.0)
+
+
+def noise_schedule_claims(results: str | Path) -> list[Claim]:
+    """The re-solve targets on fig5_real, for the default noise schedule and the posterior-justified restart."""
+    results = Path(results)
+    claims = []
+    for preset, schedule in NOISE_SCHEDULES:
+        summary, metrics = _load(results, preset, "summary"), _load(results, preset, "metrics")
+        if summary is None or metrics is None or not {"robust_direct", "robust_random"} <= set(summary["method"]):
+            continue
+        final = summary[summary["method"] == "robust_direct"]
+        o, loc = final["final_orient_err_deg"].median(), final["final_loc_err_m"].median()
+        claims.append(Claim(f"fig5_real, {schedule}: robust_direct after 2000 observations", "—",
+                            f"{o:.2f}° / {loc * 1e3:.1f} mm (median, {len(final)} seeds)",
+                            "yes" if o <= 0.6 and loc <= 0.004 else "no", "median ≤ 0.6° and ≤ 4 mm"))  # fmt: skip
+        active = _median_converged(converged_steps(summary[summary["method"] == "robust_direct"]))
+        passive = _median_converged(converged_steps(summary[summary["method"] == "robust_random"]))
+        ratio = passive / active if active > 0 else np.inf
+        claims.append(Claim(f"fig5_real, {schedule}: strict converged-at, robust_random against robust_direct", "—",
+                            f"{passive:g} against {active:g} ({ratio:.2f}×)",
+                            "yes" if ratio >= 3 and active <= 50 else "no", "≥ 3×, robust_direct's ≤ 50"))  # fmt: skip
+        rises = {(m, c): _rise_after(metrics, m, c) for m in ("robust_direct", "robust_random")
+                 for c in ("orient_err_deg", "loc_err_m")}  # fmt: skip
+        worst = max(rises, key=rises.get)
+        claims.append(Claim(f"fig5_real, {schedule}: the median robust curves after 200 observations", "—",
+                            "largest rise above the running minimum " + ", ".join(
+                                f"{m.split('_')[1]} {c.split('_')[0]} {v:.0%}" for (m, c), v in rises.items()),
+                            "yes" if rises[worst] <= 0.1 else "no", "no rise above 10 %"))  # fmt: skip
+    return claims
+
+
 def _stereo_claim(stereo: pd.DataFrame, raw: str, tri: str) -> Claim | None:
     """Raw pixels against the triangulated point, medians over the seeds where both runs finished."""
     done = stereo[stereo["final_orient_err_deg"].notna()]
@@ -435,6 +477,64 @@ def compliance_claims(results: str | Path) -> list[Claim]:
     return claims
 
 
+#: experiment=robot_time: the observations at which the per-observation selector's error is the bar
+ROBOT_TIME_STEP = 300
+
+
+def robot_time_claims(results: str | Path) -> list[Claim]:
+    """The robot-time targets (docs/selection.md) from ``experiment=robot_time``: per robot, the robot time
+    the travel-aware selector needs to reach DIRECT-L's median error after 300 observations, against
+    DIRECT-L's median time for them (both on the medians over seeds), and its error per observation
+    against random's at 300."""
+    from bodyschema.figures import over_robot_time
+
+    metrics = _load(Path(results), "robot_time", "metrics")
+    if metrics is None or "robot_time_s" not in metrics:
+        return []
+    claims = []
+    step, column = ROBOT_TIME_STEP, "orient_err_deg"
+    for robot in sorted(metrics["robot"].unique()):
+        rows = metrics[metrics["robot"] == robot]
+        at = rows[rows["step"] == step].groupby("method")
+        if not {"robust_direct", "robust_direct_travel", "robust_random"} <= set(at.groups):
+            continue
+        target = float(at.get_group("robust_direct")[column].median())
+        direct_s = float(at.get_group("robust_direct")["robot_time_s"].median())
+        travel = rows[rows["method"] == "robust_direct_travel"]
+        grid = np.linspace(0.0, travel.groupby("seed")["robot_time_s"].max().min(), 2000)
+        median = over_robot_time(travel, column, grid).median(axis=1)
+        below = np.flatnonzero(median.to_numpy() <= target)
+        travel_s = float(grid[below[0]]) if below.size else np.inf
+        ratio = travel_s / direct_s
+        steps = int(travel["step"].max())
+        ours = (f"{ratio:.2f}× ({travel_s / 60:.1f} against {direct_s / 60:.1f} min" if below.size else
+                f"not reached in its {steps} observations ({grid[-1] / 60:.1f} min, {grid[-1] / direct_s:.2f}× "
+                f"DIRECT-L's {direct_s / 60:.1f} min; the median there {median.iloc[-1]:.3g}°")  # fmt: skip
+        claims.append(Claim(f"{robot}: robot time to DIRECT-L's {step}-observation orientation error "
+                            f"({target:.3g}°), travel-aware against DIRECT-L", "—",
+                            f"{ours}; median over {travel['seed'].nunique()} seeds)", "yes" if ratio <= 0.6 else "no",
+                            "≤ 0.6× the robot time"))  # fmt: skip
+        per_obs = float(at.get_group("robust_direct_travel")[column].median())
+        random = float(at.get_group("robust_random")[column].median())
+        claims.append(Claim(f"{robot}: orientation error after {step} observations, travel-aware against random",
+                            "—", f"{per_obs:.3g}° against {random:.3g}°", "yes" if per_obs <= random else "no",
+                            "no worse per observation than random"))  # fmt: skip
+        batch = _load(Path(results), "batch", "metrics")
+        if batch is not None:
+            planned = batch[(batch["robot"] == robot) & (batch["step"] == step)]
+            for error, unit, scale in (("orient_err_deg", "°", 1.0), ("loc_err_m", " mm", 1e3)):
+                if planned.empty:
+                    continue
+                sequential = float(at.get_group("robust_direct")[error].median())
+                batched = float(planned[error].median())
+                claims.append(Claim(f"{robot}: DIRECT-L in batches of 10 against one at a time, {error} after "
+                                    f"{step} observations", "—", f"{batched * scale:.3g}{unit} against "
+                                    f"{sequential * scale:.3g}{unit} ({batched / sequential:.2f}×; "
+                                    f"{planned['seed'].nunique()} seeds)", "yes" if batched <= 1.1 * sequential
+                                    else "no", "within 10 % of sequential selection"))  # fmt: skip
+    return claims
+
+
 def convergence_table(results: str | Path) -> list[str]:
     """Markdown rows: converged-at per metric, per preset and method (median [IQR], never counted)."""
     rows = []
@@ -478,7 +578,8 @@ def _claims_table(claims: list[Claim]) -> list[str]:
 
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
            robust: list[Claim] | None = None, sensors: list[Claim] | None = None,
-           body: list[Claim] | None = None, compliance: list[Claim] | None = None) -> str:  # fmt: skip
+           body: list[Claim] | None = None, compliance: list[Claim] | None = None,
+           robot_time: list[Claim] | None = None, noise: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -515,6 +616,12 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
                   "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
                   "the reproduction.", "", *_claims_table(robust)]  # fmt: skip
+    if noise:
+        lines += ["", "### After its re-solves: the stabilising noise", "",
+                  "fig5_real's robust jobs with the default schedule (the decay clock goes on after a re-solve; "
+                  "`results/fig5_real/`) and with the noise restarted from what the re-solve's posterior "
+                  "justifies (`estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1`, the "
+                  "same seeds; `results/fig5_noise/`; docs/estimators.md).", "", *_claims_table(noise)]  # fmt: skip
     if sensors:
         lines += ["", "## Beyond the paper: sensors", "",
                   "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
@@ -535,6 +642,14 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
                   "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
                   "`results/compliance/recorded.csv`).", "", *_claims_table(compliance)]  # fmt: skip
+    if robot_time:
+        lines += ["", "## Beyond the paper: robot time and batches", "",
+                  "Each run's simulated clock (trapezoidal moves at 1 rad/s and 2 rad/s², 0.5 s settle; "
+                  "docs/selection.md): `bodyschema-run -m experiment=robot_time` (the robust learner; DIRECT-L per "
+                  "observation, DIRECT-L per second of robot time and random on baltazar and arm12, 20 seeds; "
+                  "`results/robot_time/`), and the same preset's DIRECT-L planning 10 configurations at a time "
+                  "(`method=robust_direct selector.batch_size=10`, `results/batch/`).", "",
+                  *_claims_table(robot_time)]  # fmt: skip
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
@@ -588,7 +703,7 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
     robust = [c for c in robust if c.holds != "n/a"]
     return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results),
-                  compliance_claims(results)), claims  # fmt: skip
+                  compliance_claims(results), robot_time_claims(results), noise_schedule_claims(results)), claims  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -24,6 +24,12 @@ def test_a_components_defaults_are_its_config_files(group, option):
     for key, value in doc.items():
         if isinstance(value, str) and value.startswith("${"):
             continue  # interpolated from the run (the seed)
+        if key == "batch_size":  # every selector's, set by build_selector: the class attribute's default
+            from bodyschema.selectors import Selector
+
+            assert value == Selector.batch_size == 1
+            checked += 1
+            continue
         default = parameters[key].default
         if key == "criterion_params":  # every key null: the criterion's own defaults, as with None
             assert default is None and all(v is None for v in value.values()), key

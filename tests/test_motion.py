@@ -114,3 +114,13 @@ def test_the_travel_aware_selector_moves_less_per_observation(tmp_path):
     run(_cfg(*base, "selector.per_second=true"), tmp_path / "travel")
     plain, travel = (pd.read_csv(tmp_path / d / "metrics.csv")["robot_time_s"].iloc[-1] for d in ("plain", "travel"))
     assert travel < 0.85 * plain
+
+
+def test_errors_read_at_robot_times_are_the_last_evaluated_before_each_time():
+    from bodyschema.figures import over_robot_time
+
+    rows = pd.DataFrame({"seed": [0, 0, 0, 1, 1], "step": [0, 10, 20, 0, 10], "robot_time_s": [0.0, 10.0, 20.0, 0.0, 4.0],
+                         "orient_err_deg": [3.0, 2.0, 1.0, 9.0, 8.0]})  # fmt: skip
+    table = over_robot_time(rows, "orient_err_deg", np.array([0.0, 5.0, 10.0, 15.0, 25.0]))
+    np.testing.assert_array_equal(table[0], [3.0, 3.0, 2.0, 2.0, np.nan])  # past the run's end: no value
+    np.testing.assert_array_equal(table[1], [9.0, np.nan, np.nan, np.nan, np.nan])

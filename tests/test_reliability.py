@@ -35,9 +35,11 @@ BIN = Path(sys.executable).parent
      (["hydra/launcher=slurmm"], "hydra/launcher=slurmm: no such hydra/launcher; choose one of basic, joblib"),
      (["experiment=fig7"], "experiment=fig7: no such experiment; choose one of compliance, criteria"),
      (["method=rls_random,rls_bogus"], "method=rls_bogus: no such method"),
-     (["selector.criterion=e_opt"], "selector has no key 'criterion'; its keys: _target_, max_tries, name"),
+     (["selector.criterion=e_opt"], "selector has no key 'criterion'; its keys: _target_, batch_size, max_tries, "
+                                    "name"),
      (["selector=direct,pool", "selector.max_evals=5"], "selector has no key 'max_evals'; its keys: _target_, "
-                                                        "criterion, criterion_params, n_candidates, name")],
+                                                        "batch_size, criterion, criterion_params, handover_sd, "
+                                                        "n_candidates, name, posterior_samples")],
 )  # fmt: skip
 def test_unknown_group_options_and_keys_are_named_with_the_choices(args, message):
     with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):

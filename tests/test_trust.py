@@ -346,8 +346,8 @@ def test_a_finished_run_of_another_config_is_not_overwritten(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["selector=direct", "selector.max_eval=5"],
-     "selector has no key 'max_eval'; did you mean 'max_evals'? its keys: _target_, algorithm, box_map, criterion, "
-     "criterion_params, max_evals, name"),
+     "selector has no key 'max_eval'; did you mean 'max_evals'? its keys: _target_, algorithm, batch_size, box_map, "
+     "criterion, criterion_params, handover_sd, max_evals, name, per_second, posterior_samples"),
     (["stepz=5"], "the config has no key 'stepz'; did you mean 'steps'?"),
     (["steps"], "'steps' is not an override: write key=value (e.g. steps=...); bodyschema-run --help lists the groups "
                 "and keys"),
