@@ -40,7 +40,7 @@ _PALETTE = {
     "robust_direct": "#ff7f0e", "rls_pool": "#9467bd", "rls_bayesopt": "#8c564b", "rls_direct_weighted": "#e377c2",
     "rls_direct_v_opt": "#6b8e23", "rls_direct_d_opt": "#000080", "robust_direct_v_opt": "#b8860b",
     "ukf_random": "#4d4d4d", "ukf_direct": "#4b0082", "batch_random": "#000000",
-    "robust_direct_travel": "#d62728",
+    "robust_direct_travel": "#c71585",
 }  # fmt: skip
 _SPARE = ["#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#469990", "#9a6324", "#800000", "#808000",
           "#000075", "#f032e6", "#42d4f4"]  # fmt: skip
