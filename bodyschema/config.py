@@ -922,7 +922,8 @@ def check_group_choices(args: list[str]) -> None:
         variants = [(None, None, first)] + [
             (o, typed, first[:i] + [value] + first[i + 1 :])
             for i, ((o, _), values) in enumerate(zip(kept, choices))
-            for value, typed in list(zip(values, o.sweep_iterator() if o.is_sweep_override() else [o.value()]))[1:]
+            for value, typed in _spread(list(zip(values, o.sweep_iterator() if o.is_sweep_override() else
+                                                 [o.value()]))[1:], is_group(o.key_or_group))  # fmt: skip
         ]  # fmt: skip
         base = None
         for changed, typed, variant in variants:
@@ -942,6 +943,21 @@ def check_group_choices(args: list[str]) -> None:
                 base = composed if base is None else base
             # every sweep value is checked here, once, before any worker starts
             RunConfig.from_dictconfig(composed)
+
+
+#: a plain key's sweep values checked before the workers start: all of a short list, this many spread
+#: over a long one (seed=range(0,400): checking each took 0.3 s, two minutes of a resumed sweep's start;
+#: a bad value among the others stops its own job with the same one line)
+MAX_CHECKED_VALUES = 20
+
+
+def _spread(values: list, group: bool) -> list:
+    """The sweep values to check: every group option, up to ``MAX_CHECKED_VALUES`` of a plain key's
+    (evenly spread, the last included)."""
+    if group or len(values) <= MAX_CHECKED_VALUES:
+        return values
+    picks = np.unique(np.linspace(0, len(values) - 1, MAX_CHECKED_VALUES).round().astype(int))
+    return [values[i] for i in picks]
 
 
 def _composition_error(exc: Exception, overrides: list[str], compose) -> str:

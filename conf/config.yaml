@@ -17,6 +17,7 @@ defaults:
   - experiment: null             # a paper experiment preset, e.g. -m experiment=fig3_baltazar
   - override hydra/help: bodyschema   # bodyschema-run --help: groups, keys, usage
   - override hydra/launcher: local    # every core (joblib, n_jobs=-1), finished jobs skipped up front; hydra/launcher=slurm for a cluster
+  - override hydra/sweeper: local     # Hydra's basic sweeper, checking only the jobs that will run
 
 init:            # keys every init option takes (init=sim, real, doubled, nominal set the rest)
   axis_sd: null             # override the prior standard deviation of each axis component
