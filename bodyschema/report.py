@@ -611,45 +611,42 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "optimisation, after 300 observations in simulation (median [inter-quartile range]).", "",
                   "| robot | method | seeds | orientation | location | prediction |", "|---|---|---|---|---|---|",
                   *crit]  # fmt: skip
-    if robust:
-        lines += ["", "## The robust learner: the paper's claims again, and its own bars", "",
-                  "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
-                  "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
-                  "the reproduction.", "", *_claims_table(robust)]  # fmt: skip
-    if noise:
-        lines += ["", "### After its re-solves: the stabilising noise", "",
-                  "fig5_real's robust jobs with the default schedule (the decay clock goes on after a re-solve; "
-                  "`results/fig5_real/`) and with the noise restarted from what the re-solve's posterior "
-                  "justifies (`estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1`, the "
-                  "same seeds; `results/fig5_noise/`; docs/estimators.md).", "", *_claims_table(noise)]  # fmt: skip
-    if sensors:
-        lines += ["", "## Beyond the paper: sensors", "",
-                  "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
-                  "`scripts/measure_sensors.py` on seeds 200-219 (recorded poses: 20 simulated data sets); "
-                  "the tables are in `results/sensors/`.", "", *_claims_table(sensors)]  # fmt: skip
-    if body:
-        lines += ["", "## Beyond the paper: the whole body", "",
-                  "Trees, several markers and cameras carried by the head (docs/body.md): "
-                  "`bodyschema-run -m experiment=whole_body` (the robust learner, DIRECT-L and random, 20 seeds; "
-                  "`results/whole_body/`; the known-head reference `setup=humanoid_known_head`, DIRECT-L, as "
-                  "conf/experiment/whole_body.yaml says) and `scripts/measure_shared_torso.py` (`results/body/`).", "",
-                  *_claims_table(body)]  # fmt: skip
-    if compliance:
-        lines += ["", "## Beyond the paper: a body that bends", "",
-                  "Joint and lateral compliance under gravity, learned with the geometry (docs/compliance.md): "
-                  "`bodyschema-run -m experiment=compliance` (the robust learner; the bending dual arm and arm12 "
-                  "as rigid, joint and joint + lateral models, DIRECT-L and random, 20 seeds; the known-compliance "
-                  "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
-                  "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
-                  "`results/compliance/recorded.csv`).", "", *_claims_table(compliance)]  # fmt: skip
-    if robot_time:
-        lines += ["", "## Beyond the paper: robot time and batches", "",
-                  "Each run's simulated clock (trapezoidal moves at 1 rad/s and 2 rad/s², 0.5 s settle; "
-                  "docs/selection.md): `bodyschema-run -m experiment=robot_time` (the robust learner; DIRECT-L per "
-                  "observation, DIRECT-L per second of robot time and random on baltazar and arm12, 20 seeds; "
-                  "`results/robot_time/`), and the same preset's DIRECT-L planning 10 configurations at a time "
-                  "(`method=robust_direct selector.batch_size=10`, `results/batch/`).", "",
-                  *_claims_table(robot_time)]  # fmt: skip
+    sections = [  # (claims, heading, what was run)
+        (robust, "## The robust learner: the paper's claims again, and its own bars",
+         "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
+         "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
+         "the reproduction."),
+        (noise, "### After its re-solves: the stabilising noise",
+         "fig5_real's robust jobs with the default schedule (the decay clock goes on after a re-solve; "
+         "`results/fig5_real/`) and with the noise restarted from what the re-solve's posterior "
+         "justifies (`estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1`, the "
+         "same seeds; `results/fig5_noise/`; docs/estimators.md)."),
+        (sensors, "## Beyond the paper: sensors",
+         "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
+         "`scripts/measure_sensors.py` on seeds 200-219 (recorded poses: 20 simulated data sets); "
+         "the tables are in `results/sensors/`."),
+        (body, "## Beyond the paper: the whole body",
+         "Trees, several markers and cameras carried by the head (docs/body.md): "
+         "`bodyschema-run -m experiment=whole_body` (the robust learner, DIRECT-L and random, 20 seeds; "
+         "`results/whole_body/`; the known-head reference `setup=humanoid_known_head`, DIRECT-L, as "
+         "conf/experiment/whole_body.yaml says) and `scripts/measure_shared_torso.py` (`results/body/`)."),
+        (compliance, "## Beyond the paper: a body that bends",
+         "Joint and lateral compliance under gravity, learned with the geometry (docs/compliance.md): "
+         "`bodyschema-run -m experiment=compliance` (the robust learner; the bending dual arm and arm12 "
+         "as rigid, joint and joint + lateral models, DIRECT-L and random, 20 seeds; the known-compliance "
+         "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
+         "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
+         "`results/compliance/recorded.csv`)."),
+        (robot_time, "## Beyond the paper: robot time and batches",
+         "Each run's simulated clock (trapezoidal moves at 1 rad/s and 2 rad/s², 0.5 s settle; "
+         "docs/selection.md): `bodyschema-run -m experiment=robot_time` (the robust learner; DIRECT-L per "
+         "observation, DIRECT-L per second of robot time and random on baltazar and arm12, 20 seeds; "
+         "`results/robot_time/`), and the same preset's DIRECT-L planning 10 configurations at a time "
+         "(`method=robust_direct selector.batch_size=10`, `results/batch/`)."),
+    ]
+    for section, heading, intro in sections:
+        if section:
+            lines += ["", heading, "", intro, "", *_claims_table(section)]
     differing = [c for c in claims if c.holds == "no"]
     if differing:
         lines += ["", "## Where we differ from the paper", ""]
