@@ -20,7 +20,7 @@ from bodyschema.assembly import RunState
 from bodyschema.config import RunConfig
 from bodyschema.estimators import NumericalError
 from bodyschema.progress import RunProgress
-from bodyschema.results import COMPLETE_MARKER, CsvLog, write_atomic
+from bodyschema.results import COMPLETE_MARKER, CsvLog, read_marker, write_atomic
 
 __all__ = ["Recorder", "summarise", "is_complete", "load_checkpoint", "METRIC_COLUMNS", "JOINT_COLUMNS",
            "TIMING_COLUMNS", "SUMMARY_COLUMNS", "CHECKPOINT"]
@@ -50,11 +50,7 @@ CHECKPOINT = "checkpoint.pkl"
 
 def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
     """Whether ``out_dir`` holds a finished run of exactly this configuration."""
-    marker = Path(out_dir) / COMPLETE_MARKER
-    try:
-        return json.loads(marker.read_text()).get("config_sha256") == cfg.config_digest()
-    except (OSError, ValueError):
-        return False
+    return read_marker(out_dir).get("config_sha256") == cfg.config_digest()
 
 
 def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None) -> None:

@@ -19,10 +19,21 @@ from pathlib import Path
 
 import pandas as pd
 
-__all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
+__all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "read_marker", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
 
 #: Written last into a run's folder: the digest of its config. Its presence means the run is complete.
 COMPLETE_MARKER = "complete.json"
+
+
+def read_marker(run_dir) -> dict:
+    """A run folder's completion marker (its config digests), or {} where there is none or it is unreadable."""
+    import json
+
+    try:
+        marker = json.loads((Path(run_dir) / COMPLETE_MARKER).read_text())
+    except (OSError, ValueError):
+        return {}
+    return marker if isinstance(marker, dict) else {}
 #: Significant digits kept in compact tables: errors of 1e-6 relative, far below run-to-run noise.
 COMPACT_DIGITS = 6
 #: Suffixes of compact tables, the one written first.

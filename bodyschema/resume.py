@@ -26,7 +26,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from bodyschema.results import COMPLETE_MARKER
+from bodyschema.results import read_marker
 
 __all__ = ["job_digest", "values_digest", "finished_jobs", "DEFAULT_SUBDIR"]
 
@@ -129,12 +129,5 @@ def finished_jobs(master_config: DictConfig, config_loader,
             found.append((None, False))
             continue
         folder = Path(os.path.abspath(os.path.join(sweep_dir, name)))
-        found.append((folder, bool(values.get("resume")) and _marker_digest(folder) == values_digest(values)))
+        found.append((folder, bool(values.get("resume")) and read_marker(folder).get("job_sha256") == values_digest(values)))
     return found
-
-
-def _marker_digest(folder: Path) -> str | None:
-    try:
-        return json.loads((folder / COMPLETE_MARKER).read_text()).get("job_sha256")
-    except (OSError, ValueError, AttributeError):
-        return None

@@ -37,7 +37,7 @@ from bodyschema.recorder import (
     mark_complete,
     summarise,
 )
-from bodyschema.results import COMPLETE_MARKER
+from bodyschema.results import COMPLETE_MARKER, read_marker
 from bodyschema.selectors import NoVisibleConfiguration
 
 __all__ = ["run", "main", "summarise", "is_complete", "build_world", "METRIC_COLUMNS", "JOINT_COLUMNS",
@@ -145,7 +145,7 @@ def main(cfg: DictConfig) -> None:
         run_cfg = RunConfig.from_dictconfig(cfg)
         job_sha256 = _job_digest(cfg)
         if run_cfg.resume and is_complete(run_cfg, out_dir):
-            if job_sha256 is not None and _marker(out_dir).get("job_sha256") != job_sha256:
+            if job_sha256 is not None and read_marker(out_dir).get("job_sha256") != job_sha256:
                 mark_complete(out_dir, run_cfg, job_sha256)  # a marker from before: the next resume needs no worker
             print(f"{out_dir / 'metrics.csv'} (complete, skipped)")
             return
@@ -207,13 +207,6 @@ def _job_digest(cfg: DictConfig) -> str | None:
         return job_digest(cfg)
     except Exception:  # an interpolation into hydra's node: the typed digest alone decides
         return None
-
-
-def _marker(out_dir: Path) -> dict:
-    try:
-        return json.loads((out_dir / COMPLETE_MARKER).read_text())
-    except (OSError, ValueError):
-        return {}
 
 
 def _display_path(path: Path) -> Path:
