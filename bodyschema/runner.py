@@ -166,7 +166,7 @@ def main(cfg: DictConfig) -> None:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
         # config, files, camera: one line, exit code 2; a filter that cannot be repaired: exit code 3
-        print(f"bodyschema-run: error: {exc}", file=sys.stderr)
+        print(error_line(exc), file=sys.stderr)
         sys.exit(3 if isinstance(exc, NumericalError) else 2)
     shown = _display_path(path)
     print(shown)
@@ -301,6 +301,21 @@ def stop_workers(grace_s: float = 1.0) -> None:
             time.sleep(0.02)
 
 
+def error_line(exc: Exception) -> str:
+    """The one line ``bodyschema-run`` prints on stderr when it refuses a run (then exits with 2 or 3)."""
+    return f"bodyschema-run: error: {exc}"
+
+
+def refusal(args: list[str]) -> str | None:
+    """The line ``bodyschema-run ARGS`` prints when it refuses the command line before Hydra starts
+    (unknown groups, keys and values, bad files; exit code 2), or None when ARGS pass those checks."""
+    try:
+        check_group_choices(args)
+    except ConfigError as exc:
+        return error_line(exc)
+    return None
+
+
 def cli() -> None:
     """The ``bodyschema-run`` console script: check the config group choices, then run Hydra.
 
@@ -317,7 +332,7 @@ def cli() -> None:
     except ConfigError as exc:
         if os.environ.get("HYDRA_FULL_ERROR") == "1":
             raise
-        print(f"bodyschema-run: error: {exc}", file=sys.stderr)
+        print(error_line(exc), file=sys.stderr)
         sys.exit(2)
     except (KeyboardInterrupt, Terminated) as exc:
         code = 143 if isinstance(exc, Terminated) else 130

@@ -4,13 +4,13 @@ the Learner API against the runner, bad data files, and diagnostics."""
 import json
 import math
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from console import refusal_line
 from hydra import compose, initialize_config_module
 
 from bodyschema import Learner, robots, urdf
@@ -276,14 +276,10 @@ def test_bad_data_is_one_line_naming_file_row_column_and_exit_2(recorded, tmp_pa
     table = pd.read_csv(recorded / "data.csv")
     bad = tmp_path / "bad.csv"
     corrupt(table).to_csv(bad, index=False)
-    res = subprocess.run(
-        [str(BIN / "bodyschema-run"), "world=dataset", f"world.path={bad}", "robot=file",
-         f"robot.path={recorded / 'prior.yaml'}", "steps=5", f"hydra.run.dir={tmp_path / 'out'}"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert res.returncode == 2, res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and str(bad) in lines[0] and message in lines[0], res.stderr
+    line = refusal_line(["world=dataset", f"world.path={bad}", "robot=file", f"robot.path={recorded / 'prior.yaml'}",
+                         "steps=5"], tmp_path / "out")  # fmt: skip
+    assert str(bad) in line and message in line, line
+    assert not (tmp_path / "out" / "metrics.csv").exists()
 
 
 def test_skip_bad_rows_warns_with_the_count(recorded, tmp_path, capsys):

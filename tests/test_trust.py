@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from console import refusal_line
 from hydra import compose, initialize_config_module
 from scipy.spatial.transform import Rotation
 
@@ -19,10 +20,11 @@ from bodyschema.body.kinematics import transform_chain
 from bodyschema.config import RunConfig
 from bodyschema.datasets import write_dataset
 from bodyschema.observations import NoiseModel
-from bodyschema.runner import run
+from bodyschema.runner import refusal, run
 
 pin = pytest.importorskip("pinocchio")
 ROBOTS_DIR = next(Path(sys.prefix).glob("lib/python3*/site-packages/cmeel.prefix/share/example-robot-data/robots"))
+
 BIN = Path(sys.executable).parent
 UR5 = ROBOTS_DIR / "ur_description/urdf/ur5_robot.urdf"
 
@@ -357,11 +359,28 @@ def test_a_finished_run_of_another_config_is_not_overwritten(tmp_path):
     (["checkpoint_every=0"], "checkpoint_every must be a positive integer, got 0"),
 ], ids=["key-typo", "top-level-typo", "no-equals", "sweep-value", "align", "units", "checkpoint"])  # fmt: skip
 def test_bad_command_lines_are_one_line_and_exit_2(tmp_path, args, message):
-    result = _cli(*args, f"hydra.sweep.dir={tmp_path / 'sweep'}" if "-m" in args else f"hydra.run.dir={tmp_path}")
-    assert result.returncode == 2
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"bodyschema-run: error: {message}"), result.stderr
-    assert not (tmp_path / "sweep").exists()  # refused before any worker started
+    assert refusal(list(args)).startswith(f"bodyschema-run: error: {message}")  # before Hydra starts a job
+
+
+@pytest.mark.parametrize("args", [
+    ["robot=r2d2"],  # the command line's own checks
+    ["selector=direct", "selector.criterion=e_opt"],  # the run's, as it builds the selector
+    ["-m", "seed=0,1", "steps=5,-5"],  # a sweep's value, before any worker starts
+    ["world=dataset", "world.path=DATA", "robot=baltazar"],  # a file's, as the run reads it
+], ids=["group", "component", "sweep", "file"])  # fmt: skip
+def test_the_console_prints_the_refusal_line_and_exits_2(tmp_path, args):
+    """The tests of each message ask ``console.refusal_line`` in-process; the console prints that line,
+    alone and without a traceback, exits with 2, and leaves no output folder."""
+    write_dataset(tmp_path / "data.csv", robots.load("baltazar"), NoiseModel(1e-6), 5, np.random.default_rng(0))
+    table = pd.read_csv(tmp_path / "data.csv")
+    table.loc[2, "z"] = 250.0  # millimetres among metres
+    table.to_csv(tmp_path / "data.csv", index=False)
+    args = [a.replace("DATA", str(tmp_path / "data.csv")) for a in args]
+    out = f"hydra.sweep.dir={tmp_path / 'sweep'}" if "-m" in args else f"hydra.run.dir={tmp_path / 'run'}"
+    result = _cli(*args, out, cwd=tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip() == refusal_line([*args, out], tmp_path / "in-process")
+    assert not (tmp_path / "sweep").exists() and not (tmp_path / "run" / "metrics.csv").exists()
 
 
 def test_bad_output_paths_are_one_line_errors(tmp_path):
