@@ -16,14 +16,17 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from bodyschema.observations import NoiseModel
 from bodyschema.results import check_output_file
 from bodyschema.robots import Robot
 from bodyschema.sensors import POINT, QUATERNION_TOLERANCE, Sensor
+
+if TYPE_CHECKING:
+    pass
 
 __all__ = ["Dataset", "read_dataset", "write_dataset", "MAX_ABS_ANGLE_RAD", "MAX_ABS_POSITION_M"]
 
@@ -103,6 +106,8 @@ def read_dataset(path: str | Path, n_joints: int, skip_bad_rows: bool = False,
     With several markers (columns ``MARKER.COLUMN``) a marker whose cells are all empty is not seen in
     that row (NaN); a row that sees no marker is dropped with a warning.
     """
+    import pandas as pd  # here, not at import: 0.6 s of every command's start
+
     if units not in UNITS:
         raise ValueError(f"world.units must be one of {', '.join(UNITS)}, got {units!r}")
     measured = list(sensor.columns)
@@ -231,6 +236,8 @@ def write_dataset(path: str | Path, robot: Robot, noise: NoiseModel, n_rows: int
     side. ``named``: joint columns by name (a tree's format; default: when ``robot`` is a tree), else
     ``q1 … qn`` (a chain's, also for a chain made to bend)."""
     sigma = math.sqrt(noise.simulated_var_m2)
+    import pandas as pd
+
     named = robot.is_tree if named is None else named
     thetas, ys = [], []
     while sum(len(t) for t in thetas) < n_rows:

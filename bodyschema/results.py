@@ -16,8 +16,10 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "read_marker", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
 
@@ -145,12 +147,16 @@ def table_path(folder: str | Path, name: str) -> Path | None:
 
 def read_table(folder: str | Path, name: str) -> pd.DataFrame | None:
     """The collected table ``name`` of ``folder`` (plain or compact), or None if it has none."""
+    import pandas as pd  # here, not at import: 0.6 s of every command's start
+
     path = table_path(folder, name)
     return None if path is None else pd.read_csv(path)
 
 
 def _round_text(column: pd.Series, digits: int) -> pd.Series:
     """Text cells of a float column rounded to ``digits`` significant digits; other columns unchanged."""
+    import pandas as pd
+
     numbers = pd.to_numeric(column, errors="coerce")
     is_number = numbers.notna()
     if not is_number.any() or not (is_number | (column == "")).all():

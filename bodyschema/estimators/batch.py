@@ -11,7 +11,6 @@ The covariance is the Gauss–Newton approximation at the solution,
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
@@ -88,6 +87,8 @@ def map_fit(x0: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma_m, prior: 
                 r, J = _whitened(x, thetas, ys, sigma_m, prior, prior_sd, sensor)
                 cache[key] = (r, np.ascontiguousarray(J[:, moved]))
         return cache[key]
+
+    from scipy.optimize import least_squares  # here: scipy.optimize is 0.8 s of every command's start
 
     start = x0 if moved is None else x0[moved]
     res = least_squares(lambda z: both(z)[0], start, jac=lambda z: both(z)[1], method="lm", xtol=tol, ftol=tol,
