@@ -244,6 +244,37 @@ def noise_schedule_claims(results: str | Path) -> list[Claim]:
     return claims
 
 
+#: the UKF's innovation, default against the textbook sigma-point mean, with RLS as the reference
+UKF_METHODS = ("ukf_random", "ukf_sigma_mean_random", "rls_random")
+
+
+def ukf_claims(results: str | Path) -> list[Claim]:
+    """The UKF's location in the real-noise presets (``results/ukf``: fig5_real, doubled_init and
+    fig3_baltazar, RLS and both UKF innovations, random selection): within 10 % of RLS's."""
+    summary = _load(Path(results), "ukf", "summary")
+    if summary is None:
+        return []
+    claims = []
+    for preset in sorted(summary["experiment"].unique(), key=lambda p: (p == "fig3_baltazar", p)):
+        rows = summary[summary["experiment"] == preset]
+        median = rows.groupby("method")[["final_orient_err_deg", "final_loc_err_m", "final_pred_err_m"]].median()
+        if not set(UKF_METHODS) <= set(median.index):
+            continue
+        steps = int(rows["steps"].max())
+        ukf, textbook, rls = (median.loc[m] for m in UKF_METHODS)
+        ratio = ukf["final_loc_err_m"] / rls["final_loc_err_m"]
+
+        def shown(r):
+            return f"{r['final_orient_err_deg']:.2f}° / {r['final_loc_err_m'] * 1e3:.1f} mm / {r['final_pred_err_m'] * 1e3:.1f} mm"
+
+        claims.append(Claim(f"{preset}: the UKF's location error after {steps} observations against RLS's", "—",
+                            f"UKF {shown(ukf)}, RLS {shown(rls)} ({ratio:.2f}×); the textbook sigma-point mean "
+                            f"{shown(textbook)} (orientation / location / prediction, median of "
+                            f"{int((rows['method'] == 'ukf_random').sum())} seeds)",
+                            "yes" if ratio <= 1.1 else "no", "UKF within 10 % of RLS"))  # fmt: skip
+    return claims
+
+
 def _stereo_claim(stereo: pd.DataFrame, raw: str, tri: str) -> Claim | None:
     """Raw pixels against the triangulated point, medians over the seeds where both runs finished."""
     done = stereo[stereo["final_orient_err_deg"].notna()]
@@ -579,7 +610,8 @@ def _claims_table(claims: list[Claim]) -> list[str]:
 def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], results: Path,
            robust: list[Claim] | None = None, sensors: list[Claim] | None = None,
            body: list[Claim] | None = None, compliance: list[Claim] | None = None,
-           robot_time: list[Claim] | None = None, noise: list[Claim] | None = None) -> str:  # fmt: skip
+           robot_time: list[Claim] | None = None, noise: list[Claim] | None = None,
+           ukf: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -621,6 +653,10 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "`results/fig5_real/`) and with the noise restarted from what the re-solve's posterior "
          "justifies (`estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1`, the "
          "same seeds; `results/fig5_noise/`; docs/estimators.md)."),
+        (ukf, "### The unscented filter's innovation",
+         "RLS and the UKF with its innovation at the estimate (the default) and at the sigma points' mean "
+         "(the textbook UKF, `method=ukf_sigma_mean_random`), random selection, seeds 100–107 of fig5_real, "
+         "doubled_init and fig3_baltazar (`results/ukf/`; docs/estimators.md)."),
         (sensors, "## Beyond the paper: sensors",
          "Cameras, a stereo head and full poses (docs/sensors.md), measured by "
          "`scripts/measure_sensors.py` on seeds 200-219 (recorded poses: 20 simulated data sets); "
@@ -700,7 +736,8 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     robust = evaluate_claims(results, "robust_direct", "robust_random") + robust_targets(results)
     robust = [c for c in robust if c.holds != "n/a"]
     return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results),
-                  compliance_claims(results), robot_time_claims(results), noise_schedule_claims(results)), claims  # fmt: skip
+                  compliance_claims(results), robot_time_claims(results), noise_schedule_claims(results),
+                  ukf_claims(results)), claims  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -152,6 +152,26 @@ def test_ukf_on_linear_model_equals_kalman_filter():
         np.testing.assert_allclose(Pu, Pk, atol=1e-9)
 
 
+def test_ukf_innovation_is_the_transforms_mean_or_the_prediction_at_the_estimate():
+    """h(x) = (x₀², x₀ x₁) under N(μ, P): the unscented mean is exact for quadratics, E[x₀²] = μ₀² + P₀₀ and
+    E[x₀ x₁] = μ₀ μ₁ + P₀₁, whatever α; ``innovation_at=estimate`` takes y − h(μ) and keeps S and K."""
+    mu, P = np.array([0.7, -1.3]), np.array([[0.09, 0.02], [0.02, 0.04]])
+    y, R = np.array([0.5, -0.8]), np.eye(2) * 0.01
+
+    def h(X):
+        return np.column_stack([X[:, 0] ** 2, X[:, 0] * X[:, 1]])
+
+    for alpha in (1e-3, 0.5, 1.0):
+        weights = sigma_weights(2, alpha, 2.0, 0.0)
+        *_, at_mean, S_mean, K_mean = ukf_update(mu, P, y, h, R, *weights)
+        *_, at_estimate, S_est, K_est = ukf_update(mu, P, y, h, R, *weights, innovation_at="estimate")
+        np.testing.assert_allclose(at_mean, y - [mu[0] ** 2 + P[0, 0], mu[0] * mu[1] + P[0, 1]], rtol=0, atol=1e-7)
+        np.testing.assert_allclose(at_estimate, y - [mu[0] ** 2, mu[0] * mu[1]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(S_est, S_mean, rtol=1e-12) and np.testing.assert_allclose(K_est, K_mean, rtol=1e-12)
+    with pytest.raises(ValueError, match="estimator.innovation_at must be one of sigma_mean, estimate, got 'mode'"):
+        UKF(innovation_at="mode")
+
+
 def test_ukf_converges_on_baltazar_from_the_uniform_initial_error():
     robot = robots.load("baltazar")
     for seed in range(2):

@@ -13,7 +13,10 @@ import numpy as np
 
 from bodyschema.estimators import ParameterFilter
 
-__all__ = ["UKF", "sigma_weights", "ukf_update"]
+__all__ = ["UKF", "sigma_weights", "ukf_update", "INNOVATION_AT"]
+
+#: where the innovation is taken: the sigma points' weighted mean, or the prediction at the estimate
+INNOVATION_AT = ("sigma_mean", "estimate")
 
 
 def sigma_weights(p: int, alpha: float, beta: float, kappa: float) -> tuple[float, np.ndarray, np.ndarray]:
@@ -26,11 +29,13 @@ def sigma_weights(p: int, alpha: float, beta: float, kappa: float) -> tuple[floa
     return lam, wm, wc
 
 
-def ukf_update(x, P, y, h, R, lam, wm, wc, U=None):
+def ukf_update(x, P, y, h, R, lam, wm, wc, U=None, innovation_at="sigma_mean"):
     """One unscented measurement update; ``h(X) -> Y`` maps sigma points (2k+1, p) to (2k+1, d).
 
     ``U`` (p, k), orthonormal columns, places the sigma points in that subspace only (k directions,
-    the weights are those of k); None means all p coordinates.
+    the weights are those of k); None means all p coordinates. ``innovation_at``: ``sigma_mean``
+    (the transform's mean, E[h(x)] under N(x, P), which includes ½ tr(∇²h P)) or ``estimate``
+    (y − h(x), as the EKF; S and C are the transform's either way).
     Returns x_post (p,), P_post (p, p), innovation (d,), S (d, d), K (p, d).
     """
     if U is None:
@@ -45,7 +50,7 @@ def ukf_update(x, P, y, h, R, lam, wm, wc, U=None):
     S = (wc[:, None] * dY).T @ dY + R
     C = (wc[:, None] * dX).T @ dY
     K = np.linalg.solve(S, C.T).T
-    innovation = y - y_mean
+    innovation = y - (Y[0] if innovation_at == "estimate" else y_mean)  # Y[0] = h(x): X[0] is the mean
     x_post = x + K @ innovation
     P_post = P - K @ S @ K.T
     return x_post, 0.5 * (P_post + P_post.T), innovation, S, K
@@ -62,9 +67,13 @@ class UKF(ParameterFilter):
     axes mean nothing: measured 32° final error in fig5_real, against 3.5° with the default.
     """
 
-    def __init__(self, alpha: float = 1e-3, beta: float = 2.0, kappa: float = 0.0, sigma_space: str = "full"):
+    def __init__(self, alpha: float = 1e-3, beta: float = 2.0, kappa: float = 0.0, sigma_space: str = "full",
+                 innovation_at: str = "estimate"):
         if sigma_space not in ("full", "observable"):
             raise ValueError(f"estimator.sigma_space must be 'full' or 'observable', got {sigma_space!r}")
+        if innovation_at not in INNOVATION_AT:
+            raise ValueError(f"estimator.innovation_at must be one of {', '.join(INNOVATION_AT)}, got {innovation_at!r}")
+        self.innovation_at = innovation_at
         self.alpha = alpha
         self.beta = beta
         self.kappa = kappa
@@ -90,9 +99,9 @@ class UKF(ParameterFilter):
         R = self.R if rows.all() else self.R[np.ix_(rows, rows)]
         if sensor.linear:
             return ukf_update(self.x, self.P, y[seen], lambda X: sensor.predict_params(model, X, theta)[:, seen], R,
-                              self.lam_, self.wm_, self.wc_, U)  # fmt: skip
+                              self.lam_, self.wm_, self.wc_, U, self.innovation_at)  # fmt: skip
         # a rotation is averaged in the chart centred at the mean's prediction: residuals from it
         z0 = sensor.predict(model, theta)
         return ukf_update(self.x, self.P, sensor.residual(y, z0)[seen],
                           lambda X: sensor.residual(sensor.predict_params(model, X, theta), z0)[:, seen], R, self.lam_,
-                          self.wm_, self.wc_, U)  # fmt: skip
+                          self.wm_, self.wc_, U, self.innovation_at)  # fmt: skip

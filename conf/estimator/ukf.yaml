@@ -5,3 +5,4 @@ alpha: 1.0e-3             # scaled unscented transform: small alpha keeps the si
 beta: 2.0                 # (alpha=1 puts them sqrt(p) = 5 sd out, where the axes mean nothing: 32 deg in fig5_real)
 kappa: 0.0
 sigma_space: full         # full: sigma points in all 6n+3 coordinates; observable: in the 4n+3 observable ones
+innovation_at: estimate   # y - h(x_hat), as the EKF (measured best in the real-noise presets); sigma_mean: y - E[h(x)]
