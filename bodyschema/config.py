@@ -401,7 +401,9 @@ class CameraSensorConfig(SensorConfig):
     ``known_theta_a`` and ``known_theta_b``) is a length the user knows: a number, or ``true`` in
     simulation (measured on the true robot). ``mounts``: cameras carried by the body (a head's eyes),
     the names of the robot's camera frames, one per camera; the body then stays in its base frame and
-    ``position_m`` / ``look_at_m`` / ``baseline_m`` do not apply.
+    ``position_m`` / ``look_at_m`` / ``baseline_m`` do not apply. ``camera_file``: an OpenCV FileStorage or
+    ROS camera_info YAML file whose intrinsics, image size and distortion replace the keys' (one file for
+    both cameras of a stereo pair: they share their intrinsics here).
     """
 
     name: str = "pixel"
@@ -425,8 +427,21 @@ class CameraSensorConfig(SensorConfig):
     known_theta_b: list[float] | None = None
     known_distance_sd_m: float = 1e-3
     mounts: list[str] | None = None  # cameras carried by the body: the robot's camera frames, camera 1 first
+    camera_file: str | None = None  # OpenCV or ROS camera_info YAML: replaces fx_px … height_px and distortion
 
     KINDS = ("pixel", "stereo")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.camera_file is not None:
+            from bodyschema.vision.camera_files import read_camera_file
+
+            try:
+                camera = read_camera_file(self.camera_file)
+            except ValueError as exc:
+                raise ConfigError(f"sensor.camera_file: {exc}") from None
+            self.fx_px, self.fy_px, self.cx_px, self.cy_px = camera.fx_px, camera.fy_px, camera.cx_px, camera.cy_px
+            self.width_px, self.height_px, self.distortion = camera.width_px, camera.height_px, list(camera.distortion)
 
     @property
     def frame(self) -> tuple[np.ndarray, np.ndarray] | None:

@@ -10,6 +10,7 @@ cy_px: 240.0
 width_px: 640             # image size
 height_px: 480
 distortion: [0.0, 0.0, 0.0, 0.0, 0.0]   # OpenCV k1, k2, p1, p2, k3
+camera_file: null         # OpenCV or ROS camera_info YAML (bodyschema-calibrate-camera writes one): replaces fx_px ... distortion
 pixel_sd_px: 1.0          # noise of each pixel coordinate
 margin_px: 10.0           # a marker closer than this to the border is not seen
 min_depth_m: 0.05         # nor one nearer than this in front of the camera

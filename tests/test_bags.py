@@ -1,0 +1,199 @@
+"""ROS bags → data sets: bags written here with rosbags (ROS 1 and ROS 2) from known joint and marker
+streams at different rates with jitter, read back to the rows they were made from."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.spatial.transform import Rotation
+
+from bodyschema import robots
+from bodyschema.bags import BagTopics, match_joint_states, read_bag
+
+BIN = Path(sys.executable).parent
+ROBOT = robots.load("baltazar4")
+NAMES = list(ROBOT.joint_names)
+HOLD_S, MOVE_S = 1.0, 0.6  # each configuration held, then a straight move to the next
+
+
+def _schedule(n_holds, seed):
+    """Held configurations (n, 4) and the joint angles at any time (a hold, then a linear move)."""
+    held = ROBOT.sample(np.random.default_rng(seed), n_holds)
+
+    def q_at(t):
+        k, s = divmod(t, HOLD_S + MOVE_S)
+        k = min(int(k), n_holds - 1)
+        if s <= HOLD_S or k == n_holds - 1:
+            return held[k], k
+        w = (s - HOLD_S) / MOVE_S
+        return (1 - w) * held[k] + w * held[k + 1], None
+    return held, q_at
+
+
+def _stamp(typestore, t):
+    Time = typestore.types["builtin_interfaces/msg/Time"]
+    return Time(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)))
+
+
+def _header(typestore, t, frame, ros1):
+    Header = typestore.types["std_msgs/msg/Header"]
+    return Header(seq=0, stamp=_stamp(typestore, t), frame_id=frame) if ros1 else Header(stamp=_stamp(typestore, t),
+                                                                                          frame_id=frame)  # fmt: skip
+
+
+def write_bag(path, ros1, marker="pose", n_holds=6, seed=0, joint_hz=100.0, marker_hz=15.0, jitter_s=0.003):
+    """A bag of /joint_states (joint_hz) and the marker (marker_hz), stamps jittered; the bag's own times
+    are the stamps plus a 2 ms transport delay. Returns (held configurations, what each hold shows)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if "tf2_msgs/msg/TFMessage" not in typestore.types:  # ROS 1's store has no tf2_msgs
+        from rosbags.typesys import get_types_from_msg
+
+        typestore.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
+    T = typestore.types
+    held, q_at = _schedule(n_holds, seed)
+    rng = np.random.default_rng(seed + 1)
+    duration = n_holds * (HOLD_S + MOVE_S) - MOVE_S
+    if ros1:
+        from rosbags.rosbag1 import Writer
+
+        writer, serialize = Writer(path), typestore.serialize_ros1
+    else:
+        from rosbags.rosbag2 import Writer
+
+        writer, serialize = Writer(path, version=8), typestore.serialize_cdr
+    kinds = {"pose": "geometry_msgs/msg/PoseStamped", "point": "geometry_msgs/msg/PointStamped",
+             "tf": "tf2_msgs/msg/TFMessage"}  # fmt: skip
+    shown = {}
+    with writer:
+        joints = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=typestore)
+        topic = "/tf" if marker == "tf" else "/marker"
+        markers = writer.add_connection(topic, kinds[marker], typestore=typestore)
+        static = writer.add_connection("/tf_static", "tf2_msgs/msg/TFMessage", typestore=typestore) if marker == "tf" else None
+        events = [(t, "j") for t in np.arange(0.0, duration, 1 / joint_hz)]
+        events += [(t, "m") for t in np.arange(0.03, duration, 1 / marker_hz)]
+        if static is not None:
+            events.append((0.0, "s"))
+        for t0, kind in sorted(events):
+            t = max(0.0, t0 + rng.uniform(-jitter_s, jitter_s))
+            bag_ns = int(round((t + 0.002) * 1e9)) + 10**9
+            t += 1.0  # stamps from 1 s
+            q, hold = q_at(t - 1.0)
+            if kind == "j":
+                msg = T["sensor_msgs/msg/JointState"](header=_header(typestore, t, "", ros1), name=NAMES,
+                                                      position=np.asarray(q, float), velocity=np.zeros(0),
+                                                      effort=np.zeros(0))  # fmt: skip
+                writer.write(joints, bag_ns, serialize(msg, "sensor_msgs/msg/JointState"))
+                continue
+            Vector3, Quaternion = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+            if kind == "s":  # the camera's optical frame in the world, a static transform
+                tf = T["geometry_msgs/msg/TransformStamped"](header=_header(typestore, t, "world", ros1),
+                                                             child_frame_id="camera",
+                                                             transform=T["geometry_msgs/msg/Transform"](
+                                                                 translation=Vector3(x=0.1, y=0.0, z=0.0),
+                                                                 rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))  # fmt: skip
+                writer.write(static, bag_ns, serialize(T["tf2_msgs/msg/TFMessage"](transforms=[tf]), kinds["tf"]))
+                continue
+            p = ROBOT.chain.forward(np.asarray(q)[None])[0]
+            quat = Rotation.from_rotvec(np.asarray(q)[:3]).as_quat()  # some orientation that moves with q
+            if hold is not None:
+                shown.setdefault(hold, []).append(np.r_[p, quat[3], quat[:3]])
+            Point = T["geometry_msgs/msg/Point"]
+            if marker == "point":
+                msg = T["geometry_msgs/msg/PointStamped"](header=_header(typestore, t, "world", ros1),
+                                                          point=Point(x=p[0], y=p[1], z=p[2]))  # fmt: skip
+            elif marker == "pose":
+                msg = T["geometry_msgs/msg/PoseStamped"](header=_header(typestore, t, "world", ros1),
+                                                         pose=T["geometry_msgs/msg/Pose"](
+                                                             position=Point(x=p[0], y=p[1], z=p[2]),
+                                                             orientation=Quaternion(x=quat[0], y=quat[1], z=quat[2],
+                                                                                    w=quat[3])))  # fmt: skip
+            else:  # the marker in the camera frame, which sits 0.1 m along the world's x
+                tf = T["geometry_msgs/msg/TransformStamped"](header=_header(typestore, t, "camera", ros1),
+                                                             child_frame_id="marker",
+                                                             transform=T["geometry_msgs/msg/Transform"](
+                                                                 translation=Vector3(x=p[0] - 0.1, y=p[1], z=p[2]),
+                                                                 rotation=Quaternion(x=quat[0], y=quat[1], z=quat[2],
+                                                                                     w=quat[3])))  # fmt: skip
+                msg = T["tf2_msgs/msg/TFMessage"](transforms=[tf])
+            writer.write(markers, bag_ns, serialize(msg, kinds[marker]))
+    return held, shown
+
+
+def _sign(rows):
+    rows = np.array(rows, float)
+    rows[:, 3:] *= np.where(rows[:, 3:4] < 0, -1.0, 1.0)
+    return rows
+
+
+@pytest.mark.parametrize("ros1, marker", [(False, "pose"), (True, "pose"), (False, "point"), (True, "tf")],
+                         ids=["ros2-pose", "ros1-pose", "ros2-point", "ros1-tf"])  # fmt: skip
+def test_a_bag_round_trips_to_the_rows_it_was_made_from(tmp_path, ros1, marker):
+    """Every marker message during a hold is a row with the held angles (the interpolation between equal
+    neighbours is exact) and the marker as sent; every one during a move is dropped and counted."""
+    bag = tmp_path / ("run.bag" if ros1 else "run")
+    held, shown = write_bag(bag, ros1, marker)
+    topics = BagTopics(marker_topic=None if marker == "tf" else "/marker",
+                       tf_frames=("world", "marker") if marker == "tf" else None)  # fmt: skip
+    data = read_bag(bag, topics)
+    assert data.joint_names == NAMES
+    expected_theta = np.vstack([np.repeat(held[k][None], len(v), axis=0) for k, v in sorted(shown.items())])
+    expected_y = _sign(np.vstack([v for _, v in sorted(shown.items())]))
+    # holds begin and end with the move either side: a message within a jitter of its edge may be dropped
+    assert len(expected_y) - 6 <= len(data.theta) <= len(expected_y)
+    for theta, y in zip(data.theta, data.y):
+        k = int(np.argmin(np.abs(held - theta).max(axis=1)))
+        np.testing.assert_allclose(theta, held[k], rtol=0, atol=1e-12)
+        want = expected_y[np.abs(expected_theta - theta).max(axis=1) < 1e-12]
+        if marker == "point":
+            want = want[:, :3]
+        assert np.abs(want - y).max(axis=1).min() < 1e-9
+    moving = sum(v for r, v in data.counts.items() if "moving" in r)
+    total = len(np.arange(0.03, 6 * (HOLD_S + MOVE_S) - MOVE_S, 1 / 15.0))  # the marker messages written
+    assert moving == total - len(data.theta) and moving >= 5 * MOVE_S * 15 - 6
+    assert data.columns == (("x", "y", "z") if marker == "point" else ("x", "y", "z", "qw", "qx", "qy", "qz"))
+
+
+def test_joint_states_are_interpolated_to_the_marker_time_within_the_tolerance():
+    t = np.array([0.0, 0.1, 0.2, 0.5])
+    q = np.array([[0.0], [0.01], [0.02], [0.02]])
+    theta, keep, reasons = match_joint_states(t, q, np.array([0.05, 0.15, 0.3, 0.5, 0.62, -0.01]), 0.11, 0.5)
+    np.testing.assert_allclose(theta[:2, 0], [0.005, 0.015], rtol=0, atol=1e-15)
+    assert keep.tolist() == [True, True, False, True, False, True]  # 0.3: 0.2 s from its later neighbour
+    assert reasons == {"no joint state within 0.11 s": 2}
+    _, keep, reasons = match_joint_states(t, q, np.array([0.05]), 0.11, 0.05)  # 0.1 rad/s > 0.05
+    assert not keep[0] and reasons == {"arm moving faster than 0.05 rad/s": 1}
+
+
+def test_the_bag_command_writes_a_data_set_the_runner_learns_from(tmp_path):
+    write_bag(tmp_path / "run", False, "point", n_holds=40, seed=3)
+    out = tmp_path / "data.csv"
+    res = subprocess.run([str(BIN / "bodyschema-bag"), str(tmp_path / "run"), "--marker-topic", "/marker", "--out",
+                          str(out)], capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    written = int(res.stderr.split("bodyschema-bag: ")[1].split(" rows")[0])
+    assert written == len(pd.read_csv(out)) and "arm moving faster than 0.02 rad/s" in res.stderr
+    assert pd.read_csv(out).columns.tolist() == NAMES + ["x", "y", "z"]
+    run = subprocess.run([str(BIN / "bodyschema-run"), "world=dataset", f"world.path={out}", "robot=baltazar4",
+                          "steps=60", "eval_every=60", "noise.measurement_var_m2=1e-6", f"hydra.run.dir={tmp_path / 'o'}"],
+                         capture_output=True, text=True)  # fmt: skip
+    assert run.returncode == 0, run.stderr[-800:]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--marker-topic", "/pose"], "no topic '/pose' in the bag (its topics: /joint_states, /marker)"),
+    (["--marker-topic", "/joint_states"], "topic '/joint_states' is sensor_msgs/msg/JointState, not PoseStamped"),
+    (["--marker-topic", "/marker", "--joint-topic", "/marker"], "topic '/marker' is geometry_msgs/msg/PointStamped, not JointState"),
+    (["--marker-topic", "/marker", "--joints", "elbow", "wrist"], "has no joint state with every joint (elbow, wrist)"),
+    (["--tf", "world", "marker"], "no topic '/tf' in the bag"),
+])  # fmt: skip
+def test_bag_errors_are_one_line(tmp_path, args, message):
+    write_bag(tmp_path / "run", False, "point", n_holds=2)
+    res = subprocess.run([str(BIN / "bodyschema-bag"), str(tmp_path / "run"), "--out", str(tmp_path / "d.csv"), *args],
+                         capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
+    assert res.stderr.startswith(f"bodyschema-bag: error: {tmp_path / 'run'}: ")

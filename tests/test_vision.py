@@ -1,0 +1,260 @@
+"""Images → observations: marker detection against exactly drawn images, camera files both ways,
+ChArUco calibration recovering a known camera, and ``bodyschema-detect`` / ``-calibrate-camera``."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+from synthetic_images import look_from, project_plane, render_plane
+
+from bodyschema.config import ConfigError, load_sensor_preset
+from bodyschema.vision.calibrate import BoardSpec, board_image, calibrate_camera
+from bodyschema.vision.camera_files import CameraIntrinsics, read_camera_file, write_camera_file
+from bodyschema.vision.markers import MarkerSpec, detect_marker, diagonal_centre, marker_image
+
+BIN = Path(sys.executable).parent
+K = np.array([[520.0, 0.0, 318.0], [0.0, 515.0, 243.0], [0.0, 0.0, 1.0]])
+SIDE_M = 0.05  # the marker's black square
+BORDER_CELLS = 1  # white cells around it on its texture
+
+
+def _marker_texture(spec, cell_px=40):
+    """(texture, px_per_m, the black square's corners in plane metres (4, 2), clockwise from top-left)."""
+    cells = int(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50).markerSize) + 2 if spec.dictionary.startswith(
+        "4X4") else None  # fmt: skip
+    cells = cells or (int(_dict_size(spec)) + 2)
+    side_px = cells * cell_px
+    texture = marker_image(spec, side_px, BORDER_CELLS * cell_px)
+    px_per_m = side_px / SIDE_M
+    a, b = BORDER_CELLS * cell_px / px_per_m, (BORDER_CELLS * cell_px + side_px) / px_per_m
+    return texture, px_per_m, np.array([[a, a], [b, a], [b, b], [a, b]])
+
+
+def _dict_size(spec):
+    from bodyschema.vision.markers import _dictionary
+
+    return _dictionary(spec.dictionary).markerSize
+
+
+def _views(spec, n, seed, distance=(0.25, 0.6), tilt_deg=50.0):
+    texture, ppm, square = _marker_texture(spec)
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        R, t = look_from(rng, square.mean(axis=0) + rng.uniform(-0.01, 0.01, 2), distance, tilt_deg)
+        t = t + np.r_[rng.uniform(-0.12, 0.12), rng.uniform(-0.08, 0.08), 0.0]  # off the optical axis
+        truth = project_plane(K, R, t, square)
+        yield render_plane(texture, ppm, K, R, t), truth, project_plane(K, R, t, square.mean(axis=0)[None])[0]
+
+
+@pytest.mark.parametrize("dictionary", ["4X4_50", "APRILTAG_36H11"])
+def test_detected_corners_and_centre_are_the_projected_ones_to_a_tenth_of_a_pixel(dictionary):
+    """60 views, up to 50° tilt: markers whose shortest side is ≥ 40 px, measured median 0.005 px and max
+    0.07 px (seeds 5, 11, 21, both dictionaries); shorter sides (a 30 px edge seen at 55°) up to 1 px."""
+    spec = MarkerSpec(dictionary, 3)
+    corner_err, centre_err, small_err = [], [], []
+    for image, corners, centre in _views(spec, 60, seed=11):
+        found = detect_marker(image, spec)
+        large = np.linalg.norm(corners - np.roll(corners, 1, axis=0), axis=1).min() >= 40
+        in_view = corners.min() > 0 and corners[:, 0].max() < 640 and corners[:, 1].max() < 480
+        assert found.seen or not (large and in_view), found.reason
+        if not found.seen:
+            continue
+        error = np.linalg.norm(found.corners - corners, axis=1)
+        if large:
+            corner_err.append(error)
+            centre_err.append(np.linalg.norm(found.centre - centre))
+        else:
+            small_err.append(error)
+    corner_err = np.concatenate(corner_err)
+    assert len(corner_err) >= 4 * 45 and np.median(corner_err) < 0.02 and corner_err.max() < 0.1
+    assert np.max(centre_err) < 0.1 and (not small_err or np.concatenate(small_err).max() < 1.0)
+    # OpenCV's own refinements leave ~0.2 px (median): the edge fit is what reaches this
+    for refine in ("none", "subpix"):
+        plain = MarkerSpec(dictionary, 3, refine=refine)
+        errors = [np.linalg.norm(detect_marker(im, plain).corners - c, axis=1) for im, c, _ in _views(plain, 5, seed=11)]
+        assert np.median(np.concatenate(errors)) > 0.05
+
+
+def test_the_diagonal_centre_is_the_perspective_image_of_the_centre_not_the_corner_mean():
+    spec = MarkerSpec()
+    _, corners, centre = next(_views(spec, 1, seed=2, tilt_deg=60.0))
+    assert np.linalg.norm(diagonal_centre(corners) - centre) < 1e-9
+    assert np.linalg.norm(corners.mean(axis=0) - centre) > 0.2  # the mean is biased under perspective
+
+
+def test_a_marker_not_found_says_why():
+    spec = MarkerSpec("4X4_50", 3)
+    blank = np.full((480, 640), 200, np.uint8)
+    assert detect_marker(blank, spec).reason == "no marker found"
+    other = np.full((480, 640), 255, np.uint8)
+    other[100:260, 100:260] = marker_image(MarkerSpec("4X4_50", 7), 120, 20)
+    assert detect_marker(other, spec).reason == "marker id 3 not found (found 7)"
+    twice = np.full((480, 640), 255, np.uint8)
+    twice[100:260, 100:260] = twice[100:260, 400:560] = marker_image(spec, 120, 20)
+    assert detect_marker(twice, spec).reason == "marker id 3 found 2 times"
+    with pytest.raises(ValueError, match="marker id must be an integer in 0 … 49 for dictionary 4X4_50, got 50"):
+        MarkerSpec("4X4_50", 50)
+    with pytest.raises(ValueError, match="marker dictionary '5x5_51' is not one of OpenCV's: 4X4_100"):
+        MarkerSpec("5x5_51")
+
+
+CAMERA = CameraIntrinsics(640, 480, 510.5, 505.25, 321.1, 239.9, (0.1, -0.05, 0.001, -0.002, 0.01), "left")
+
+
+@pytest.mark.parametrize("file_format", ["opencv", "ros"])
+def test_camera_files_round_trip_and_set_the_sensor(tmp_path, file_format):
+    path = write_camera_file(tmp_path / "cam.yaml", CAMERA, file_format, comment="calibrated\nby hand")
+    text = path.read_text()
+    assert text.startswith("%YAML") if file_format == "opencv" else "distortion_model: plumb_bob" in text
+    assert "calibrated" in text and "by hand" in text
+    assert read_camera_file(path) == CAMERA
+    sensor = load_sensor_preset("pixel", camera_file=str(path))
+    assert (sensor.fx_px, sensor.fy_px, sensor.cx_px, sensor.cy_px) == (510.5, 505.25, 321.1, 239.9)
+    assert sensor.distortion == list(CAMERA.distortion) and (sensor.width_px, sensor.height_px) == (640, 480)
+    # the built camera projects with them: fx, fy, cx, cy, k1, k2, p1, p2, k3, width, height
+    np.testing.assert_array_equal(sensor.build().intrinsics[0][:11], [510.5, 505.25, 321.1, 239.9, *CAMERA.distortion,
+                                                                      640, 480])  # fmt: skip
+
+
+def test_a_ros_camera_info_file_as_ros_writes_it_is_read(tmp_path):
+    """The layout of camera_calibration_parsers' output (camera_calibration's ost.yaml)."""
+    (tmp_path / "ost.yaml").write_text(
+        "image_width: 1280\nimage_height: 720\ncamera_name: head_camera\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+        "  data: [912.3, 0, 640.5, 0, 911.8, 361.2, 0, 0, 1]\ndistortion_model: plumb_bob\n"
+        "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0.11, -0.21, 0.001, 0.0005, 0]\n"
+        "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+        "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [912.3, 0, 640.5, 0, 0, 911.8, 361.2, 0, 0, 0, 1, 0]\n")  # fmt: skip
+    camera = read_camera_file(tmp_path / "ost.yaml")
+    assert camera == CameraIntrinsics(1280, 720, 912.3, 911.8, 640.5, 361.2, (0.11, -0.21, 0.001, 0.0005, 0.0),
+                                      "head_camera")  # fmt: skip
+
+
+@pytest.mark.parametrize("text, message", [
+    ("image_width: 640\nimage_height: 480\ndistortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n",
+     "missing key 'camera_matrix' (ROS camera_info YAML)"),
+    ("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1, 0, 0, 0, 1]}\n"
+     "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "key 'camera_matrix': data"),
+    ("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+     "distortion_model: equidistant\ndistortion_coefficients: {rows: 1, cols: 4, data: [0,0,0,0]}\n",
+     "distortion_model 'equidistant' is not modelled here"),
+    ("image_width: -640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+     "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "image_width must be a positive integer, got -640"),
+    ("camera_matrix: [\n", "not a YAML camera file (line 2, column 1)"),
+    ("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n", "missing key 'camera_matrix' (or cameraMatrix, K; OpenCV"),
+])  # fmt: skip
+def test_a_bad_camera_file_is_one_line_naming_file_and_key(tmp_path, text, message):
+    path = tmp_path / "cam.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        read_camera_file(path)
+    assert str(path) in str(info.value) and message in str(info.value) and "\n" not in str(info.value)
+    with pytest.raises(ConfigError, match="sensor.camera_file: "):
+        load_sensor_preset("pixel", camera_file=str(path))
+
+
+def _board_images(folder, n, seed, camera=K):
+    spec = BoardSpec()
+    texture, ppm = board_image(spec, 100, 20), 100 / spec.square_m
+    rng = np.random.default_rng(seed)
+    folder.mkdir(parents=True, exist_ok=True)
+    for k in range(n):
+        centre = np.array(texture.shape[::-1]) / 2 / ppm
+        R, t = look_from(rng, centre, (0.35, 0.55), 35.0)
+        cv2.imwrite(str(folder / f"board{k:02d}.png"), render_plane(texture, ppm, camera, R, t))
+    return spec
+
+
+def test_charuco_calibration_recovers_the_camera_that_drew_the_images(tmp_path):
+    """12 views: measured fx 520.40 (true 520), fy 515.44 (515), cx 318.04, cy 242.82 (243), RMS 0.065 px."""
+    spec = _board_images(tmp_path / "board", 12, seed=3)
+    (tmp_path / "board" / "notes.png").write_text("not an image")
+    result = calibrate_camera(sorted((tmp_path / "board").glob("*.png")), spec)
+    c = result.camera
+    assert abs(c.fx_px / 520.0 - 1) < 2e-3 and abs(c.fy_px / 515.0 - 1) < 2e-3
+    assert abs(c.cx_px - 318.0) < 1.0 and abs(c.cy_px - 243.0) < 1.0 and c.distortion[4] == 0.0
+    assert 0.0 < result.rms_px < 0.15 and len(result.used) == 12
+    assert result.skipped == ((str(tmp_path / "board" / "notes.png"), "not an image OpenCV reads"),)
+
+
+def test_the_calibration_command_writes_a_camera_file_the_runner_reads(tmp_path):
+    _board_images(tmp_path / "board", 6, seed=5)
+    res = subprocess.run([str(BIN / "bodyschema-calibrate-camera"), str(tmp_path / "board"), "--out",
+                          str(tmp_path / "cam.yaml"), "--format", "ros"], capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == str(tmp_path / "cam.yaml")
+    rms = float(res.stderr.split("RMS reprojection error ")[1].split(" px")[0])
+    assert 0.0 < rms < 0.15
+    camera = read_camera_file(tmp_path / "cam.yaml")
+    assert abs(camera.fx_px / 520 - 1) < 5e-3 and "RMS reprojection error" in (tmp_path / "cam.yaml").read_text()
+    empty = subprocess.run([str(BIN / "bodyschema-calibrate-camera"), str(tmp_path), "--out", str(tmp_path / "c.yaml"),
+                            "--squares", "9", "6"], capture_output=True, text=True)  # fmt: skip
+    assert empty.returncode == 2 and empty.stderr.count("\n") == 1
+    assert empty.stderr.startswith(f"bodyschema-calibrate-camera: error: {tmp_path}: no images (.png, .jpg")
+    blank = tmp_path / "blank"
+    blank.mkdir()
+    for k in range(4):
+        cv2.imwrite(str(blank / f"{k}.png"), np.full((480, 640), 128, np.uint8))
+    none = subprocess.run([str(BIN / "bodyschema-calibrate-camera"), str(blank), "--out", str(tmp_path / "c.yaml")],
+                          capture_output=True, text=True)  # fmt: skip
+    assert none.returncode == 2 and none.stderr.count("\n") == 1
+    assert "is seen in 0 of 4 images; calibration needs at least 3 (0.png: 0 board corners found" in none.stderr
+
+
+def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(tmp_path):
+    """Rows whose image shows the marker become (u, v) rows equal to the drawn centre to 0.1 px; the
+    others are listed with their reasons (out of view, unreadable, missing) and counted."""
+    from bodyschema.datasets import read_dataset
+
+    spec = MarkerSpec("4X4_50", 5)
+    texture, ppm, square = _marker_texture(spec)
+    rng = np.random.default_rng(8)
+    rows, truth = [], {}
+    for k in range(12):
+        R, t = look_from(rng, square.mean(axis=0), (0.3, 0.5), 30.0)
+        t = t + np.r_[rng.uniform(-0.1, 0.1), rng.uniform(-0.07, 0.07), 0.0]
+        if k == 3:
+            t = t + np.array([1.0, 0.0, 0.0])  # far out of the image
+        name = f"img{k:02d}.png"
+        cv2.imwrite(str(tmp_path / name), render_plane(texture, ppm, K, R, t))
+        truth[name] = project_plane(K, R, t, square.mean(axis=0)[None])[0]
+        rows.append({"image": name, **{f"q{j + 1}": f"{rng.uniform(-0.5, 0.5):.6f}" for j in range(4)}})
+    (tmp_path / "img05.png").write_text("truncated")
+    rows.append({"image": "missing.png", **{f"q{j + 1}": "0.0" for j in range(4)}})
+    pd.DataFrame(rows).to_csv(tmp_path / "joints.csv", index=False)
+    res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "joints.csv"), "--out", str(tmp_path / "d.csv"),
+                          "--marker-id", "5"], capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.strip() == (f"bodyschema-detect: marker seen in 10 of 13 rows; not seen in 3 (1 no marker found; "
+                                  f"1 not an image OpenCV reads; 1 no such file; listed in {tmp_path / 'd.not_seen.csv'})")  # fmt: skip
+    missed = pd.read_csv(tmp_path / "d.not_seen.csv")
+    assert missed["line"].tolist() == [5, 7, 14]
+    assert missed["reason"].tolist() == ["image img03.png: no marker found", "image img05.png: not an image OpenCV reads",
+                                         "image missing.png: no such file"]  # fmt: skip
+    table = pd.read_csv(tmp_path / "d.csv")
+    assert table.columns.tolist() == ["q1", "q2", "q3", "q4", "u", "v"]
+    kept = [r for r in rows if r["image"] not in ("img03.png", "img05.png", "missing.png")]
+    expected = np.array([truth[r["image"]] for r in kept])
+    assert np.abs(table[["u", "v"]].to_numpy() - expected).max() < 0.1
+    np.testing.assert_array_equal(table["q2"].to_numpy(), [float(r["q2"]) for r in kept])
+    data = read_dataset(tmp_path / "d.csv", 4, sensor=load_sensor_preset("pixel").build())
+    assert len(data) == 10 and np.abs(data.y - expected).max() < 0.1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--dictionary", "5X5_51"], "marker dictionary '5X5_51' is not one of OpenCV's"),
+    (["--marker-id", "9"], "the marker (dictionary 4X4_50, id 9) was seen in no row (line 2: image a.png: marker id 9 not "
+                           "found (found 0))"),
+])  # fmt: skip
+def test_detect_refuses_in_one_line(tmp_path, args, message):
+    canvas = np.full((480, 640), 255, np.uint8)
+    canvas[100:260, 100:260] = marker_image(MarkerSpec(), 120, 20)
+    cv2.imwrite(str(tmp_path / "a.png"), canvas)
+    (tmp_path / "j.csv").write_text("image,q1\na.png,0.1\n")
+    res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "j.csv"), "--out", str(tmp_path / "d.csv"), *args],
+                         capture_output=True, text=True)  # fmt: skip
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
+    assert not (tmp_path / "d.csv").exists()
