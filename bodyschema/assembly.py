@@ -93,10 +93,25 @@ def _perturb_orientation(chain, cfg: RunConfig, rng: np.random.Generator):
     return chain.with_marker_rotation(_turned(chain.marker_rotation, cfg, rng))
 
 
+def rendered_world(cfg: RunConfig, truth, noise, streams: RunStreams, heldout):
+    """``world=pybullet``: the truth (in camera 1's frame) in PyBullet, seen in rendered images."""
+    from bodyschema.rendered import RenderedWorld, Scene
+    from bodyschema.vision.markers import MarkerSpec
+
+    if truth.is_tree:
+        raise ConfigError(f"world=pybullet renders serial chains; robot '{cfg.robot.name}' is a tree (use world=sim)")
+    settings = cfg.world.pybullet
+    R = cfg.sensor.frame[0]  # the robot base's −z is down; the scene is in camera 1's frame
+    scene = Scene(truth, tuple(truth.sensor.cameras), MarkerSpec(settings.marker_dictionary, settings.marker_id),
+                  settings.marker_side_m, R @ np.array([0.0, 0.0, -settings.gravity_m_s2]),
+                  settings.stiffness_nm_per_rad)  # fmt: skip
+    return RenderedWorld(truth, scene, streams.noise, noise, heldout, settings.images_dir)
+
+
 def build_world(cfg: RunConfig, noise, streams: RunStreams):
     """(world, the robot the learner starts from) for the run's world config."""
     camera = cfg.camera.build()
-    if cfg.world.name == "sim":
+    if cfg.world.name in ("sim", "pybullet"):
         truth = cfg.world.compliance.apply(cfg.sensor.place(cfg.robot.load()), cfg.seed).with_camera(camera)
         truth = cfg.head.attach(truth.with_sensor(cfg.sensor.build(truth.chain, truth)))
         check_camera_sees_something(truth, cfg.camera.name if camera else cfg.sensor.name)
@@ -112,7 +127,9 @@ def build_world(cfg: RunConfig, noise, streams: RunStreams):
         learner = cfg.compliance.attach(truth.with_chain(prior_chain), truth)  # names, limits, camera, a guess
         if learner.is_tree and not truth.is_tree:  # a chain learned as a bending tree: judged as the same tree
             truth = robots.as_body(truth)
-        world = SimulatedWorld(truth, noise, streams.noise, truth.sample(streams.heldout, cfg.n_heldout))
+        heldout = truth.sample(streams.heldout, cfg.n_heldout)
+        world = (rendered_world(cfg, truth, noise, streams, heldout) if cfg.world.name == "pybullet" else
+                 SimulatedWorld(truth, noise, streams.noise, heldout))  # fmt: skip
         return world, learner.with_sensor(truth.sensor.calibrated(learner.chain, learner.home))
     prior = cfg.sensor.place(cfg.robot.load()).with_camera(camera)
     prior = prior.with_sensor(cfg.sensor.build(None, prior))

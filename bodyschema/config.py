@@ -730,6 +730,40 @@ class WorldComplianceConfig:
         return shape.with_chain(shape.chain._replace(compliance=truth))
 
 
+#: where observations come from
+WORLDS = ("sim", "dataset", "pybullet")
+
+
+@dataclass
+class PyBulletWorldConfig:
+    """``world=pybullet`` (docs/images.md): the marker on the hand (an OpenCV dictionary, its id, the
+    black square's side in metres), and the joints' stiffness against PyBullet's gravity torques
+    (N·m/rad; null: rigid), gravity in m/s² along the robot base's −z; ``images_dir``: a folder to keep
+    every observation's images in, with ``joints.csv`` (image names and the encoders), as a robot's log."""
+
+    marker_dictionary: str = "4X4_50"
+    marker_id: int = 0
+    marker_side_m: float = 0.08
+    stiffness_nm_per_rad: float | None = None
+    gravity_m_s2: float = 9.81
+    images_dir: str | None = None  # write every observation's images and joints.csv here (bodyschema-detect reads them)
+
+    def check(self) -> None:
+        from bodyschema.vision.markers import MarkerSpec
+
+        try:
+            MarkerSpec(self.marker_dictionary, self.marker_id)
+        except ValueError as exc:
+            raise ConfigError(f"world.pybullet: {exc}") from None
+        if not 0 < self.marker_side_m <= 1:
+            raise ConfigError(f"world.pybullet.marker_side_m must be in (0, 1] metres, got {self.marker_side_m}")
+        if self.stiffness_nm_per_rad is not None and not self.stiffness_nm_per_rad > 0:
+            raise ConfigError(f"world.pybullet.stiffness_nm_per_rad must be > 0 or null (rigid), got "
+                              f"{self.stiffness_nm_per_rad}")  # fmt: skip
+        if not self.gravity_m_s2 >= 0:
+            raise ConfigError(f"world.pybullet.gravity_m_s2 must be >= 0, got {self.gravity_m_s2}")
+
+
 @dataclass
 class WorldConfig:
     """Where observations come from: ``sim`` (the robot config is the truth) or ``dataset``
@@ -742,6 +776,7 @@ class WorldConfig:
     align: Any = "auto"  # recorded positions: auto | true | false (the tracker frame, docs/howto.md)
     units: str = "m"  # the unit of recorded positions: m or mm
     compliance: WorldComplianceConfig = field(default_factory=WorldComplianceConfig)  # sim: the truth bends
+    pybullet: PyBulletWorldConfig = field(default_factory=PyBulletWorldConfig)  # world=pybullet: images
 
     @property
     def align_mode(self) -> str:
@@ -822,8 +857,10 @@ class RunConfig:
         for key in ("orient_err_deg", "loc_err_m", "pred_err_m"):
             if not getattr(self.converged, key) > 0:
                 raise ConfigError(f"converged.{key} must be > 0, got {getattr(self.converged, key)}")
-        if self.world.name not in ("sim", "dataset"):
-            raise ConfigError(f"world.name '{self.world.name}' is not one of sim, dataset")
+        if self.world.name not in WORLDS:
+            raise ConfigError(f"world.name '{self.world.name}' is not one of {', '.join(WORLDS)}")
+        if self.world.name == "pybullet":
+            self._check_pybullet()
         if self.world.name == "dataset":
             if not self.world.path:
                 raise ConfigError("world.path must name a data CSV when world=dataset")
@@ -846,6 +883,29 @@ class RunConfig:
                               "as it does; model it with compliance=joint)")  # fmt: skip
         if not 0 < self.init.orientation_sd_deg <= 180:
             raise ConfigError(f"init.orientation_sd_deg must be in (0, 180], got {self.init.orientation_sd_deg}")
+
+    def _check_pybullet(self) -> None:
+        """What ``world=pybullet`` renders: a serial chain's marker in fixed cameras' images."""
+        self.world.pybullet.check()
+        if self.sensor.kind not in ("pixel", "stereo") or getattr(self.sensor, "triangulate", False):
+            raise ConfigError(f"world=pybullet renders camera images: use sensor=pixel or sensor=stereo (pixels), "
+                              f"not sensor={self.sensor.name}")  # fmt: skip
+        if any(d != 0 for d in self.sensor.distortion):
+            raise ConfigError(f"world=pybullet renders an undistorted pinhole: sensor.distortion must be zeros, got "
+                              f"{list(self.sensor.distortion)}")  # fmt: skip
+        if getattr(self.sensor, "mounts", None):
+            raise ConfigError("world=pybullet renders fixed cameras only; sensor.mounts (cameras on the body) is "
+                              "not supported there yet")  # fmt: skip
+        if self.world.compliance.enabled:
+            raise ConfigError("world=pybullet bends the robot through PyBullet's gravity torques: set "
+                              "world.pybullet.stiffness_nm_per_rad, not world.compliance")  # fmt: skip
+        if self.head.name != "free":
+            raise ConfigError("world=pybullet has no servoing head (head=free)")
+        import importlib.util
+
+        if importlib.util.find_spec("pybullet") is None:
+            raise ConfigError("world=pybullet needs PyBullet: pip install pybullet (or the checkout's "
+                              "pip install -e '.[test]')")
 
     @classmethod
     def from_dictconfig(cls, cfg: DictConfig) -> RunConfig:

@@ -92,7 +92,8 @@ class Recorder:
             "robot": robot.name,
             "estimator": cfg.estimator["name"],
             "selector": cfg.selector["name"],
-            "noise": cfg.noise.name if cfg.world.name == "sim" else "recorded",
+            # what made the measurements' errors: the noise model, the rendered images' detection, or the data
+            "noise": {"sim": cfg.noise.name, "pybullet": "rendered"}.get(cfg.world.name, "recorded"),
             "seed": cfg.seed,
         }
         self.metrics_path = out_dir / "metrics.csv"

@@ -197,3 +197,38 @@ def test_bag_errors_are_one_line(tmp_path, args, message):
                          capture_output=True, text=True)  # fmt: skip
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
     assert res.stderr.startswith(f"bodyschema-bag: error: {tmp_path / 'run'}: ")
+
+
+def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
+    """mono8 sensor_msgs/Image frames of a marker pasted at known places: each row's (u, v) is the
+    marker's centre (pixel centres at integers: offset + (side − 1) / 2) with the held angles."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from bodyschema.vision.markers import MarkerSpec, marker_image
+
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    T = typestore.types
+    marker = marker_image(MarkerSpec("4X4_50", 2), 96, 16)
+    held = ROBOT.sample(np.random.default_rng(9), 3)
+    centres = []
+    with Writer(tmp_path / "cam", version=8) as writer:
+        joints = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=typestore)
+        images = writer.add_connection("/camera/image_raw", "sensor_msgs/msg/Image", typestore=typestore)
+        for k, q in enumerate(held):
+            for t in np.arange(0.0, 0.5, 0.01) + 1.0 + k:
+                msg = T["sensor_msgs/msg/JointState"](header=_header(typestore, t, "", False), name=NAMES,
+                                                      position=q, velocity=np.zeros(0), effort=np.zeros(0))  # fmt: skip
+                writer.write(joints, int(t * 1e9), typestore.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+            frame = np.full((240, 320), 255, np.uint8)
+            x, y = 40 + 60 * k, 30 + 20 * k
+            frame[y : y + 128, x : x + 128] = marker
+            centres.append([x + 16 + 47.5, y + 16 + 47.5])
+            t = 1.25 + k
+            msg = T["sensor_msgs/msg/Image"](header=_header(typestore, t, "camera", False), height=240, width=320,
+                                             encoding="mono8", is_bigendian=0, step=320, data=frame.ravel())  # fmt: skip
+            writer.write(images, int(t * 1e9), typestore.serialize_cdr(msg, "sensor_msgs/msg/Image"))
+    data = read_bag(tmp_path / "cam", BagTopics(marker_topic="/camera/image_raw", marker=MarkerSpec("4X4_50", 2)))
+    assert data.columns == ("u", "v")
+    np.testing.assert_allclose(data.theta, held, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(data.y, centres, rtol=0, atol=0.05)

@@ -219,7 +219,7 @@ def test_reference_lists_every_option_and_key():
                     missing.append(f"selector.criterion_params.{key}")
     for cls in (config.RunConfig, config.RobotConfig, config.NoiseConfig, config.InitConfig, config.CameraConfig,
                 config.WorldConfig, config.ConvergedConfig, config.HeadConfig, config.ComplianceConfig,
-                config.WorldComplianceConfig):  # fmt: skip
+                config.WorldComplianceConfig, config.PyBulletWorldConfig):  # fmt: skip
         for field in dataclasses.fields(cls):
             if field.name not in ("name", "estimator", "selector", "robot", "noise", "init", "camera", "world",
                                   "converged", "head", "compliance") and field.name not in words:  # fmt: skip

@@ -163,8 +163,10 @@ def refine_by_edges(gray: np.ndarray, quad: np.ndarray, bits: int) -> np.ndarray
         (p, u), (q, w) = lines[k - 1], lines[k]
         s, _ = np.linalg.solve(np.column_stack([u, -w]), q - p)
         corners[k] = p + s * u
-    # a fit that moved a corner by more than a pixel saw something else (a neighbour, the image edge)
-    return corners if np.abs(corners - quad).max() < 1.5 else quad
+    # a fit that moved a corner by more than half a cell saw something else (a neighbour, the image edge);
+    # OpenCV's unrefined quad is off by up to a few pixels on an aliased image
+    cell = min(np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=1)) / bits
+    return corners if np.abs(corners - quad).max() < max(1.5, 0.5 * cell) else quad
 
 
 def detect_marker(image: np.ndarray, spec: MarkerSpec, detector=None) -> Detection:

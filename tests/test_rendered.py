@@ -1,0 +1,131 @@
+"""world=pybullet: the robot in PyBullet, observed through rendered images and marker detection.
+
+Against independent truth: PyBullet's marker link against our forward kinematics, the detected
+centres against our pinhole projection, PyBullet's gravity torques against Pinocchio's on the same
+URDF, the settled joints against q = q_cmd − τ(q)/k; and a rendered run resumes to the same bytes."""
+
+import pickle
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_module
+
+from bodyschema.assembly import RunStreams, build_world
+from bodyschema.config import ConfigError, RunConfig
+from bodyschema.observations import NoiseModel
+from bodyschema.rendered import Scene, _urdf_with_inertials, link_masses
+from bodyschema.runner import run
+from bodyschema.vision.markers import MarkerSpec
+
+pytest.importorskip("pybullet")
+
+
+def _cfg(*overrides):
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        return RunConfig.from_dictconfig(compose(config_name="config", overrides=list(overrides)))
+
+
+@pytest.fixture(scope="module")
+def world():
+    world, _ = build_world(_cfg("experiment=rendered"), NoiseModel(1e-6), RunStreams.from_seed(0))
+    yield world
+    world.scene.close()
+
+
+def test_pybullet_places_the_marker_where_our_kinematics_does(world):
+    """Rigid, in camera 1's frame: PyBullet's marker link against the chain's forward kinematics
+    (measured to 2e-16 m: PyBullet's forward kinematics runs in double precision)."""
+    truth = world.robot.chain
+    for q in world.robot.sample(np.random.default_rng(40), 25):
+        position, _ = world.scene._marker_frame(q)
+        np.testing.assert_allclose(position, truth.forward(q[None])[0], rtol=0, atol=1e-6)
+
+
+def test_the_detected_centres_are_our_pinhole_projection_of_the_marker(world):
+    """Both cameras, 30 configurations: in-view markers found, their centres at the model's
+    projection to 0.3 px (median; measured 0.07 px) and 1 px (all; measured 0.5)."""
+    truth, sensor = world.robot.chain, world.robot.sensor
+    errors, hidden = [], 0
+    for q in world.robot.sample(np.random.default_rng(41), 30):
+        y = world.observe(q)
+        z = sensor.predict(truth, q[None])[0]
+        if y is None:
+            hidden += 1
+            continue
+        errors += list(np.linalg.norm((y - z).reshape(2, 2), axis=1))
+    assert len(errors) >= 2 * 18 and hidden == sum(world.not_seen.values())
+    assert np.median(errors) < 0.3 and np.max(errors) < 1.0
+
+
+def test_pybullets_gravity_torques_are_pinocchios_and_the_joints_settle_against_them(tmp_path, world):
+    pin = pytest.importorskip("pinocchio")
+    robot = world.robot
+    path = tmp_path / "robot.urdf"
+    path.write_text(_urdf_with_inertials(robot, link_masses(robot)))
+    model = pin.buildModelFromUrdf(str(path))
+    model.gravity.linear = world.scene.gravity
+    data = model.createData()
+    scene = Scene(robot, world.scene.cameras, MarkerSpec(), 0.08, world.scene.gravity, stiffness_nm_per_rad=60.0)
+    try:
+        for q in robot.sample(np.random.default_rng(42), 8):
+            np.testing.assert_allclose(scene.gravity_torques(q), pin.computeGeneralizedGravity(model, data, q),
+                                       rtol=1e-6, atol=1e-9)  # fmt: skip
+            settled = scene.settle(q)
+            np.testing.assert_allclose(settled, q - scene.gravity_torques(settled) / 60.0, rtol=0, atol=1e-10)
+            # 1 kg per link on baltazar's ~0.3 m links: about 0.1 rad of sag at 60 N·m/rad, never none
+            assert 0.005 < np.abs(settled - q).max() < 0.5
+    finally:
+        scene.close()
+
+
+def test_a_pickled_world_renders_the_same_observations(world):
+    q = world.robot.sample(np.random.default_rng(43), 4)
+    again = pickle.loads(pickle.dumps(world))
+    try:
+        for theta in q:
+            a, b = world.observe(theta), again.observe(theta)
+            assert (a is None and b is None) or np.array_equal(a, b)
+    finally:
+        again.scene.close()
+
+
+def test_a_rendered_run_resumes_from_its_checkpoint_with_the_same_bytes(tmp_path, monkeypatch):
+    from bodyschema.selectors.random import RandomSelector
+
+    overrides = ("experiment=rendered", "method=robust_random", "steps=30", "eval_every=10", "n_heldout=20",
+                 "checkpoint_every=10", "progress=false")  # fmt: skip
+    run(_cfg(*overrides), tmp_path / "whole")
+    calls, propose = [], RandomSelector.propose
+
+    def interrupted(self, *args):
+        calls.append(1)
+        if len(calls) == 24:
+            raise KeyboardInterrupt
+        return propose(self, *args)
+
+    monkeypatch.setattr(RandomSelector, "propose", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run(_cfg(*overrides), tmp_path / "split")
+    monkeypatch.setattr(RandomSelector, "propose", propose)
+    run(_cfg(*overrides), tmp_path / "split")
+    for name in ("metrics.csv", "joints.csv", "summary.csv", "model.yaml"):
+        assert (tmp_path / "split" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["world=pybullet", "sensor=point"], "world=pybullet renders camera images: use sensor=pixel or sensor=stereo"),
+    (["world=pybullet", "sensor=stereo", "sensor.triangulate=true"], "not sensor=stereo"),
+    (["world=pybullet", "sensor=pixel", "sensor.distortion=[0.1,0,0,0,0]"], "undistorted pinhole"),
+    (["world=pybullet", "sensor=pixel", "world.compliance.joint_deg=1"], "set world.pybullet.stiffness_nm_per_rad"),
+    (["world=pybullet", "sensor=pixel", "world.pybullet.marker_id=77"], "world.pybullet: marker id must be an integer in 0 … 49"),
+    (["world=pybullet", "sensor=pixel", "world.pybullet.stiffness_nm_per_rad=0"], "must be > 0 or null (rigid)"),
+])  # fmt: skip
+def test_what_the_rendered_world_cannot_do_is_refused_by_name(overrides, message):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        _cfg(*overrides)
+
+
+def test_a_tree_is_refused_by_name():
+    cfg = _cfg("world=pybullet", "robot=dual_arm", "sensor=pixel")
+    with pytest.raises(ConfigError, match="world=pybullet renders serial chains; robot 'dual_arm' is a tree"):
+        build_world(cfg, NoiseModel(1e-6), RunStreams.from_seed(0))
