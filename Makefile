@@ -64,6 +64,7 @@ bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_selection.py
 	$(PY) scripts/bench_estimators.py
 	$(PY) scripts/bench_compliance.py
+	$(PY) scripts/bench_rendering.py
 
 ## reproduce: every paper preset as a sweep on all cores (resumable), collected into $(RESULTS)/NAME/
 ## (compact tables); wall times go to outputs/reproduce-times-DATE.txt (not tracked)
