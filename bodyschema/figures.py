@@ -420,6 +420,35 @@ def robot_time_figure(metrics: pd.DataFrame, title: str, column: str = "orient_e
     return fig
 
 
+def rendered_figure(metrics: pd.DataFrame, image: np.ndarray | None, title: str) -> plt.Figure:
+    """experiment=rendered: a rendered camera image with its detection (``image``, RGB, or None), then the
+    median orientation and held-out prediction errors against observations per method, learned from the
+    rendered images (solid) and from the exact projected pixels with 1 px noise (dashed)."""
+    panels = 3 if image is not None else 2
+    fig, axes = plt.subplots(1, panels, figsize=(5.0 * panels, 4.0), squeeze=False)
+    axes = list(axes[0])
+    if image is not None:
+        axes[0].imshow(image)
+        axes[0].set_axis_off()
+        axes[0].set_title("(a) camera 1, rendered; the marker found (green) and its centre (red)", fontsize=9)
+    methods = sorted(metrics["method"].unique())
+    for ax, column, letter in zip(axes[-2:], ("orient_err_deg", "pred_err_m"), "bc" if image is not None else "ab"):
+        for (world, method), rows in sorted(metrics.groupby(["world", "method"])):
+            median = rows.groupby("step")[column].median()
+            ax.plot(median.index, median.to_numpy(), color=method_colour(method, methods),
+                    ls="-" if world == "pybullet" else "--", lw=1.5,
+                    label=f"{_label(method)}, {'rendered images' if world == 'pybullet' else 'exact pixels + 1 px'}")  # fmt: skip
+        ax.set_yscale("log")
+        ax.set_xlabel("observations")
+        ax.set_ylabel(METRIC_LABELS.get(column, column))
+        ax.grid(True, which="major", alpha=0.3)
+        ax.set_title(f"({letter}) median over {metrics['seed'].nunique()} seeds", fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
 def sensor_figure(table: pd.DataFrame, title: str) -> plt.Figure:
     """The sensor comparisons of ``scripts/measure_sensors.py`` (one row per run, a ``comparison``
     column): final orientation error per stereo variant, the wrist axes' errors with poses and points,

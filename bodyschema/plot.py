@@ -101,6 +101,13 @@ def build_all(results_dir: str | Path, commands: dict[str, str] | None = None, v
         emit("robot_time", "make figures", figures.robot_time_figure, robot_time,
              "Error against robot time (experiment=robot_time)")  # fmt: skip
 
+    rendered = read_table(results_dir / "rendered", "metrics")
+    if rendered is not None and "world" in rendered:
+        example = results_dir / "rendered" / "example.png"
+        image = figures.plt.imread(example) if example.is_file() else None
+        emit("rendered", "make figures", figures.rendered_figure, rendered, image,
+             "Learning from rendered images (experiment=rendered)")  # fmt: skip
+
     sensors = sensor_tables(results_dir)
     if sensors is not None:
         emit("sensors", "make figures", figures.sensor_figure, sensors,

@@ -218,8 +218,12 @@ class Scene:
                                            physicsClientId=c)  # fmt: skip
         images = []
         for cam, view, projection in zip(self.cameras, self.views, self.projections):
+            # even light (ambient only), as a printed marker under a lab's lamps: the renderer's default
+            # diffuse shading greys the white border of a plate turned from its light until OpenCV loses the
+            # marker against the background (3 % of the markers in view)
             rgba = pb.getCameraImage(cam.width_px, cam.height_px, view, projection, renderer=pb.ER_TINY_RENDERER,
-                                     physicsClientId=c)[2]  # fmt: skip
+                                     lightAmbientCoeff=1.0, lightDiffuseCoeff=0.0, lightSpecularCoeff=0.0,
+                                     shadow=0, physicsClientId=c)[2]  # fmt: skip
             rgb = np.reshape(np.asarray(rgba, np.uint8), (cam.height_px, cam.width_px, 4))[:, :, :3]
             images.append(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY))
         return images

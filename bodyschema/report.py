@@ -244,6 +244,56 @@ def noise_schedule_claims(results: str | Path) -> list[Claim]:
     return claims
 
 
+#: the last observation count of experiment=rendered, where its errors are compared
+RENDERED_STEP = 300
+
+
+def rendered_claims(results: str | Path) -> list[Claim]:
+    """Detection on rendered images (``results/rendered/detection.csv``, scripts/measure_rendered.py) and
+    learning from them against the exact projected pixels with 1 px noise (``experiment=rendered``)."""
+    import pandas as pd
+
+    results = Path(results)
+    claims = []
+    detection_csv = results / "rendered" / "detection.csv"
+    if detection_csv.is_file():
+        table = pd.read_csv(detection_csv)
+        shown = table[table["in_view"]]
+        errors = shown.loc[shown["found"], "corner_err_px"]
+        found = float(shown["found"].mean())
+        claims.append(Claim("Detection on rendered images: the worst corner of each in-view marker against the "
+                            "projection of the true corners", "—",
+                            f"median {errors.median():.3f} px, 99th percentile {errors.quantile(0.99):.3f} px; found in "
+                            f"{found:.1%} of {len(shown)} images with the marker in view ({len(table)} images, "
+                            f"seeds {table['seed'].min()}–{table['seed'].max()})",
+                            "yes" if errors.median() <= 0.3 and errors.quantile(0.99) <= 1.0 and found >= 0.99 else "no",
+                            "median ≤ 0.3 px, 99th percentile ≤ 1 px, ≥ 99 % found"))  # fmt: skip
+    metrics = _load(results, "rendered", "metrics")
+    if metrics is None or "world" not in metrics:
+        return claims
+    at = metrics[metrics["step"] == RENDERED_STEP]
+    median = at.groupby(["world", "method"])[["orient_err_deg", "pred_err_m"]].median()
+    for method in sorted(at["method"].unique()):
+        if ("pybullet", method) not in median.index or ("sim", method) not in median.index:
+            continue
+        rendered, exact = median.loc[("pybullet", method)], median.loc[("sim", method)]
+        ratio = rendered["pred_err_m"] / exact["pred_err_m"]
+        claims.append(Claim(f"{method}: held-out error after {RENDERED_STEP} observations, learned from rendered "
+                            "images against the exact pixels with 1 px noise", "—",
+                            f"{rendered['pred_err_m'] * 1e3:.2f} mm against {exact['pred_err_m'] * 1e3:.2f} mm "
+                            f"({ratio:.2f}×); orientation {rendered['orient_err_deg']:.3f}° against "
+                            f"{exact['orient_err_deg']:.3f}° (median, {at['seed'].nunique()} seeds)",
+                            "yes" if ratio <= 1.5 else "no", "within 1.5×"))  # fmt: skip
+    if {("pybullet", "robust_direct"), ("pybullet", "robust_random")} <= set(median.index):
+        active, passive = median.loc[("pybullet", "robust_direct")], median.loc[("pybullet", "robust_random")]
+        claims.append(Claim(f"Rendered images: active against random after {RENDERED_STEP} observations", "—",
+                            f"orientation {active['orient_err_deg']:.3f}° against {passive['orient_err_deg']:.3f}°, "
+                            f"held-out {active['pred_err_m'] * 1e3:.2f} against {passive['pred_err_m'] * 1e3:.2f} mm",
+                            "yes" if active["orient_err_deg"] < passive["orient_err_deg"] else "no",
+                            "active's median orientation error lower"))  # fmt: skip
+    return claims
+
+
 #: the UKF's innovation, default against the textbook sigma-point mean, with RLS as the reference
 UKF_METHODS = ("ukf_random", "ukf_sigma_mean_random", "rls_random")
 
@@ -611,7 +661,7 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
            robust: list[Claim] | None = None, sensors: list[Claim] | None = None,
            body: list[Claim] | None = None, compliance: list[Claim] | None = None,
            robot_time: list[Claim] | None = None, noise: list[Claim] | None = None,
-           ukf: list[Claim] | None = None) -> str:  # fmt: skip
+           ukf: list[Claim] | None = None, rendered: list[Claim] | None = None) -> str:  # fmt: skip
     """The report as Markdown: the claims table, notes on the differences, and the figures."""
     lines = [
         "# Reproduction report",
@@ -673,6 +723,12 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "reference as conf/experiment/compliance.yaml says; `results/compliance/`) and "
          "`scripts/measure_compliance.py` (recorded data sets of our own, seeds 300–309, "
          "`results/compliance/recorded.csv`)."),
+        (rendered, "## Beyond the paper: learning from rendered images",
+         "baltazar in PyBullet with a stereo pair of fixed 640 × 480 cameras and an ArUco marker on the hand, "
+         "found by OpenCV in every image (docs/images.md): `bodyschema-run -m experiment=rendered` (the robust "
+         "learner, DIRECT-L and random, 20 seeds, `results/rendered/`), against the same runs given the exact "
+         "projected pixels with 1 px noise (`world=sim`); the detection measured by "
+         "`scripts/measure_rendered.py` on seeds 500–519 (`results/rendered/detection.csv`)."),
         (robot_time, "## Beyond the paper: robot time and batches",
          "Each run's simulated clock (trapezoidal moves at 1 rad/s and 2 rad/s², 0.5 s settle; "
          "docs/selection.md): `bodyschema-run -m experiment=robot_time` (the robust learner; DIRECT-L per "
@@ -737,7 +793,7 @@ def report_text(results: Path, commands: dict[str, str]) -> tuple[str, list[Clai
     robust = [c for c in robust if c.holds != "n/a"]
     return render(claims, NOTES, commands, results, robust, sensor_claims(results), body_claims(results),
                   compliance_claims(results), robot_time_claims(results), noise_schedule_claims(results),
-                  ukf_claims(results)), claims  # fmt: skip
+                  ukf_claims(results), rendered_claims(results)), claims  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -96,8 +96,8 @@ def main(argv: list[str] | None = None) -> None:
           f"{np.median(detect_s) * 1e3:.1f} ms per image")  # fmt: skip
     image, found, truth = example
     colour = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-    cv2.polylines(colour, [found.corners.round().astype(np.int32).reshape(-1, 1, 2)], True, (0, 160, 0), 1)
-    cv2.drawMarker(colour, tuple(int(v) for v in found.centre.round()), (0, 0, 220), cv2.MARKER_CROSS, 12, 1)
+    cv2.polylines(colour, [found.corners.round().astype(np.int32).reshape(-1, 1, 2)], True, (0, 170, 0), 2)
+    cv2.drawMarker(colour, tuple(int(v) for v in found.centre.round()), (0, 0, 220), cv2.MARKER_CROSS, 16, 2)
     cv2.imwrite(str(out / "example.png"), colour)
 
 
