@@ -69,8 +69,8 @@ class BagData:
 def _stamp(msg, bag_time_ns: int, which: str) -> float:
     header = getattr(msg, "header", None)
     if which == "header" and header is not None and (header.stamp.sec or header.stamp.nanosec):
-        return header.stamp.sec + header.stamp.nanosec * 1e-9
-    return bag_time_ns * 1e-9
+        return header.stamp.sec + header.stamp.nanosec / 1e9
+    return bag_time_ns / 1e9
 
 
 def _pose(p, q) -> list[float]:

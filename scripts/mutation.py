@@ -75,12 +75,21 @@ MODULES = {
     "robots": ("bodyschema/robots.py", ["test_compliance", "test_robots", "test_body"]),
     "motion": ("bodyschema/motion.py", ["test_motion"]),
     "resume": ("bodyschema/resume.py", ["test_resume"]),
+    "markers": ("bodyschema/vision/markers.py", ["test_vision"]),
+    "camera_files": ("bodyschema/vision/camera_files.py", ["test_vision"]),
+    "bags": ("bodyschema/bags.py", ["test_bags"]),
+    "rendered": ("bodyschema/rendered.py", ["test_rendered"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/bags.py", r'if marker_type >= "pose":',
+     "the marker types left in that branch are pose, point and image: only pose sorts at or after 'pose'"),
+    ("bodyschema/vision/markers.py", r"if mine\.size <= 0:", "an array's size is never negative"),
+    ("bodyschema/vision/camera_files.py", r"yaml\.safe_dump\(doc, sort_keys=True",
+     "the keys of a camera_info file in another order: every reader (ROS's parsers, this one) looks them up by name"),
     ("bodyschema/datasets.py", r"np\.abs\(norm - 1\.0\) >= QUATERNION_TOLERANCE",
      "a quaternion whose norm is off by exactly the tolerance: a decimal file cannot hit the float boundary"),
     ("bodyschema/body/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",

@@ -232,3 +232,15 @@ def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
     assert data.columns == ("u", "v")
     np.testing.assert_allclose(data.theta, held, rtol=0, atol=1e-12)
     np.testing.assert_allclose(data.y, centres, rtol=0, atol=0.05)
+
+
+def test_a_message_is_timed_by_its_header_stamp_or_by_when_the_recorder_got_it():
+    from types import SimpleNamespace
+
+    from bodyschema.bags import _stamp
+
+    stamped = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=5, nanosec=250_000_000)))
+    unstamped = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=0, nanosec=0)))
+    assert _stamp(stamped, 7_000_000_000, "header") == 5.25 and _stamp(stamped, 7_000_000_000, "bag") == 7.0
+    assert _stamp(unstamped, 7_000_000_000, "header") == 7.0  # a zero stamp: the publisher never set it
+    assert _stamp(SimpleNamespace(), 7_500_000_000, "header") == 7.5  # no header at all

@@ -14,7 +14,7 @@ from synthetic_images import look_from, project_plane, render_plane
 from bodyschema.config import ConfigError, load_sensor_preset
 from bodyschema.vision.calibrate import BoardSpec, board_image, calibrate_camera
 from bodyschema.vision.camera_files import CameraIntrinsics, read_camera_file, write_camera_file
-from bodyschema.vision.markers import MarkerSpec, detect_marker, diagonal_centre, marker_image
+from bodyschema.vision.markers import MarkerSpec, detect_dataset, detect_marker, diagonal_centre, marker_image
 
 BIN = Path(sys.executable).parent
 K = np.array([[520.0, 0.0, 318.0], [0.0, 515.0, 243.0], [0.0, 0.0, 1.0]])
@@ -112,6 +112,14 @@ def test_camera_files_round_trip_and_set_the_sensor(tmp_path, file_format):
     assert text.startswith("%YAML") if file_format == "opencv" else "distortion_model: plumb_bob" in text
     assert "calibrated" in text and "by hand" in text
     assert read_camera_file(path) == CAMERA
+    if file_format == "ros":  # a monocular camera's rectification and projection, as ROS's parsers expect
+        import yaml
+
+        doc = yaml.safe_load(text)
+        for key, want in (("rectification_matrix", np.eye(3)), ("projection_matrix", np.hstack([CAMERA.matrix,
+                                                                                                np.zeros((3, 1))]))):  # fmt: skip
+            node = doc[key]
+            np.testing.assert_array_equal(np.reshape(node["data"], (node["rows"], node["cols"])), want)
     sensor = load_sensor_preset("pixel", camera_file=str(path))
     assert (sensor.fx_px, sensor.fy_px, sensor.cx_px, sensor.cy_px) == (510.5, 505.25, 321.1, 239.9)
     assert sensor.distortion == list(CAMERA.distortion) and (sensor.width_px, sensor.height_px) == (640, 480)
@@ -143,6 +151,11 @@ def test_a_ros_camera_info_file_as_ros_writes_it_is_read(tmp_path):
      "distortion_model 'equidistant' is not modelled here"),
     ("image_width: -640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
      "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "image_width must be a positive integer, got -640"),
+    ("image_width: 0\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+     "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "image_width must be a positive integer, got 0"),
+    ("%YAML:1.0\n---\nimage_width: 640.5\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
+     "   dt: d\n   data: [500., 0., 320., 0., 500., 240., 0., 0., 1.]\ndistortion_coefficients: !!opencv-matrix\n"
+     "   rows: 5\n   cols: 1\n   dt: d\n   data: [0., 0., 0., 0., 0.]\n", "image_width must be a positive integer, got 640.5"),
     ("camera_matrix: [\n", "not a YAML camera file (line 2, column 1)"),
     ("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n", "missing key 'camera_matrix' (or cameraMatrix, K; OpenCV"),
 ])  # fmt: skip
@@ -258,3 +271,21 @@ def test_detect_refuses_in_one_line(tmp_path, args, message):
                          capture_output=True, text=True)  # fmt: skip
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
     assert not (tmp_path / "d.csv").exists()
+
+
+def test_detect_reads_stereo_pairs_and_names_the_first_image_that_fails(tmp_path):
+    spec = MarkerSpec("4X4_50", 4)
+    pair = []
+    for k, x in enumerate((200, 260)):  # the right camera sees it 60 px further right
+        canvas = np.full((480, 640), 255, np.uint8)
+        canvas[150:310, x : x + 160] = marker_image(spec, 120, 20)
+        cv2.imwrite(str(tmp_path / f"r{k + 1}.png"), canvas)
+        pair.append(x + 20 + 59.5)
+    (tmp_path / "bad.png").write_text("not an image")
+    (tmp_path / "j.csv").write_text("image1,image2,q1\nr1.png,r2.png,0.1\nmissing.png,bad.png,0.2\n")
+    counts = detect_dataset(tmp_path / "j.csv", None, tmp_path / "d.csv", spec, verbose=False)
+    assert counts == {"rows": 2, "seen": 1, "not_seen": 1, "reasons": {"no such file": 1}}
+    table = pd.read_csv(tmp_path / "d.csv")
+    assert table.columns.tolist() == ["q1", "u1", "v1", "u2", "v2"]
+    np.testing.assert_allclose(table.iloc[0][["u1", "v1", "u2", "v2"]], [pair[0], 229.5, pair[1], 229.5], atol=0.05)
+    assert pd.read_csv(tmp_path / "d.not_seen.csv")["reason"].tolist() == ["image1 missing.png: no such file"]

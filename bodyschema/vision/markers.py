@@ -63,10 +63,6 @@ class MarkerSpec:
         if not (isinstance(self.marker_id, (int, np.integer)) and 0 <= self.marker_id < size):
             raise ValueError(f"marker id must be an integer in 0 … {size - 1} for dictionary {name}, got {self.marker_id!r}")
 
-    @property
-    def n_points(self) -> int:
-        return 1 if self.points == "centre" else 4
-
 
 @dataclass(frozen=True)
 class Detection:
@@ -144,7 +140,7 @@ def refine_by_edges(gray: np.ndarray, quad: np.ndarray, bits: int) -> np.ndarray
         profile = cv2.remap(g, grid[..., 0].astype(np.float32), grid[..., 1].astype(np.float32), cv2.INTER_LINEAR,
                             borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
         dark, light = profile[:, :2].mean(axis=1), profile[:, -2:].mean(axis=1)
-        ok = light - dark > 0.25 * max(float(np.ptp(profile)), 1e-9)  # a clear dark-to-light step
+        ok = light - dark > 0.25 * np.ptp(profile)  # a clear dark-to-light step
         # the step's position from its area: ∫ (I − dark) / (light − dark) over [−reach, reach] is
         # reach − edge for any symmetric blur (a camera's, or pixels' own averaging), where the halfway
         # crossing between two samples is off by up to 0.08 px
