@@ -85,6 +85,10 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/rendered.py", r"\[0\.0, 0\.0, -\(f \+ n\) / \(f - n\), -? ?[0-9.]+ \* f \* n / \(f - n\)\]",
+     "OpenGL's depth mapping only orders overlapping surfaces: the rendered scene's one visible body is the plate"),
+    ("bodyschema/rendered.py", r"lightAmbientCoeff=1\.0, lightDiffuseCoeff= ?[0-9.]+,",
+     "with full ambient light a diffuse term only brightens: white saturates at 255 and black stays 0"),
     ("bodyschema/bags.py", r'if marker_type >= "pose":',
      "the marker types left in that branch are pose, point and image: only pose sorts at or after 'pose'"),
     ("bodyschema/vision/markers.py", r"if mine\.size <= 0:", "an array's size is never negative"),

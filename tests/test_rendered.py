@@ -78,6 +78,48 @@ def test_pybullets_gravity_torques_are_pinocchios_and_the_joints_settle_against_
         scene.close()
 
 
+def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world):
+    """The plate's black square is world.pybullet.marker_side_m across: its projected corners against the
+    detected ones (measured 0.14 px median over 1489 images: scripts/measure_rendered.py)."""
+    from bodyschema.vision.markers import detect_marker
+
+    scene, cam = world.scene, world.scene.cameras[0]
+    h = 0.5 * scene.marker_side_m
+    errors = []
+    for q in world.robot.sample(np.random.default_rng(44), 15):
+        position, R_link = scene._marker_frame(q)
+        corners = position + np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]]) @ (R_link @ scene.plate_in_link).T
+        truth = np.column_stack([cam.fx * corners[:, 0] / corners[:, 2] + cam.cx,
+                                 cam.fy * corners[:, 1] / corners[:, 2] + cam.cy])  # fmt: skip
+        found = detect_marker(scene.render(q)[0], scene.marker)
+        if found.seen:
+            errors.append(np.linalg.norm(found.corners[:, None] - truth[None], axis=2).min(axis=1))
+    errors = np.concatenate(errors)
+    assert len(errors) >= 4 * 8 and np.median(errors) < 0.3 and errors.max() < 1.5
+
+
+def test_images_dir_keeps_a_log_that_a_resumed_run_truncates_to_its_checkpoint(tmp_path):
+    world, _ = build_world(_cfg("experiment=rendered", f"world.pybullet.images_dir={tmp_path / 'log'}"),
+                           NoiseModel(1e-6), RunStreams.from_seed(0))  # fmt: skip
+    q = world.robot.sample(np.random.default_rng(45), 5)
+    try:
+        for theta in q[:3]:
+            world.observe(theta)
+        checkpoint = pickle.dumps(world)
+        for theta in q[3:]:
+            world.observe(theta)
+        log = (tmp_path / "log" / "joints.csv").read_text().splitlines()
+        assert log[0] == "image1,image2,q1,q2,q3,q4,q5,q6" and len(log) == 6
+        assert log[4].split(",")[:2] == ["000004_1.png", "000004_2.png"]
+        np.testing.assert_array_equal([float(v) for v in log[4].split(",")[2:]], q[3])
+        assert (tmp_path / "log" / "000005_2.png").is_file()
+        resumed = pickle.loads(checkpoint)  # as a run resumed from that checkpoint: what followed is gone
+        assert (tmp_path / "log" / "joints.csv").read_text().splitlines() == log[:4]
+        resumed.scene.close()
+    finally:
+        world.scene.close()
+
+
 def test_a_pickled_world_renders_the_same_observations(world):
     q = world.robot.sample(np.random.default_rng(43), 4)
     again = pickle.loads(pickle.dumps(world))
