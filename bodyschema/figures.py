@@ -439,7 +439,7 @@ def rendered_figure(metrics: pd.DataFrame, image: np.ndarray | None, title: str)
                     ls="-" if world == "pybullet" else "--", lw=1.5,
                     label=f"{_label(method)}, {'rendered images' if world == 'pybullet' else 'exact pixels + 1 px'}")  # fmt: skip
         ax.set_yscale("log")
-        ax.set_xlabel("observations")
+        ax.set_xlabel("steps (a proposal whose marker is not found passes without an observation)")
         ax.set_ylabel(METRIC_LABELS.get(column, column))
         ax.grid(True, which="major", alpha=0.3)
         ax.set_title(f"({letter}) median over {metrics['seed'].nunique()} seeds", fontsize=9)

@@ -278,17 +278,22 @@ def rendered_claims(results: str | Path) -> list[Claim]:
             continue
         rendered, exact = median.loc[("pybullet", method)], median.loc[("sim", method)]
         ratio = rendered["pred_err_m"] / exact["pred_err_m"]
-        claims.append(Claim(f"{method}: held-out error after {RENDERED_STEP} observations, learned from rendered "
+        claims.append(Claim(f"{method}: held-out error after {RENDERED_STEP} proposals, learned from rendered "
                             "images against the exact pixels with 1 px noise", "—",
                             f"{rendered['pred_err_m'] * 1e3:.2f} mm against {exact['pred_err_m'] * 1e3:.2f} mm "
                             f"({ratio:.2f}×); orientation {rendered['orient_err_deg']:.3f}° against "
                             f"{exact['orient_err_deg']:.3f}° (median, {at['seed'].nunique()} seeds)",
                             "yes" if ratio <= 1.5 else "no", "within 1.5×"))  # fmt: skip
-    if {("pybullet", "robust_direct"), ("pybullet", "robust_random")} <= set(median.index):
+    summary = _load(results, "rendered", "summary")
+    if {("pybullet", "robust_direct"), ("pybullet", "robust_random")} <= set(median.index) and summary is not None:
         active, passive = median.loc[("pybullet", "robust_direct")], median.loc[("pybullet", "robust_random")]
-        claims.append(Claim(f"Rendered images: active against random after {RENDERED_STEP} observations", "—",
+        seen = summary[summary["world"] == "pybullet"].groupby("method")["n_observed"].median()
+        claims.append(Claim(f"Rendered images: active against random after {RENDERED_STEP} proposals", "—",
                             f"orientation {active['orient_err_deg']:.3f}° against {passive['orient_err_deg']:.3f}°, "
-                            f"held-out {active['pred_err_m'] * 1e3:.2f} against {passive['pred_err_m'] * 1e3:.2f} mm",
+                            f"held-out {active['pred_err_m'] * 1e3:.2f} against {passive['pred_err_m'] * 1e3:.2f} mm; "
+                            f"the marker was found after {seen['robust_direct']:.0f} of DIRECT-L's {RENDERED_STEP} "
+                            f"proposals and {seen['robust_random']:.0f} of random's (median): the selector knows the "
+                            "image's bounds, not which way the plate faces",
                             "yes" if active["orient_err_deg"] < passive["orient_err_deg"] else "no",
                             "active's median orientation error lower"))  # fmt: skip
     return claims
