@@ -300,7 +300,7 @@ def rendered_claims(results: str | Path) -> list[Claim]:
 
 
 #: the UKF's innovation, default against the textbook sigma-point mean, with RLS as the reference
-UKF_METHODS = ("ukf_random", "ukf_sigma_mean_random", "rls_random")
+UKF_METHODS = ("ukf_random", "ukf_random_sigma_mean", "rls_random")
 
 
 def ukf_claims(results: str | Path) -> list[Claim]:
@@ -710,7 +710,7 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "same seeds; `results/fig5_noise/`; docs/estimators.md)."),
         (ukf, "### The unscented filter's innovation",
          "RLS and the UKF with its innovation at the estimate (the default) and at the sigma points' mean "
-         "(the textbook UKF, `method=ukf_sigma_mean_random`), random selection, seeds 100–107 of fig5_real, "
+         "(the textbook UKF, `method=ukf_random_sigma_mean`), random selection, seeds 100–107 of fig5_real, "
          "doubled_init and fig3_baltazar (`results/ukf/`; docs/estimators.md)."),
         (sensors, "## Beyond the paper: sensors",
          "Cameras, a stereo head and full poses (docs/sensors.md), measured by "

@@ -36,6 +36,8 @@ def test_every_group_option_composes_and_instantiates(group, option):
                       "robot.marker=[0.25,0,0]"]  # fmt: skip
     if (group, option) == ("world", "dataset"):
         overrides.append("world.path=unused.csv")
+    if (group, option) == ("world", "pybullet"):
+        overrides.append("sensor=pixel")  # it renders camera images
     cfg = RunConfig.from_dictconfig(_compose(*overrides))
     assert isinstance(build_component(cfg.estimator, "estimator"), Estimator)
     assert isinstance(build_selector(cfg.selector), Selector)
