@@ -697,7 +697,7 @@ def test_what_trees_cannot_do_yet_is_refused_by_name():
 @pytest.mark.parametrize("args, expected", [
     (["robot=dual_arm", "world=dataset", "world.path={chain_data}"],  # a serial arm's q1 … q6 file
      "bodyschema-run: error: {chain_data}: missing column 'right_hand.x' (header: q1, q2, q3, q4, q5, q6, x, y, z)"),
-    (["robot=dual_arm", "sensor=pose", "selector=direct", "steps=3", "n_heldout=10"], None),
+    (["robot=dual_arm", "sensor=pose", "selector=direct", "selector.max_evals=100", "steps=3", "n_heldout=10"], None),
 ])  # fmt: skip
 def test_tree_command_lines_run_or_are_refused_in_one_line(args, expected, tmp_path):
     import subprocess
