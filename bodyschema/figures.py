@@ -391,6 +391,16 @@ def over_robot_time(rows: pd.DataFrame, column: str, grid_s: np.ndarray) -> pd.D
     return pd.DataFrame(out, index=grid_s)
 
 
+def _log_panel(ax, xlabel: str, column: str, title: str, title_size: int) -> None:
+    """A curves panel's dressing: log errors, the metric's label, a light grid, the title, a small legend."""
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(METRIC_LABELS.get(column, column))
+    ax.grid(True, which="major", alpha=0.3)
+    ax.set_title(title, fontsize=title_size)
+    ax.legend(fontsize=title_size - 2)
+
+
 def robot_time_figure(metrics: pd.DataFrame, title: str, column: str = "orient_err_deg") -> plt.Figure:
     """experiment=robot_time: one panel per robot, ``column`` against the robot's time (minutes), median and
     inter-quartile range over seeds per method, up to the time every run of the panel has reached."""
@@ -409,12 +419,8 @@ def robot_time_figure(metrics: pd.DataFrame, title: str, column: str = "orient_e
             colour = method_colour(method, methods)
             ax.plot(grid / 60, q[0.5], color=colour, lw=1.6, label=_label(method))
             ax.fill_between(grid / 60, q[0.25], q[0.75], color=colour, alpha=0.2, lw=0)
-        ax.set_yscale("log")
-        ax.set_xlabel("robot time (min): moves, settling, measurements")
-        ax.set_ylabel(METRIC_LABELS.get(column, column))
-        ax.grid(True, which="major", alpha=0.3)
-        ax.set_title(f"({letter}) {robot}, {rows['seed'].nunique()} seeds", fontsize=10)
-        ax.legend(fontsize=8)
+        _log_panel(ax, "robot time (min): moves, settling, measurements", column,
+                   f"({letter}) {robot}, {rows['seed'].nunique()} seeds", 10)
     fig.suptitle(f"{title} — median and inter-quartile range over seeds", fontsize=11)
     fig.tight_layout()
     return fig
@@ -438,12 +444,8 @@ def rendered_figure(metrics: pd.DataFrame, image: np.ndarray | None, title: str)
             ax.plot(median.index, median.to_numpy(), color=method_colour(method, methods),
                     ls="-" if world == "pybullet" else "--", lw=1.5,
                     label=f"{_label(method)}, {'rendered images' if world == 'pybullet' else 'exact pixels + 1 px'}")  # fmt: skip
-        ax.set_yscale("log")
-        ax.set_xlabel("steps (a proposal whose marker is not found passes without an observation)")
-        ax.set_ylabel(METRIC_LABELS.get(column, column))
-        ax.grid(True, which="major", alpha=0.3)
-        ax.set_title(f"({letter}) median over {metrics['seed'].nunique()} seeds", fontsize=9)
-        ax.legend(fontsize=7)
+        _log_panel(ax, "steps (a proposal whose marker is not found passes without an observation)", column,
+                   f"({letter}) median over {metrics['seed'].nunique()} seeds", 9)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     return fig
