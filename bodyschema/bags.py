@@ -101,21 +101,13 @@ def _image_array(msg, msgtype: str) -> np.ndarray:
     return cv2.cvtColor(np.ascontiguousarray(data), code)
 
 
-def _quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])  # fmt: skip
-
-
 def _compose(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Poses (x, y, z, qw, qx, qy, qz): a ∘ b (b expressed in a's child frame)."""
     from scipy.spatial.transform import Rotation
 
-    rot = Rotation.from_quat(np.r_[a[4:], a[3]])
-    q = _quat_mul(a[3:], b[3:])
-    q *= 1.0 if q[0] >= 0 else -1.0
-    return np.r_[a[:3] + rot.apply(b[:3]), q / np.linalg.norm(q)]
+    rot_a = Rotation.from_quat(np.r_[a[4:], a[3]])
+    x, y, z, w = (rot_a * Rotation.from_quat(np.r_[b[4:], b[3]])).as_quat()
+    return np.r_[a[:3] + rot_a.apply(b[:3]), np.array([w, x, y, z]) * (1.0 if w >= 0 else -1.0)]
 
 
 def read_bag(path: str | Path, topics: BagTopics) -> BagData:

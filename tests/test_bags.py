@@ -16,7 +16,8 @@ from bodyschema.bags import BagTopics, match_joint_states, read_bag
 BIN = Path(sys.executable).parent
 ROBOT = robots.load("baltazar4")
 NAMES = list(ROBOT.joint_names)
-HOLD_S, MOVE_S = 1.0, 0.6  # each configuration held, then a straight move to the next
+HOLD_S, MOVE_S = 1.0, 0.6
+CAMERA_IN_WORLD = Rotation.from_euler("zx", [30.0, -20.0], degrees=True)  # the TF bags' static camera frame  # each configuration held, then a straight move to the next
 
 
 def _schedule(n_holds, seed):
@@ -90,12 +91,13 @@ def write_bag(path, ros1, marker="pose", n_holds=6, seed=0, joint_hz=100.0, mark
                 writer.write(joints, bag_ns, serialize(msg, "sensor_msgs/msg/JointState"))
                 continue
             Vector3, Quaternion = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
-            if kind == "s":  # the camera's optical frame in the world, a static transform
+            if kind == "s":  # the camera's frame in the world, a static transform: 0.1 m along x, turned about z
+                sx, sy, sz, sw = CAMERA_IN_WORLD.as_quat()
                 tf = T["geometry_msgs/msg/TransformStamped"](header=_header(typestore, t, "world", ros1),
                                                              child_frame_id="camera",
                                                              transform=T["geometry_msgs/msg/Transform"](
                                                                  translation=Vector3(x=0.1, y=0.0, z=0.0),
-                                                                 rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))  # fmt: skip
+                                                                 rotation=Quaternion(x=sx, y=sy, z=sz, w=sw)))  # fmt: skip
                 writer.write(static, bag_ns, serialize(T["tf2_msgs/msg/TFMessage"](transforms=[tf]), kinds["tf"]))
                 continue
             p = ROBOT.chain.forward(np.asarray(q)[None])[0]
@@ -112,13 +114,16 @@ def write_bag(path, ros1, marker="pose", n_holds=6, seed=0, joint_hz=100.0, mark
                                                              position=Point(x=p[0], y=p[1], z=p[2]),
                                                              orientation=Quaternion(x=quat[0], y=quat[1], z=quat[2],
                                                                                     w=quat[3])))  # fmt: skip
-            else:  # the marker in the camera frame, which sits 0.1 m along the world's x
+            else:  # the marker in the camera frame
+                inv = CAMERA_IN_WORLD.inv()
+                pc = inv.apply(p - np.array([0.1, 0.0, 0.0]))
+                qc = (inv * Rotation.from_quat(quat)).as_quat()
                 tf = T["geometry_msgs/msg/TransformStamped"](header=_header(typestore, t, "camera", ros1),
                                                              child_frame_id="marker",
                                                              transform=T["geometry_msgs/msg/Transform"](
-                                                                 translation=Vector3(x=p[0] - 0.1, y=p[1], z=p[2]),
-                                                                 rotation=Quaternion(x=quat[0], y=quat[1], z=quat[2],
-                                                                                     w=quat[3])))  # fmt: skip
+                                                                 translation=Vector3(x=pc[0], y=pc[1], z=pc[2]),
+                                                                 rotation=Quaternion(x=qc[0], y=qc[1], z=qc[2],
+                                                                                     w=qc[3])))  # fmt: skip
                 msg = T["tf2_msgs/msg/TFMessage"](transforms=[tf])
             writer.write(markers, bag_ns, serialize(msg, kinds[marker]))
     return held, shown

@@ -289,3 +289,21 @@ def test_detect_reads_stereo_pairs_and_names_the_first_image_that_fails(tmp_path
     assert table.columns.tolist() == ["q1", "u1", "v1", "u2", "v2"]
     np.testing.assert_allclose(table.iloc[0][["u1", "v1", "u2", "v2"]], [pair[0], 229.5, pair[1], 229.5], atol=0.05)
     assert pd.read_csv(tmp_path / "d.not_seen.csv")["reason"].tolist() == ["image1 missing.png: no such file"]
+
+
+def test_intrinsics_defaults_and_the_camera_matrix_rules():
+    """No distortion unless given; four coefficients or none are padded with zeros to OpenCV's five;
+    a focal length of zero or a skewed matrix is refused; a marker spec cannot change once made."""
+    import dataclasses
+
+    assert CameraIntrinsics(640, 480, 500.0, 500.0, 320.0, 240.0).distortion == (0.0,) * 5
+    K = [[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]]
+    assert CameraIntrinsics.from_matrix(K, [], 640, 480).distortion == (0.0,) * 5
+    assert CameraIntrinsics.from_matrix(K, [0.1, -0.2, 0.01, 0.02], 640, 480).distortion == (0.1, -0.2, 0.01, 0.02, 0.0)
+    with pytest.raises(ValueError, match="the focal lengths must be > 0, got fx=500.0, fy=0.0"):
+        CameraIntrinsics.from_matrix([[500.0, 0.0, 320.0], [0.0, 0.0, 240.0], [0.0, 0.0, 1.0]], [], 640, 480)
+    with pytest.raises(ValueError, match=r"\(no skew\)"):
+        CameraIntrinsics.from_matrix([[500.0, 1e-6, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]], [], 640, 480)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        MarkerSpec().marker_id = 3
+    assert marker_image(MarkerSpec(), 60).shape == (60, 60)  # no border unless asked
