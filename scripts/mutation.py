@@ -85,6 +85,9 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/rendered.py", r"useFixedBase=False", "the scene never steps the simulation: a free base stays where it is loaded"),
+    ("bodyschema/rendered.py", r"computeForwardKinematics=False",
+     "resetJointState has just recomputed the link frames that getLinkState returns"),
     ("bodyschema/bags.py", r'if marker_type >= "image":', "a detector built for a bag without images is never used"),
     ("bodyschema/bags.py", r'elif marker_type >= "tf":', "the other marker types (pose, point, image) all sort before 'tf'"),
     ("bodyschema/vision/markers.py", r"corners\[mine\[ ?-1\]\]", "one match is left at that point: its first index is its last"),

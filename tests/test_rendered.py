@@ -65,6 +65,13 @@ def test_pybullets_gravity_torques_are_pinocchios_and_the_joints_settle_against_
     model = pin.buildModelFromUrdf(str(path))
     model.gravity.linear = world.scene.gravity
     data = model.createData()
+    # the URDF's inertials sit where link_masses says: 1 kg at each link's far end (the next joint, the marker)
+    pin.forwardKinematics(model, data, np.zeros(robot.n_joints))
+    ends = list(robot.chain.points[1:]) + [robot.chain.marker]
+    for j in range(robot.n_joints):
+        placed = data.oMi[j + 1]
+        np.testing.assert_allclose(placed.translation + placed.rotation @ model.inertias[j + 1].lever, ends[j], atol=1e-12)
+        assert model.inertias[j + 1].mass == pytest.approx(1.0)
     scene = Scene(robot, world.scene.cameras, MarkerSpec(), 0.08, world.scene.gravity, stiffness_nm_per_rad=60.0)
     try:
         for q in robot.sample(np.random.default_rng(42), 8):
@@ -118,6 +125,16 @@ def test_images_dir_keeps_a_log_that_a_resumed_run_truncates_to_its_checkpoint(t
         resumed.scene.close()
     finally:
         world.scene.close()
+
+
+def test_pybullets_banner_stays_off_the_console_and_stderr_is_given_back():
+    import subprocess
+    import sys
+
+    code = ("from bodyschema.rendered import _pybullet; _pybullet(); import sys; print('after', file=sys.stderr); "
+            "print('out')")  # fmt: skip
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stderr == "after\n" and res.stdout == "out\n", (res.stdout, res.stderr)
 
 
 def test_a_pickled_world_renders_the_same_observations(world):
