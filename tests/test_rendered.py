@@ -105,6 +105,22 @@ def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world
     assert len(errors) >= 4 * 8 and np.median(errors) < 0.3 and errors.max() < 1.5
 
 
+def test_the_plate_renders_black_and_white_whatever_its_turn(world):
+    """Even light: inside the detected marker every pixel is 0 or 255 (a printed marker under a lab's lamps),
+    not the greys of a shaded or tinted plate."""
+    from bodyschema.vision.markers import detect_marker
+
+    boxes = 0
+    for q in world.robot.sample(np.random.default_rng(46), 6):
+        image = world.scene.render(q)[0]
+        found = detect_marker(image, world.scene.marker)
+        if found.seen:
+            (x0, y0), (x1, y1) = np.floor(found.corners.min(0)).astype(int), np.ceil(found.corners.max(0)).astype(int)
+            assert np.isin(image[y0:y1, x0:x1], [0, 255]).all()
+            boxes += 1
+    assert boxes >= 3
+
+
 def test_images_dir_keeps_a_log_that_a_resumed_run_truncates_to_its_checkpoint(tmp_path):
     world, _ = build_world(_cfg("experiment=rendered", f"world.pybullet.images_dir={tmp_path / 'log'}"),
                            NoiseModel(1e-6), RunStreams.from_seed(0))  # fmt: skip

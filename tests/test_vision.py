@@ -282,13 +282,14 @@ def test_detect_reads_stereo_pairs_and_names_the_first_image_that_fails(tmp_path
         cv2.imwrite(str(tmp_path / f"r{k + 1}.png"), canvas)
         pair.append(x + 20 + 59.5)
     (tmp_path / "bad.png").write_text("not an image")
-    (tmp_path / "j.csv").write_text("image1,image2,q1\nr1.png,r2.png,0.1\nmissing.png,bad.png,0.2\n")
+    (tmp_path / "j.csv").write_text("image1,image2,q1\nr1.png,r2.png,0.1\nmissing.png,bad.png,0.2\n,r2.png,0.3\n")
     counts = detect_dataset(tmp_path / "j.csv", None, tmp_path / "d.csv", spec, verbose=False)
-    assert counts == {"rows": 2, "seen": 1, "not_seen": 1, "reasons": {"no such file": 1}}
+    assert counts == {"rows": 3, "seen": 1, "not_seen": 2, "reasons": {"no such file": 2}}  # an empty cell names no file
     table = pd.read_csv(tmp_path / "d.csv")
     assert table.columns.tolist() == ["q1", "u1", "v1", "u2", "v2"]
     np.testing.assert_allclose(table.iloc[0][["u1", "v1", "u2", "v2"]], [pair[0], 229.5, pair[1], 229.5], atol=0.05)
-    assert pd.read_csv(tmp_path / "d.not_seen.csv")["reason"].tolist() == ["image1 missing.png: no such file"]
+    assert pd.read_csv(tmp_path / "d.not_seen.csv")["reason"].tolist() == ["image1 missing.png: no such file",
+                                                                           "image1 : no such file"]  # fmt: skip
 
 
 def test_intrinsics_defaults_and_the_camera_matrix_rules():
@@ -304,6 +305,13 @@ def test_intrinsics_defaults_and_the_camera_matrix_rules():
         CameraIntrinsics.from_matrix([[500.0, 0.0, 320.0], [0.0, 0.0, 240.0], [0.0, 0.0, 1.0]], [], 640, 480)
     with pytest.raises(ValueError, match=r"\(no skew\)"):
         CameraIntrinsics.from_matrix([[500.0, 1e-6, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]], [], 640, 480)
+    with pytest.raises(ValueError, match=r"\(no skew\)"):
+        CameraIntrinsics.from_matrix([[500.0, 0.0, 320.0], [1e-6, 500.0, 240.0], [0.0, 0.0, 1.0]], [], 640, 480)
+    with pytest.raises(ValueError, match=r"the camera matrix must be 3 × 3 finite numbers, got shape \(2, 3\)"):
+        CameraIntrinsics.from_matrix([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0]], [], 640, 480)
+    from bodyschema.vision.markers import DICTIONARIES
+
+    assert all(d == d.upper() for d in DICTIONARIES) and "APRILTAG_36H11" in DICTIONARIES and len(DICTIONARIES) == 22
     with pytest.raises(dataclasses.FrozenInstanceError):
         MarkerSpec().marker_id = 3
     assert marker_image(MarkerSpec(), 60).shape == (60, 60)  # no border unless asked
