@@ -85,6 +85,9 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/vision/camera_files.py", r"if d\.size > 4 and np\.any\(d\[5:\] != 0\)",
+     "five coefficients leave d[5:] empty: nothing to refuse"),
+    ("bodyschema/rendered.py", r"if len\(images\) <= 1 else", "a scene renders at least one camera"),
     ("bodyschema/rendered.py", r"useFixedBase=False", "the scene never steps the simulation: a free base stays where it is loaded"),
     ("bodyschema/rendered.py", r"computeForwardKinematics=False",
      "resetJointState has just recomputed the link frames that getLinkState returns"),

@@ -230,8 +230,12 @@ def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
             frame[y : y + 128, x : x + 128] = marker
             centres.append([x + 16 + 47.5, y + 16 + 47.5])
             t = 1.25 + k
+            if k == 1:  # a colour frame (bgr8, 3 bytes a pixel) among the grey ones
+                data, encoding, step = np.repeat(frame[:, :, None], 3, axis=2).ravel(), "bgr8", 3 * 320
+            else:
+                data, encoding, step = frame.ravel(), "mono8", 320
             msg = T["sensor_msgs/msg/Image"](header=_header(typestore, t, "camera", False), height=240, width=320,
-                                             encoding="mono8", is_bigendian=0, step=320, data=frame.ravel())  # fmt: skip
+                                             encoding=encoding, is_bigendian=0, step=step, data=data)  # fmt: skip
             writer.write(images, int(t * 1e9), typestore.serialize_cdr(msg, "sensor_msgs/msg/Image"))
     data = read_bag(tmp_path / "cam", BagTopics(marker_topic="/camera/image_raw", marker=MarkerSpec("4X4_50", 2)))
     assert data.columns == ("u", "v")

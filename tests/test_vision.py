@@ -290,6 +290,12 @@ def test_detect_reads_stereo_pairs_and_names_the_first_image_that_fails(tmp_path
     np.testing.assert_allclose(table.iloc[0][["u1", "v1", "u2", "v2"]], [pair[0], 229.5, pair[1], 229.5], atol=0.05)
     assert pd.read_csv(tmp_path / "d.not_seen.csv")["reason"].tolist() == ["image1 missing.png: no such file",
                                                                            "image1 : no such file"]  # fmt: skip
+    corners = MarkerSpec("4X4_50", 4, points="corners")  # each corner a marker, its two cameras' pixels together
+    detect_dataset(tmp_path / "j.csv", None, tmp_path / "c.csv", corners, verbose=False)
+    table = pd.read_csv(tmp_path / "c.csv")
+    assert table.columns.tolist()[:5] == ["q1", "corner1.u1", "corner1.v1", "corner1.u2", "corner1.v2"]
+    np.testing.assert_allclose(table.iloc[0][["corner1.u1", "corner1.v1", "corner1.u2", "corner1.v2"]],
+                               [219.5, 169.5, 279.5, 169.5], atol=0.05)  # the top-left corners: edges at pixel halves
 
 
 def test_intrinsics_defaults_and_the_camera_matrix_rules():
@@ -312,6 +318,11 @@ def test_intrinsics_defaults_and_the_camera_matrix_rules():
     from bodyschema.vision.markers import DICTIONARIES
 
     assert all(d == d.upper() for d in DICTIONARIES) and "APRILTAG_36H11" in DICTIONARIES and len(DICTIONARIES) == 22
+    with pytest.raises(ValueError, match="distortion must be 4, 5 or 8 finite OpenCV coefficients"):
+        CameraIntrinsics.from_matrix(K, [0.1, float("nan"), 0.0, 0.0, 0.0], 640, 480)
+    # the rational model's eight coefficients are read when k4 … k6 are 0
+    assert CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0], 640, 480).distortion == (
+        0.1, 0.2, 0.0, 0.0, 0.3)  # fmt: skip
     with pytest.raises(dataclasses.FrozenInstanceError):
         MarkerSpec().marker_id = 3
     assert marker_image(MarkerSpec(), 60).shape == (60, 60)  # no border unless asked
