@@ -85,6 +85,8 @@ MODULES = {
 #: reason: (module, a regular expression the mutated line matches, why). They are reported apart and
 #: left out of the score.
 EQUIVALENT = [
+    ("bodyschema/vision/camera_files.py", r'data\.size // \(rows or [0-9]+\)',
+     "every caller passes rows (3 for K, 1 for the distortion): the fallback is never taken"),
     ("bodyschema/vision/camera_files.py", r"if d\.size > 4 and np\.any\(d\[5:\] != 0\)",
      "five coefficients leave d[5:] empty: nothing to refuse"),
     ("bodyschema/rendered.py", r"if len\(images\) <= 1 else", "a scene renders at least one camera"),

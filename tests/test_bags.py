@@ -230,8 +230,8 @@ def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
             frame[y : y + 128, x : x + 128] = marker
             centres.append([x + 16 + 47.5, y + 16 + 47.5])
             t = 1.25 + k
-            if k == 1:  # a colour frame (bgr8, 3 bytes a pixel) among the grey ones
-                data, encoding, step = np.repeat(frame[:, :, None], 3, axis=2).ravel(), "bgr8", 3 * 320
+            if k:  # colour frames (bgr8, rgb8: 3 bytes a pixel) among the grey ones
+                data, encoding, step = np.repeat(frame[:, :, None], 3, axis=2).ravel(), ("bgr8", "rgb8")[k - 1], 3 * 320
             else:
                 data, encoding, step = frame.ravel(), "mono8", 320
             msg = T["sensor_msgs/msg/Image"](header=_header(typestore, t, "camera", False), height=240, width=320,
@@ -253,3 +253,16 @@ def test_a_message_is_timed_by_its_header_stamp_or_by_when_the_recorder_got_it()
     assert _stamp(stamped, 7_000_000_000, "header") == 5.25 and _stamp(stamped, 7_000_000_000, "bag") == 7.0
     assert _stamp(unstamped, 7_000_000_000, "header") == 7.0  # a zero stamp: the publisher never set it
     assert _stamp(SimpleNamespace(), 7_500_000_000, "header") == 7.5  # no header at all
+
+
+def test_composed_poses_are_scipys_product_with_a_non_negative_qw():
+    from bodyschema.bags import _compose
+
+    a = np.r_[0.1, 0.2, 0.3, np.roll(Rotation.from_euler("z", 170, degrees=True).as_quat(), 1)]
+    b = np.r_[0.0, 0.5, 0.0, np.roll(Rotation.from_euler("z", 100, degrees=True).as_quat(), 1)]
+    pose = _compose(a, b)  # 270° about z: scipy's quaternion has w < 0, the data sets' sign has w >= 0
+    assert pose[3] >= 0
+    np.testing.assert_allclose(pose[:3], [0.1 - 0.5 * np.sin(np.radians(170)), 0.2 + 0.5 * np.cos(np.radians(170)), 0.3],
+                               atol=1e-12)  # fmt: skip
+    turned = Rotation.from_quat(np.r_[pose[4:], pose[3]])
+    assert turned.approx_equal(Rotation.from_euler("z", 270, degrees=True), atol=1e-12)

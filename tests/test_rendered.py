@@ -141,6 +141,14 @@ def test_images_dir_keeps_a_log_that_a_resumed_run_truncates_to_its_checkpoint(t
         resumed.scene.close()
     finally:
         world.scene.close()
+    one, _ = build_world(_cfg("experiment=rendered", "sensor=pixel", f"world.pybullet.images_dir={tmp_path / 'one'}"),
+                         NoiseModel(1e-6), RunStreams.from_seed(0))  # fmt: skip
+    try:
+        one.observe(q[0])
+        assert sorted(p.name for p in (tmp_path / "one").iterdir()) == ["000001.png", "joints.csv"]
+        assert (tmp_path / "one" / "joints.csv").read_text().splitlines()[0] == "image,q1,q2,q3,q4,q5,q6"
+    finally:
+        one.scene.close()
 
 
 def test_pybullets_banner_stays_off_the_console_and_stderr_is_given_back():

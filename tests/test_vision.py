@@ -320,6 +320,8 @@ def test_intrinsics_defaults_and_the_camera_matrix_rules():
     assert all(d == d.upper() for d in DICTIONARIES) and "APRILTAG_36H11" in DICTIONARIES and len(DICTIONARIES) == 22
     with pytest.raises(ValueError, match="distortion must be 4, 5 or 8 finite OpenCV coefficients"):
         CameraIntrinsics.from_matrix(K, [0.1, float("nan"), 0.0, 0.0, 0.0], 640, 480)
+    with pytest.raises(ValueError, match=r"distortion coefficients beyond k3 \(\[0.01, 0.0, 0.0\]\) are not modelled"):
+        CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.01, 0.0, 0.0], 640, 480)
     # the rational model's eight coefficients are read when k4 … k6 are 0
     assert CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0], 640, 480).distortion == (
         0.1, 0.2, 0.0, 0.0, 0.3)  # fmt: skip
