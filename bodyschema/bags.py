@@ -148,10 +148,10 @@ def read_bag(path: str | Path, topics: BagTopics) -> BagData:
         static, dynamic = {}, {}  # (parent, child) -> pose; child -> list of (t, parent, pose)
         detector_spec = topics.marker
         if marker_type == "image":
-            from bodyschema.vision.markers import MarkerSpec, _detector, detect_marker
+            from bodyschema.vision.markers import MarkerSpec, detect_marker, marker_detector
 
             detector_spec = detector_spec or MarkerSpec()
-            detector = _detector(detector_spec)
+            detector = marker_detector(detector_spec)
         wanted = [c for c in reader.connections if c.topic in [topics.joint_topic, *marker_topics]]
         for connection, bag_ns, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, connection.msgtype)

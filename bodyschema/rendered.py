@@ -176,9 +176,9 @@ class Scene:
         self.__post_init__()
 
     def _cells(self) -> int:
-        from bodyschema.vision.markers import _bits
+        from bodyschema.vision.markers import cells_across
 
-        return _bits(self.marker.dictionary)
+        return cells_across(self.marker.dictionary)
 
     def _marker_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pb, c = self.pb, self.client
@@ -242,10 +242,10 @@ class RenderedWorld(SimulatedWorld):
     def __init__(self, robot: Robot, scene: Scene, rng: np.random.Generator, noise,
                  theta_heldout: np.ndarray | None = None, images_dir: str | Path | None = None):  # fmt: skip
         super().__init__(robot, noise, rng, theta_heldout)
-        from bodyschema.vision.markers import _detector
+        from bodyschema.vision.markers import marker_detector
 
         self.scene = scene
-        self.detector = _detector(scene.marker)
+        self.detector = marker_detector(scene.marker)
         self.not_seen: dict[str, int] = {}  # why the marker was not found, counted
         # every observation's images and encoders, as a real robot's log: bodyschema-detect reads them
         self.images_dir = None if images_dir is None else Path(images_dir)
@@ -296,9 +296,9 @@ class RenderedWorld(SimulatedWorld):
         return {k: v for k, v in self.__dict__.items() if k != "detector"}  # OpenCV's detector: rebuilt
 
     def __setstate__(self, state: dict) -> None:
-        from bodyschema.vision.markers import _detector
+        from bodyschema.vision.markers import marker_detector
 
         self.__dict__.update(state)
-        self.detector = _detector(self.scene.marker)
+        self.detector = marker_detector(self.scene.marker)
         if self.images_dir is not None:
             self._truncate_log()

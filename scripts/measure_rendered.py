@@ -26,8 +26,6 @@ from bodyschema.vision.markers import detect_marker
 
 def plate_corners(scene, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The black square's corners (4, 3) and the plate's normal (3,) in camera 1's frame at ``q``."""
-    from bodyschema.rendered import BORDER_CELLS  # noqa: F401  (the plate's layout)
-
     position, R_link = scene._marker_frame(scene.settle(q))
     R = R_link @ scene.plate_in_link
     h = 0.5 * scene.marker_side_m

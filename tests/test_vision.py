@@ -14,7 +14,14 @@ from synthetic_images import look_from, project_plane, render_plane
 from bodyschema.config import ConfigError, load_sensor_preset
 from bodyschema.vision.calibrate import BoardSpec, board_image, calibrate_camera
 from bodyschema.vision.camera_files import CameraIntrinsics, read_camera_file, write_camera_file
-from bodyschema.vision.markers import MarkerSpec, detect_dataset, detect_marker, diagonal_centre, marker_image
+from bodyschema.vision.markers import (
+    MarkerSpec,
+    cells_across,
+    detect_dataset,
+    detect_marker,
+    diagonal_centre,
+    marker_image,
+)
 
 BIN = Path(sys.executable).parent
 K = np.array([[520.0, 0.0, 318.0], [0.0, 515.0, 243.0], [0.0, 0.0, 1.0]])
@@ -24,20 +31,12 @@ BORDER_CELLS = 1  # white cells around it on its texture
 
 def _marker_texture(spec, cell_px=40):
     """(texture, px_per_m, the black square's corners in plane metres (4, 2), clockwise from top-left)."""
-    cells = int(cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50).markerSize) + 2 if spec.dictionary.startswith(
-        "4X4") else None  # fmt: skip
-    cells = cells or (int(_dict_size(spec)) + 2)
+    cells = cells_across(spec.dictionary)
     side_px = cells * cell_px
     texture = marker_image(spec, side_px, BORDER_CELLS * cell_px)
     px_per_m = side_px / SIDE_M
     a, b = BORDER_CELLS * cell_px / px_per_m, (BORDER_CELLS * cell_px + side_px) / px_per_m
     return texture, px_per_m, np.array([[a, a], [b, a], [b, b], [a, b]])
-
-
-def _dict_size(spec):
-    from bodyschema.vision.markers import _dictionary
-
-    return _dictionary(spec.dictionary).markerSize
 
 
 def _views(spec, n, seed, distance=(0.25, 0.6), tilt_deg=50.0):

@@ -49,10 +49,10 @@ class BoardSpec:
     def board(self):
         import cv2
 
-        from bodyschema.vision.markers import _dictionary
+        from bodyschema.vision.markers import aruco_dictionary
 
         return cv2.aruco.CharucoBoard((self.squares_x, self.squares_y), self.square_m, self.marker_m,
-                                      _dictionary(self.dictionary))  # fmt: skip
+                                      aruco_dictionary(self.dictionary))  # fmt: skip
 
 
 @dataclass(frozen=True)

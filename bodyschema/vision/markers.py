@@ -12,6 +12,7 @@ images whose marker is not found are listed with the reason in ``NAME.not_seen.c
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -19,14 +20,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MarkerSpec", "Detection", "detect_marker", "detect_dataset", "marker_image", "DICTIONARIES", "main"]
+__all__ = ["MarkerSpec", "Detection", "detect_marker", "detect_dataset", "marker_image", "marker_detector", "aruco_dictionary",
+           "cells_across", "DICTIONARIES", "main"]
 
 #: corner refinement methods of OpenCV's detector
 REFINEMENTS = ("edges", "subpix", "contour", "apriltag", "none")
 POINTS = ("centre", "corners")
 
 
+@functools.cache
 def _dictionaries() -> dict[str, int]:
+    """OpenCV's predefined dictionary ids by name (read once: every detector and spec looks one up)."""
     import cv2
 
     return {name[5:]: getattr(cv2.aruco, name) for name in dir(cv2.aruco) if name.startswith("DICT_")
@@ -59,7 +63,7 @@ class MarkerSpec:
             raise ValueError(f"marker points must be one of {', '.join(POINTS)}, got {self.points!r}")
         if self.refine not in REFINEMENTS:
             raise ValueError(f"corner refinement must be one of {', '.join(REFINEMENTS)}, got {self.refine!r}")
-        size = _dictionary(name).bytesList.shape[0]
+        size = aruco_dictionary(name).bytesList.shape[0]
         if not (isinstance(self.marker_id, (int, np.integer)) and 0 <= self.marker_id < size):
             raise ValueError(f"marker id must be an integer in 0 … {size - 1} for dictionary {name}, got {self.marker_id!r}")
 
@@ -82,13 +86,13 @@ class Detection:
         return self.centre[None] if spec.points == "centre" else self.corners
 
 
-def _dictionary(name: str):
+def aruco_dictionary(name: str):
     import cv2
 
     return cv2.aruco.getPredefinedDictionary(_dictionaries()[name])
 
 
-def _detector(spec: MarkerSpec):
+def marker_detector(spec: MarkerSpec):
     import cv2
 
     params = cv2.aruco.DetectorParameters()
@@ -99,7 +103,7 @@ def _detector(spec: MarkerSpec):
                                      "none": cv2.aruco.CORNER_REFINE_NONE}[spec.refine]  # fmt: skip
     params.cornerRefinementMinAccuracy = 0.01  # px: refine until the corner moves less than this
     params.cornerRefinementMaxIterations = 100
-    return cv2.aruco.ArucoDetector(_dictionary(spec.dictionary), params)
+    return cv2.aruco.ArucoDetector(aruco_dictionary(spec.dictionary), params)
 
 
 def diagonal_centre(corners: np.ndarray) -> np.ndarray:
@@ -173,7 +177,7 @@ def detect_marker(image: np.ndarray, spec: MarkerSpec, detector=None) -> Detecti
 
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    corners, ids, _ = (detector or _detector(spec)).detectMarkers(image)
+    corners, ids, _ = (detector or marker_detector(spec)).detectMarkers(image)
     if ids is None or len(ids) == 0:
         return Detection(None, None, "no marker found")
     ids = ids.ravel()
@@ -185,13 +189,13 @@ def detect_marker(image: np.ndarray, spec: MarkerSpec, detector=None) -> Detecti
     quad = np.asarray(corners[mine[0]], dtype=float).reshape(4, 2)
     if spec.refine == "edges":
         for _ in range(2):  # the second pass samples the profiles across the edges found by the first
-            quad = refine_by_edges(image, quad, _bits(spec.dictionary))
+            quad = refine_by_edges(image, quad, cells_across(spec.dictionary))
     return Detection(quad, diagonal_centre(quad))
 
 
-def _bits(name: str) -> int:
+def cells_across(name: str) -> int:
     """Cells across a marker of dictionary ``name``: its bits plus the one-cell black border each side."""
-    return int(_dictionary(name).markerSize) + 2
+    return int(aruco_dictionary(name).markerSize) + 2
 
 
 def marker_image(spec: MarkerSpec, side_px: int, border_px: int = 0) -> np.ndarray:
@@ -199,7 +203,7 @@ def marker_image(spec: MarkerSpec, side_px: int, border_px: int = 0) -> np.ndarr
     it (a printable or texturable marker)."""
     import cv2
 
-    inner = cv2.aruco.generateImageMarker(_dictionary(spec.dictionary), int(spec.marker_id), int(side_px))
+    inner = cv2.aruco.generateImageMarker(aruco_dictionary(spec.dictionary), int(spec.marker_id), int(side_px))
     return cv2.copyMakeBorder(inner, border_px, border_px, border_px, border_px, cv2.BORDER_CONSTANT, value=255)
 
 
@@ -238,7 +242,7 @@ def detect_dataset(joints_csv: str | Path, images_dir: str | Path | None, out_cs
         raise ValueError(f"{joints_csv}: no joint columns beside {', '.join(image_columns)}")
     if table.empty:
         raise ValueError(f"{joints_csv}: no rows")
-    detector = _detector(spec)
+    detector = marker_detector(spec)
     cameras = [""] if len(image_columns) == 1 else ["1", "2"]
     names = [None] if spec.points == "centre" else [f"corner{k}" for k in range(1, 5)]
     columns = [f"{a}{cam}" if name is None else f"{name}.{a}{cam}" for name in names for cam in cameras for a in "uv"]
