@@ -272,17 +272,17 @@ def main(argv: list[str] | None = None) -> None:
         "set for bodyschema-run world=dataset (rosbags; no ROS installation needed)."))  # fmt: skip
     parser.add_argument("bag", help="the bag: a ROS 1 .bag file or a ROS 2 bag folder")
     parser.add_argument("--out", required=True, help="data set CSV to write")
-    parser.add_argument("--joint-topic", default="/joint_states", help="sensor_msgs/JointState topic")
+    parser.add_argument("--joint-topic", default=BagTopics.joint_topic, help="sensor_msgs/JointState topic")
     parser.add_argument("--marker-topic", default=None,
                         help="PoseStamped, PointStamped, Image or CompressedImage topic of the marker")
     parser.add_argument("--tf", nargs=2, default=None, metavar=("PARENT", "CHILD"),
                         help="the marker as a TF frame pair instead: CHILD's pose in PARENT")
     parser.add_argument("--joints", nargs="+", default=None, help="joint names in the data set's order")
-    parser.add_argument("--tolerance-s", type=float, default=0.05,
+    parser.add_argument("--tolerance-s", type=float, default=BagTopics.tolerance_s,
                         help="a joint state either side of a marker message within this many seconds")
-    parser.add_argument("--max-velocity", type=float, default=0.02,
+    parser.add_argument("--max-velocity", type=float, default=BagTopics.max_velocity_rad_s,
                         help="drop rows where a joint moves faster than this (rad/s)")
-    parser.add_argument("--stamp", choices=("header", "bag"), default="header",
+    parser.add_argument("--stamp", choices=("header", "bag"), default=BagTopics.stamp,
                         help="match header stamps (default) or the times the recorder received the messages")
     parser.add_argument("--dictionary", default="4X4_50", help="image topics: the marker's ArUco dictionary")
     parser.add_argument("--marker-id", type=int, default=0, help="image topics: the marker's id")

@@ -266,3 +266,39 @@ def test_composed_poses_are_scipys_product_with_a_non_negative_qw():
                                atol=1e-12)  # fmt: skip
     turned = Rotation.from_quat(np.r_[pose[4:], pose[3]])
     assert turned.approx_equal(Rotation.from_euler("z", 270, degrees=True), atol=1e-12)
+
+
+def _bag_command(argv, capsys):
+    """(exit code, stderr) of ``bodyschema-bag ARGV``, asked in-process."""
+    from bodyschema.bags import main
+
+    with pytest.raises(SystemExit) as stop:
+        main([str(a) for a in argv])
+    return stop.value.code, capsys.readouterr().err
+
+
+def test_what_is_not_a_bag_is_one_line_with_rosbags_first_line(tmp_path, capsys):
+    (tmp_path / "x.bag").write_text("not a bag\n")
+    code, err = _bag_command([tmp_path / "x.bag", "--marker-topic", "/m", "--out", tmp_path / "d.csv"], capsys)
+    assert code == 2 and err == f"bodyschema-bag: error: {tmp_path / 'x.bag'}: not a ROS bag rosbags can read (File magic is invalid.)\n"
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "metadata.yaml").write_text("a: [1\n")  # rosbags' YAML error runs over eight lines
+    code, err = _bag_command([tmp_path / "run", "--marker-topic", "/m", "--out", tmp_path / "d.csv"], capsys)
+    assert code == 2 and err.count("\n") == 1, err
+    assert err.endswith(f"rosbags can read (Could not load YAML from {tmp_path / 'run' / 'metadata.yaml'}: "
+                        "while parsing a flow sequence)\n")  # fmt: skip
+
+
+def test_the_command_matches_within_50_ms_unless_told(tmp_path, capsys):
+    """Joint states at 8 Hz are 125 ms apart: no marker message has one on each side within the default
+    50 ms; with --tolerance-s 0.07, those between 55 and 70 ms from both are kept."""
+    write_bag(tmp_path / "run", False, "point", n_holds=3, joint_hz=8.0)
+    args = [tmp_path / "run", "--marker-topic", "/marker", "--out", tmp_path / "d.csv"]
+    code, err = _bag_command(args, capsys)
+    assert code == 2 and "every marker message was dropped (" in err and "no joint state within 0.05 s" in err, err
+    from bodyschema.bags import main
+
+    main([str(a) for a in args] + ["--tolerance-s", "0.07"])
+    err = capsys.readouterr().err
+    kept = len(pd.read_csv(tmp_path / "d.csv"))
+    assert 2 <= kept <= 10 and f"{kept} rows written" in err and "no joint state within 0.07 s" in err, err  # measured 5

@@ -21,6 +21,7 @@ from bodyschema.vision.markers import (
     detect_marker,
     diagonal_centre,
     marker_image,
+    refine_by_edges,
 )
 
 BIN = Path(sys.executable).parent
@@ -83,6 +84,18 @@ def test_the_diagonal_centre_is_the_perspective_image_of_the_centre_not_the_corn
     _, corners, centre = next(_views(spec, 1, seed=2, tilt_deg=60.0))
     assert np.linalg.norm(diagonal_centre(corners) - centre) < 1e-9
     assert np.linalg.norm(corners.mean(axis=0) - centre) > 0.2  # the mean is biased under perspective
+
+
+def test_the_edge_fit_corrects_a_quad_off_by_more_than_a_pixel_on_a_large_marker():
+    """OpenCV's unrefined quad is off by a few pixels on a large aliased marker: the fit may move a corner
+    by up to half a cell (here 36 px cells, so 18 px), not only by the 1.5 px floor."""
+    spec = MarkerSpec("4X4_50", 3)
+    texture, ppm, square = _marker_texture(spec)
+    R, t = np.eye(3), np.r_[-square.mean(axis=0), 0.12]
+    image, truth = render_plane(texture, ppm, K, R, t), project_plane(K, R, t, square)
+    quad = truth + np.array([[2.0, -1.5], [-2.0, 1.8], [1.7, 2.0], [-1.9, -2.0]])
+    refined = refine_by_edges(image, quad, cells_across(spec.dictionary))
+    assert np.abs(refined - truth).max() < 0.05  # measured 0.006 px
 
 
 def test_a_marker_not_found_says_why():
