@@ -194,17 +194,22 @@ class Scene:
         return np.array(self.pb.calculateInverseDynamics(self.body, [float(a) for a in q], [0.0] * n, [0.0] * n,
                                                          physicsClientId=self.client))  # fmt: skip
 
-    def settle(self, q_cmd: np.ndarray, iterations: int = 30) -> np.ndarray:
-        """Where the links rest when the motors stand at ``q_cmd`` (n,): q = q_cmd − τ_g(q) / k."""
+    def settle(self, q_cmd: np.ndarray, iterations: int = 100) -> np.ndarray:
+        """Where the links rest when the motors stand at ``q_cmd`` (n,): q = q_cmd − τ_g(q) / k, by fixed-point
+        iteration, which contracts while k exceeds the gravity torques' stiffness ∂τ_g/∂q. Raises
+        ValueError when the springs are too soft for it to settle (a real arm would fold)."""
         if self.stiffness_nm_per_rad is None:
             return np.asarray(q_cmd, float)
         q = np.asarray(q_cmd, float).copy()
         for _ in range(iterations):
             q_next = q_cmd - self.gravity_torques(q) / self.stiffness_nm_per_rad
-            if np.max(np.abs(q_next - q)) < 1e-12:
+            step = np.max(np.abs(q_next - q))
+            if step < 1e-12:
                 return q_next
             q = q_next
-        return q
+        raise ValueError(f"world.pybullet.stiffness_nm_per_rad={self.stiffness_nm_per_rad:g} is too soft to hold the "
+                         f"arm against gravity: the joints still moved {step:.2g} rad after {iterations} iterations "
+                         "of q = q_cmd − τ_g(q)/k; use a stiffer spring")  # fmt: skip
 
     def render(self, q_cmd: np.ndarray) -> list[np.ndarray]:
         """Each camera's grey image (h, w) uint8 with the motors at ``q_cmd``."""

@@ -166,10 +166,11 @@ def test_a_bag_round_trips_to_the_rows_it_was_made_from(tmp_path, ros1, marker):
 def test_joint_states_are_interpolated_to_the_marker_time_within_the_tolerance():
     t = np.array([0.0, 0.1, 0.2, 0.5])
     q = np.array([[0.0], [0.01], [0.02], [0.02]])
-    theta, keep, reasons = match_joint_states(t, q, np.array([0.05, 0.15, 0.3, 0.5, 0.62, -0.01]), 0.11, 0.5)
+    theta, keep, reasons = match_joint_states(t, q, np.array([0.05, 0.15, 0.3, 0.5, 0.62, -0.01, -0.2]), 0.11, 0.5)
     np.testing.assert_allclose(theta[:2, 0], [0.005, 0.015], rtol=0, atol=1e-15)
-    assert keep.tolist() == [True, True, False, True, False, True]  # 0.3: 0.2 s from its later neighbour
-    assert reasons == {"no joint state within 0.11 s": 2}
+    # 0.3: 0.2 s from its later neighbour; before the first or after the last state: kept only within 0.11 s
+    assert keep.tolist() == [True, True, False, True, False, True, False]
+    assert reasons == {"no joint state within 0.11 s": 3}
     _, keep, reasons = match_joint_states(t, q, np.array([0.05]), 0.11, 0.05)  # 0.1 rad/s > 0.05
     assert not keep[0] and reasons == {"arm moving faster than 0.05 rad/s": 1}
 

@@ -83,11 +83,19 @@ def test_pybullets_gravity_torques_are_pinocchios_and_the_joints_settle_against_
             assert 0.005 < np.abs(settled - q).max() < 0.5
     finally:
         scene.close()
+    soft = Scene(robot, world.scene.cameras, MarkerSpec(), 0.08, world.scene.gravity, stiffness_nm_per_rad=2.0)
+    try:  # 1 kg links: gravity's own stiffness is several N·m/rad, the iteration runs away
+        with pytest.raises(ValueError, match=r"stiffness_nm_per_rad=2 is too soft to hold the arm against gravity: "
+                                             r"the joints still moved .* rad after 100 iterations"):  # fmt: skip
+            soft.settle(np.zeros(robot.n_joints))
+    finally:
+        soft.close()
 
 
 def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world):
     """The plate's black square is world.pybullet.marker_side_m across: its projected corners against the
-    detected ones (measured 0.14 px median over 1489 images: scripts/measure_rendered.py)."""
+    detected ones, corner by corner: the marker's first corner (its top left) is the plate's (measured 0.14 px
+    median over 1489 images: scripts/measure_rendered.py)."""
     from bodyschema.vision.markers import detect_marker
 
     scene, cam = world.scene, world.scene.cameras[0]
@@ -100,7 +108,7 @@ def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world
                                  cam.fy * corners[:, 1] / corners[:, 2] + cam.cy])  # fmt: skip
         found = detect_marker(scene.render(q)[0], scene.marker)
         if found.seen:
-            errors.append(np.linalg.norm(found.corners[:, None] - truth[None], axis=2).min(axis=1))
+            errors.append(np.linalg.norm(found.corners - truth, axis=1))
     errors = np.concatenate(errors)
     assert len(errors) >= 4 * 8 and np.median(errors) < 0.3 and errors.max() < 1.5
 

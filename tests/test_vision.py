@@ -98,6 +98,18 @@ def test_the_edge_fit_corrects_a_quad_off_by_more_than_a_pixel_on_a_large_marker
     assert np.abs(refined - truth).max() < 0.05  # measured 0.006 px
 
 
+def test_the_edge_fit_reaches_a_pixel_either_side_even_on_a_tiny_marker():
+    """An 11 px marker: its border cell is under 2 px, but the profile still spans a pixel either side of
+    the edge, so a quad 0.6 px off is pulled to 0.11 px (a profile only as long as 0.4 of a cell: 0.31 px)."""
+    spec = MarkerSpec("4X4_50", 3)
+    texture, ppm, square = _marker_texture(spec)
+    R, t = np.eye(3), np.r_[-square.mean(axis=0), 2.4]
+    image, truth = render_plane(texture, ppm, K, R, t), project_plane(K, R, t, square)
+    quad = truth + np.random.default_rng(1).uniform(-0.6, 0.6, (4, 2))
+    refined = refine_by_edges(image, quad, cells_across(spec.dictionary))
+    assert np.linalg.norm(truth[0] - truth[1]) < 12 and np.abs(refined - truth).max() < 0.2
+
+
 def test_a_marker_not_found_says_why():
     spec = MarkerSpec("4X4_50", 3)
     blank = np.full((480, 640), 200, np.uint8)
