@@ -105,6 +105,8 @@ EQUIVALENT = [
     ("bodyschema/bags.py", r'if marker_type >= "pose":',
      "the marker types left in that branch are pose, point and image: only pose sorts at or after 'pose'"),
     ("bodyschema/vision/markers.py", r"if mine\.size <= 0:", "an array's size is never negative"),
+    ("bodyschema/vision/markers.py", r'if spec\.points <= "centre" else',
+     "MarkerSpec admits only centre and corners, and 'corners' sorts after 'centre'"),
     ("bodyschema/vision/markers.py", r"and name\[5:\] <= name\[5:\]\.upper\(\)",
      "a name with a lower-case letter sorts after its upper-case form (at that letter): <= keeps the same names as =="),
     ("bodyschema/vision/camera_files.py", r"yaml\.safe_dump\(doc, sort_keys=True",

@@ -290,6 +290,18 @@ def test_what_is_not_a_bag_is_one_line_with_rosbags_first_line(tmp_path, capsys)
                         "while parsing a flow sequence)\n")  # fmt: skip
 
 
+@pytest.mark.parametrize("flag, value, message", [
+    ("--tolerance-s", "0", "--tolerance-s must be > 0, got 0.0"),
+    ("--tolerance-s", "-0.5", "--tolerance-s must be > 0, got -0.5"),
+    ("--max-velocity", "0", "--max-velocity must be > 0 rad/s, got 0.0"),
+])  # fmt: skip
+def test_a_tolerance_or_velocity_that_is_not_positive_is_refused(tmp_path, capsys, flag, value, message):
+    write_bag(tmp_path / "run", False, "point", n_holds=2)
+    code, err = _bag_command([tmp_path / "run", "--marker-topic", "/marker", "--out", tmp_path / "d.csv", flag, value],
+                             capsys)  # fmt: skip
+    assert code == 2 and err == f"bodyschema-bag: error: {message}\n"
+
+
 def test_the_command_matches_within_50_ms_unless_told(tmp_path, capsys):
     """Joint states at 8 Hz are 125 ms apart: no marker message has one on each side within the default
     50 ms; with --tolerance-s 0.07, those between 55 and 70 ms from both are kept."""

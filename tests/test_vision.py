@@ -79,6 +79,16 @@ def test_detected_corners_and_centre_are_the_projected_ones_to_a_tenth_of_a_pixe
         assert np.median(np.concatenate(errors)) > 0.05
 
 
+def test_a_colour_image_is_detected_as_its_grey_one():
+    spec = MarkerSpec()
+    image, corners, _ = next(_views(spec, 1, seed=4))
+    colour = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    colour[..., 0] = np.clip(colour[..., 0].astype(int) + 9, 0, 255)  # a blue tint: OpenCV's grey weighs it 0.114
+    grey, found = detect_marker(cv2.cvtColor(colour, cv2.COLOR_BGR2GRAY), spec), detect_marker(colour, spec)
+    assert found.seen and np.array_equal(found.corners, grey.corners)
+    assert np.abs(found.corners - corners).max() < 0.1
+
+
 def test_the_diagonal_centre_is_the_perspective_image_of_the_centre_not_the_corner_mean():
     spec = MarkerSpec()
     _, corners, centre = next(_views(spec, 1, seed=2, tilt_deg=60.0))
@@ -91,8 +101,10 @@ def test_the_edge_fit_corrects_a_quad_off_by_more_than_a_pixel_on_a_large_marker
     by up to half a cell (here 36 px cells, so 18 px), not only by the 1.5 px floor."""
     spec = MarkerSpec("4X4_50", 3)
     texture, ppm, square = _marker_texture(spec)
-    R, t = np.eye(3), np.r_[-square.mean(axis=0), 0.12]
+    # centred on the image's diagonal u = v (pixel 240, 240): a cell measured along the wrong axis would be 0
+    R, t = np.eye(3), np.r_[-square.mean(axis=0) + 0.12 * (np.r_[240.0, 240.0] - K[:2, 2]) / K[[0, 1], [0, 1]], 0.12]
     image, truth = render_plane(texture, ppm, K, R, t), project_plane(K, R, t, square)
+    assert np.abs(diagonal_centre(truth) - 240.0).max() < 1e-9
     quad = truth + np.array([[2.0, -1.5], [-2.0, 1.8], [1.7, 2.0], [-1.9, -2.0]])
     refined = refine_by_edges(image, quad, cells_across(spec.dictionary))
     assert np.abs(refined - truth).max() < 0.05  # measured 0.006 px
@@ -180,6 +192,8 @@ def test_a_ros_camera_info_file_as_ros_writes_it_is_read(tmp_path):
     ("%YAML:1.0\n---\nimage_width: 640.5\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n"
      "   dt: d\n   data: [500., 0., 320., 0., 500., 240., 0., 0., 1.]\ndistortion_coefficients: !!opencv-matrix\n"
      "   rows: 5\n   cols: 1\n   dt: d\n   data: [0., 0., 0., 0., 0.]\n", "image_width must be a positive integer, got 640.5"),
+    ("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [-500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+     "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "the focal lengths must be > 0, got fx=-500.0, fy=500.0"),
     ("camera_matrix: [\n", "not a YAML camera file (line 2, column 1)"),
     ("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n", "missing key 'camera_matrix' (or cameraMatrix, K; OpenCV"),
 ])  # fmt: skip
@@ -284,13 +298,13 @@ def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(t
 @pytest.mark.parametrize("args, message", [
     (["--dictionary", "5X5_51"], "marker dictionary '5X5_51' is not one of OpenCV's"),
     (["--marker-id", "9"], "the marker (dictionary 4X4_50, id 9) was seen in no row (line 2: image a.png: marker id 9 not "
-                           "found (found 0))"),
+                           "found (found 0))"),  # the first row that missed, not the last (line 3: no such file)
 ])  # fmt: skip
 def test_detect_refuses_in_one_line(tmp_path, args, message):
     canvas = np.full((480, 640), 255, np.uint8)
     canvas[100:260, 100:260] = marker_image(MarkerSpec(), 120, 20)
     cv2.imwrite(str(tmp_path / "a.png"), canvas)
-    (tmp_path / "j.csv").write_text("image,q1\na.png,0.1\n")
+    (tmp_path / "j.csv").write_text("image,q1\na.png,0.1\nb.png,0.2\n")
     res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "j.csv"), "--out", str(tmp_path / "d.csv"), *args],
                          capture_output=True, text=True)  # fmt: skip
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
