@@ -15,6 +15,8 @@ internal buffer (copied before use), and a non-finite objective aborts nlopt 2.1
 
 from __future__ import annotations
 
+import math
+
 import nlopt
 import numpy as np
 
@@ -44,21 +46,22 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
     """
     n = lower.size
     span = upper - lower
-    best = {"theta": None, "value": -np.inf, "evals": 0}  # the first evaluation always replaces it (values are finite)
+    best_theta, best_value, evals = None, -np.inf, 0  # the first evaluation always replaces it (values are finite)
     cosine = box_map == "cosine"
     middle, half = lower + 0.5 * span, 0.5 * span
 
-    def f(u, grad):
-        if best["evals"] >= max_evals:
+    def f(u, grad):  # called once per evaluation (about 5 µs of Python around the compiled criterion): kept lean
+        nonlocal best_theta, best_value, evals
+        if evals >= max_evals:
             raise nlopt.ForcedStop
-        best["evals"] += 1
-        u = np.array(u)  # copies nlopt's buffer
+        evals += 1
+        # a new array either way, never a view of nlopt's buffer
         theta = middle - half * np.cos(np.pi * u) if cosine else lower + u * span
         value = objective(theta)
-        if not np.isfinite(value):
+        if not math.isfinite(value):
             value = 0.0
-        if value > best["value"]:
-            best["theta"], best["value"] = theta, value
+        if value > best_value:
+            best_theta, best_value = theta, value
         return -value
 
     if "RAND" in algorithm:
@@ -72,7 +75,7 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
         opt.optimize(np.full(n, 0.5))
     except (nlopt.ForcedStop, nlopt.RoundoffLimited):
         pass  # the tracked best is the answer
-    return best["theta"], best["value"], best["evals"]
+    return best_theta, best_value, evals
 
 
 class DirectSelector(ActiveSelector):
