@@ -53,10 +53,11 @@ def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
     return read_marker(out_dir).get("config_sha256") == cfg.config_digest()
 
 
-def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None) -> None:
-    """Write the completion marker: the typed config's digest and, from a sweep's job, the composed
-    config's (:func:`bodyschema.resume.job_digest`, which lets a resumed sweep skip the job without a worker)."""
-    marker = {"config_sha256": cfg.config_digest()}
+def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None, config_sha256: str | None = None) -> None:
+    """Write the completion marker: the typed config's digest (``config_sha256`` if already computed) and,
+    from a sweep's job, the composed config's (:func:`bodyschema.resume.job_digest`, which lets a resumed
+    sweep skip the job without a worker)."""
+    marker = {"config_sha256": config_sha256 or cfg.config_digest()}
     if job_sha256 is not None:
         marker["job_sha256"] = job_sha256
     write_atomic(Path(out_dir) / COMPLETE_MARKER, json.dumps(marker) + "\n")
@@ -87,6 +88,8 @@ class Recorder:
     def __init__(self, cfg: RunConfig, out_dir: Path, state: RunState, resumed: bool, job_sha256: str | None = None):
         self.cfg, self.out_dir, self.state = cfg, out_dir, state
         self.job_sha256 = job_sha256  # the composed config's digest, for the completion marker
+        self.config_sha256 = cfg.config_digest()  # once: 70 ms each, and every checkpoint carries it
+        self._model_due = False  # model.yaml lags the last evaluation until the next checkpoint or the end
         robot = state.learner_robot
         self.labels = {
             "robot": robot.name,
@@ -116,7 +119,9 @@ class Recorder:
             log.__exit__(*exc)
 
     def evaluate(self, step: int) -> None:
-        """The metrics row, each joint's row and ``model.yaml`` of the current estimate at ``step``."""
+        """The metrics row and each joint's row of the current estimate at ``step``; ``model.yaml`` at the
+        first evaluation, then at each checkpoint and at the end (its YAML costs 5 ms, evaluations are
+        every few steps)."""
         state, estimator = self.state, self.state.estimator
         est = estimator.chain
         cov = estimator.covariance
@@ -142,7 +147,17 @@ class Recorder:
                 "point_x": float(est.points[j, 0]), "point_y": float(est.points[j, 1]),
                 "point_z": float(est.points[j, 2]),
             })  # fmt: skip
-        write_atomic(self.out_dir / "model.yaml", robots.to_yaml_text(state.learner_robot.with_chain(est)))
+        self._model_due = True
+        if step == 0:
+            self.write_model()
+
+    def write_model(self) -> None:
+        """``model.yaml``: the learned robot at the last evaluation (replaced atomically)."""
+        if self._model_due:
+            state = self.state
+            write_atomic(self.out_dir / "model.yaml",
+                         robots.to_yaml_text(state.learner_robot.with_chain(state.estimator.chain)))  # fmt: skip
+            self._model_due = False
 
     def timing(self, step: int, select_time_s: float, update_time_s: float) -> None:
         self.logs["timing.csv"].append({"step": step, "select_time_s": select_time_s, "update_time_s": update_time_s})
@@ -150,10 +165,11 @@ class Recorder:
     def checkpoint(self) -> None:
         """The run's state and the logs' byte lengths into ``checkpoint.pkl`` (atomically)."""
         state = self.state
+        self.write_model()
         state.log_sizes = {name: log.tell() for name, log in self.logs.items()}
         tmp = self.out_dir / f".{CHECKPOINT}.tmp"
         with open(tmp, "wb") as handle:
-            pickle.dump((self.cfg.config_digest(), state), handle, protocol=pickle.HIGHEST_PROTOCOL)
+            pickle.dump((self.config_sha256, state), handle, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, self.out_dir / CHECKPOINT)
 
     def finish(self, noise) -> None:
@@ -161,6 +177,7 @@ class Recorder:
         last, the completion marker; the checkpoint goes."""
         cfg, out_dir, state = self.cfg, self.out_dir, self.state
         self.progress.close()
+        self.write_model()
         estimator, sensor = state.estimator, state.learner_robot.sensor
         observed, n_hidden, comparison = state.observed, state.n_hidden, state.comparison
         final = state.learner_robot.with_chain(estimator.chain)
@@ -192,7 +209,7 @@ class Recorder:
         with CsvLog(out_dir / ".summary.csv.tmp", SUMMARY_COLUMNS) as log:
             log.append(summary)
         os.replace(out_dir / ".summary.csv.tmp", out_dir / "summary.csv")
-        mark_complete(out_dir, cfg, self.job_sha256)
+        mark_complete(out_dir, cfg, self.job_sha256, self.config_sha256)
         (out_dir / CHECKPOINT).unlink(missing_ok=True)
 
 
