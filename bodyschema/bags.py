@@ -96,8 +96,8 @@ def _image_array(msg, msgtype: str) -> np.ndarray:
     data = data.reshape(msg.height, msg.width, channels)
     if channels == 1:
         return data[..., 0]
-    code = {("rgb8", 3): cv2.COLOR_RGB2GRAY, ("bgr8", 3): cv2.COLOR_BGR2GRAY, ("rgba8", 4): cv2.COLOR_RGBA2GRAY,
-            ("bgra8", 4): cv2.COLOR_BGRA2GRAY}[(msg.encoding, channels)]  # fmt: skip
+    code = {"rgb8": cv2.COLOR_RGB2GRAY, "bgr8": cv2.COLOR_BGR2GRAY, "rgba8": cv2.COLOR_RGBA2GRAY,
+            "bgra8": cv2.COLOR_BGRA2GRAY}[msg.encoding]  # fmt: skip
     return cv2.cvtColor(np.ascontiguousarray(data), code)
 
 

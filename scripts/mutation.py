@@ -96,6 +96,8 @@ EQUIVALENT = [
     ("bodyschema/bags.py", r'if marker_type >= "image":', "a detector built for a bag without images is never used"),
     ("bodyschema/bags.py", r'elif marker_type >= "tf":', "the other marker types (pose, point, image) all sort before 'tf'"),
     ("bodyschema/vision/markers.py", r"corners\[mine\[ ?-1\]\]", "one match is left at that point: its first index is its last"),
+    ("bodyschema/vision/camera_files.py", r"abs\(K\[1, 0\]\) >= 1e-9",
+     "a lower-left term of exactly 1e-9 px: a calibration file cannot hit the float boundary"),
     ("bodyschema/vision/camera_files.py", r"abs\(K\[0, 1\]\) >= 1e-9",
      "a skew of exactly 1e-9 px: a calibration file cannot hit the float boundary"),
     ("bodyschema/rendered.py", r"\[0\.0, 0\.0, -\(f \+ n\) / \(f - n\), -? ?[0-9.]+ \* f \* n / \(f - n\)\]",

@@ -216,7 +216,7 @@ def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
     typestore = get_typestore(Stores.ROS2_HUMBLE)
     T = typestore.types
     marker = marker_image(MarkerSpec("4X4_50", 2), 96, 16)
-    held = ROBOT.sample(np.random.default_rng(9), 3)
+    held = ROBOT.sample(np.random.default_rng(9), 5)
     centres = []
     with Writer(tmp_path / "cam", version=8) as writer:
         joints = writer.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=typestore)
@@ -227,12 +227,14 @@ def test_an_image_topic_is_detected_into_pixel_rows(tmp_path):
                                                       position=q, velocity=np.zeros(0), effort=np.zeros(0))  # fmt: skip
                 writer.write(joints, int(t * 1e9), typestore.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
             frame = np.full((240, 320), 255, np.uint8)
-            x, y = 40 + 60 * k, 30 + 20 * k
+            x, y = 20 + 40 * k, 20 + 20 * k
             frame[y : y + 128, x : x + 128] = marker
             centres.append([x + 16 + 47.5, y + 16 + 47.5])
             t = 1.25 + k
-            if k:  # colour frames (bgr8, rgb8: 3 bytes a pixel) among the grey ones
-                data, encoding, step = np.repeat(frame[:, :, None], 3, axis=2).ravel(), ("bgr8", "rgb8")[k - 1], 3 * 320
+            if k:  # colour frames (bgr8, rgb8: 3 bytes a pixel; bgra8, rgba8: 4, opaque) among the grey ones
+                encoding = ("bgr8", "rgb8", "bgra8", "rgba8")[k - 1]
+                channels = [frame] * 3 + ([np.full_like(frame, 255)] if encoding.endswith("a8") else [])
+                data, step = np.stack(channels, axis=2).ravel(), len(channels) * 320
             else:
                 data, encoding, step = frame.ravel(), "mono8", 320
             msg = T["sensor_msgs/msg/Image"](header=_header(typestore, t, "camera", False), height=240, width=320,

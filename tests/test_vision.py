@@ -79,6 +79,22 @@ def test_detected_corners_and_centre_are_the_projected_ones_to_a_tenth_of_a_pixe
         assert np.median(np.concatenate(errors)) > 0.05
 
 
+def test_a_sharpened_images_halos_do_not_move_the_corners():
+    """Cameras sharpen (an unsharp mask): each edge gets a bright halo outside and a dark one inside. The
+    edge profile's fraction is clipped to [0, 1], so a halo counts as plain white or black: measured median
+    0.019 px, max 0.16 px over 20 views (0.28 px median if it may count up to twice white)."""
+    spec = MarkerSpec("4X4_50", 3)
+    errors = []
+    for image, corners, _ in _views(spec, 20, seed=11):
+        grey = image.astype(np.float32) * 0.6 + 40  # white at 193: room for the halo above it
+        sharp = np.clip(2.0 * grey - cv2.GaussianBlur(grey, (0, 0), 1.5), 0, 255).astype(np.uint8)
+        found = detect_marker(sharp, spec)
+        if found.seen:
+            errors.append(np.linalg.norm(found.corners - corners, axis=1))
+    errors = np.concatenate(errors)
+    assert len(errors) == 80 and np.median(errors) < 0.05 and errors.max() < 0.25
+
+
 def test_a_colour_image_is_detected_as_its_grey_one():
     spec = MarkerSpec()
     image, corners, _ = next(_views(spec, 1, seed=4))
@@ -276,22 +292,23 @@ def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(t
     (tmp_path / "img05.png").write_text("truncated")
     rows.append({"image": "missing.png", **{f"q{j + 1}": "0.0" for j in range(4)}})
     pd.DataFrame(rows).to_csv(tmp_path / "joints.csv", index=False)
-    res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "joints.csv"), "--out", str(tmp_path / "d.csv"),
+    out = tmp_path / "data" / "detected" / "d.csv"  # folders that do not exist yet
+    res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "joints.csv"), "--out", str(out),
                           "--marker-id", "5"], capture_output=True, text=True)  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert res.stderr.strip() == (f"bodyschema-detect: marker seen in 10 of 13 rows; not seen in 3 (1 no marker found; "
-                                  f"1 not an image OpenCV reads; 1 no such file; listed in {tmp_path / 'd.not_seen.csv'})")  # fmt: skip
-    missed = pd.read_csv(tmp_path / "d.not_seen.csv")
+                                  f"1 not an image OpenCV reads; 1 no such file; listed in {out.with_name('d.not_seen.csv')})")  # fmt: skip
+    missed = pd.read_csv(out.with_name("d.not_seen.csv"))
     assert missed["line"].tolist() == [5, 7, 14]
     assert missed["reason"].tolist() == ["image img03.png: no marker found", "image img05.png: not an image OpenCV reads",
                                          "image missing.png: no such file"]  # fmt: skip
-    table = pd.read_csv(tmp_path / "d.csv")
+    table = pd.read_csv(out)
     assert table.columns.tolist() == ["q1", "q2", "q3", "q4", "u", "v"]
     kept = [r for r in rows if r["image"] not in ("img03.png", "img05.png", "missing.png")]
     expected = np.array([truth[r["image"]] for r in kept])
     assert np.abs(table[["u", "v"]].to_numpy() - expected).max() < 0.1
     np.testing.assert_array_equal(table["q2"].to_numpy(), [float(r["q2"]) for r in kept])
-    data = read_dataset(tmp_path / "d.csv", 4, sensor=load_sensor_preset("pixel").build())
+    data = read_dataset(out, 4, sensor=load_sensor_preset("pixel").build())
     assert len(data) == 10 and np.abs(data.y - expected).max() < 0.1
 
 
