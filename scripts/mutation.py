@@ -107,6 +107,19 @@ EQUIVALENT = [
     ("bodyschema/bags.py", r'if marker_type >= "pose":',
      "the marker types left in that branch are pose, point and image: only pose sorts at or after 'pose'"),
     ("bodyschema/vision/markers.py", r"if mine\.size <= 0:", "an array's size is never negative"),
+    ("bodyschema/vision/markers.py", r"np\.abs\(corners - quad\)\.max\(\) <= max\(1\.5, 0\.5 \* cell\)",
+     "a corner moved by exactly the bound: a sub-pixel fit cannot hit the float boundary"),
+    ("bodyschema/vision/markers.py", r"np\.abs\(corners - quad\)\.max\(\) < max\(1\.5, 0\.5 \+ cell\)",
+     "unreachable in practice: edge points are found only within the profile's reach of OpenCV's quad (at most "
+     "0.4 of a cell, and 3 px), so a fit that succeeds moves a corner by about that much; between half a cell and a "
+     "cell takes a corner so acute that the intersection amplifies the reach 1.25-fold and more (tried: quads off by "
+     "more than the reach keep OpenCV's corners under either bound)"),
+    ("bodyschema/bags.py", r"if n != 1 else np\.zeros",
+     "read_bag refuses a bag without joint states first: n is never 0, and for n ≥ 1 != 1 and > 1 agree"),
+    ("bodyschema/bags.py", r"np\.where\(gap >= 0, gap, np\.inf\)",
+     "gap 0 has equal joint states either side: 0/0 is NaN, and NaN > max_velocity is False, as 0/inf = 0 is"),
+    ("bodyschema/rendered.py", r"\[0\.0, -?[0-9.]+, -\(f \+ n\) / \(f - n\), -2\.0 \* f \* n / \(f - n\)\]",
+     "the depth row only orders surfaces and clips at near/far: the plate, the one body seen, sits far inside both"),
     ("bodyschema/vision/markers.py", r'if spec\.points <= "centre" else',
      "MarkerSpec admits only centre and corners, and 'corners' sorts after 'centre'"),
     ("bodyschema/vision/markers.py", r"and name\[5:\] <= name\[5:\]\.upper\(\)",

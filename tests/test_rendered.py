@@ -92,6 +92,16 @@ def test_pybullets_gravity_torques_are_pinocchios_and_the_joints_settle_against_
         soft.close()
 
 
+def test_a_massless_link_gets_a_zero_mass_at_its_joint(world):
+    """A URDF link of 0 kg (a frame link): its inertial sits at its joint, never at 0/0."""
+    import xml.etree.ElementTree as ET
+
+    robot = world.robot
+    masses = [(0, 0.0, robot.chain.points[1])] + [m for m in link_masses(robot) if m[0] != 0]
+    link = ET.fromstring(_urdf_with_inertials(robot, masses)).find(f"link[@name='{robot.joint_names[0]}_link']")
+    assert link.find("inertial/origin").get("xyz") == "0 0 0" and float(link.find("inertial/mass").get("value")) == 0.0
+
+
 def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world):
     """The plate's black square is world.pybullet.marker_side_m across: its projected corners against the
     detected ones, corner by corner: the marker's first corner (its top left) is the plate's (measured 0.14 px
