@@ -50,7 +50,8 @@ CHECKPOINT = "checkpoint.pkl"
 
 def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
     """Whether ``out_dir`` holds a finished run of exactly this configuration."""
-    return read_marker(out_dir).get("config_sha256") == cfg.config_digest()
+    marker = read_marker(out_dir)
+    return "config_sha256" in marker and marker["config_sha256"] == cfg.config_digest()  # no digest without one
 
 
 def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None, config_sha256: str | None = None) -> None:

@@ -118,6 +118,15 @@ EQUIVALENT = [
      "read_bag refuses a bag without joint states first: n is never 0, and for n ≥ 1 != 1 and > 1 agree"),
     ("bodyschema/bags.py", r"np\.where\(gap >= 0, gap, np\.inf\)",
      "gap 0 has equal joint states either side: 0/0 is NaN, and NaN > max_velocity is False, as 0/inf = 0 is"),
+    ("bodyschema/bags.py", r"np\.where\(gap != 0, gap, np\.inf\)", "the joint states are sorted: a gap is never negative"),
+    ("bodyschema/rendered.py", r"^BORDER_CELLS = 0$",
+     "the renderer's background is white (255, as the plate's border): without the border the marker still has "
+     "its quiet zone"),
+    ("bodyschema/rendered.py", r"cell_px = [0-9]+$",
+     "the texture's resolution only: 32 or 33 texels a cell map onto the same plate, whose size is "
+     "marker_side_m's, and both are finer than the camera's pixels on it"),
+    ("bodyschema/rendered.py", r'columns = \["image"\] if len\(self\.scene\.cameras\) <= 1 else',
+     "a scene renders at least one camera"),
     ("bodyschema/rendered.py", r"\[0\.0, -?[0-9.]+, -\(f \+ n\) / \(f - n\), -2\.0 \* f \* n / \(f - n\)\]",
      "the depth row only orders surfaces and clips at near/far: the plate, the one body seen, sits far inside both"),
     ("bodyschema/vision/markers.py", r'if spec\.points <= "centre" else',

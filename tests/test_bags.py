@@ -173,6 +173,11 @@ def test_joint_states_are_interpolated_to_the_marker_time_within_the_tolerance()
     assert reasons == {"no joint state within 0.11 s": 3}
     _, keep, reasons = match_joint_states(t, q, np.array([0.05]), 0.11, 0.05)  # 0.1 rad/s > 0.05
     assert not keep[0] and reasons == {"arm moving faster than 0.05 rad/s": 1}
+    # one joint state only: its angles, held (no 0/0); two stamped alike count as still, the first's angles
+    theta, keep, _ = match_joint_states(np.array([0.2]), np.array([[0.3]]), np.array([0.2, 0.25]), 0.11, 0.05)
+    assert theta[:, 0].tolist() == [0.3, 0.3] and keep.all()
+    theta, keep, _ = match_joint_states(np.array([0.2, 0.2]), np.array([[0.3], [0.4]]), np.array([0.2]), 0.11, 0.05)
+    assert theta[:, 0].tolist() == [0.3] and keep.all()
 
 
 def test_the_bag_command_writes_a_data_set_the_runner_learns_from(tmp_path):

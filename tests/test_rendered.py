@@ -123,6 +123,22 @@ def test_the_detected_corners_are_the_black_squares_of_the_configured_side(world
     assert len(errors) >= 4 * 8 and np.median(errors) < 0.3 and errors.max() < 1.5
 
 
+def test_the_plate_faces_camera_1_at_home_with_its_x_axis_level():
+    """At home the plate's normal points at camera 1 and its x axis has no component along the camera's
+    y (the marker's image up is the camera's −y), wherever camera 1 looks: here 0.1 m beside the marker."""
+    world, _ = build_world(_cfg("experiment=rendered", "sensor.look_at_m=[0.35,0.1,-0.15]"), NoiseModel(1e-6),
+                           RunStreams.from_seed(0))  # fmt: skip
+    try:
+        scene = world.scene
+        position, R_link = scene._marker_frame(np.zeros(world.robot.n_joints))
+        plate = R_link @ scene.plate_in_link  # columns: the plate's x, y, normal in camera 1's frame
+        np.testing.assert_allclose(plate[:, 2], -position / np.linalg.norm(position), atol=1e-12)
+        assert abs(position[0]) > 0.05 and abs(plate[1, 0]) < 1e-12 and plate[0, 0] > 0.9  # off-axis, level
+        np.testing.assert_allclose(plate.T @ plate, np.eye(3), atol=1e-12)
+    finally:
+        world.scene.close()
+
+
 def test_the_plate_renders_black_and_white_whatever_its_turn(world):
     """Even light: inside the detected marker every pixel is 0 or 255 (a printed marker under a lab's lamps),
     not the greys of a shaded or tinted plate."""

@@ -73,7 +73,7 @@ def test_detected_corners_and_centre_are_the_projected_ones_to_a_tenth_of_a_pixe
     assert len(corner_err) >= 4 * 45 and np.median(corner_err) < 0.02 and corner_err.max() < 0.1
     assert np.max(centre_err) < 0.1 and (not small_err or np.concatenate(small_err).max() < 1.0)
     # OpenCV's own refinements leave ~0.2 px (median): the edge fit is what reaches this
-    for refine in ("none", "subpix"):
+    for refine in ("none", "subpix", "contour", "apriltag"):  # measured 0.63, 0.20, 0.66, 0.60 px
         plain = MarkerSpec(dictionary, 3, refine=refine)
         errors = [np.linalg.norm(detect_marker(im, plain).corners - c, axis=1) for im, c, _ in _views(plain, 5, seed=11)]
         assert np.median(np.concatenate(errors)) > 0.05
@@ -314,6 +314,7 @@ def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(t
 
 @pytest.mark.parametrize("args, message", [
     (["--dictionary", "5X5_51"], "marker dictionary '5X5_51' is not one of OpenCV's"),
+    (["--marker-id", "-1"], "marker id must be an integer in 0 … 49 for dictionary 4X4_50, got -1"),
     (["--marker-id", "9"], "the marker (dictionary 4X4_50, id 9) was seen in no row (line 2: image a.png: marker id 9 not "
                            "found (found 0))"),  # the first row that missed, not the last (line 3: no such file)
 ])  # fmt: skip
@@ -326,6 +327,24 @@ def test_detect_refuses_in_one_line(tmp_path, args, message):
                          capture_output=True, text=True)  # fmt: skip
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and message in res.stderr, res.stderr
     assert not (tmp_path / "d.csv").exists()
+
+
+def test_detect_finds_marker_0_of_4x4_50_unless_told(tmp_path, capsys):
+    from bodyschema.vision.markers import main
+
+    canvas = np.full((480, 640), 255, np.uint8)
+    canvas[100:260, 100:260] = marker_image(MarkerSpec("4X4_50", 0), 120, 20)
+    cv2.imwrite(str(tmp_path / "a.png"), canvas)
+    (tmp_path / "j.csv").write_text("image,q1\na.png,0.1\n")
+    main([str(tmp_path / "j.csv"), "--out", str(tmp_path / "d.csv")])
+    np.testing.assert_allclose(pd.read_csv(tmp_path / "d.csv")[["u", "v"]].to_numpy(), [[179.5, 179.5]], atol=0.05)
+    assert capsys.readouterr().err == "bodyschema-detect: marker seen in 1 of 1 rows\n"
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(SystemExit) as stop:
+        main([str(tmp_path / "empty.csv"), "--out", str(tmp_path / "e.csv")])
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == (f"bodyschema-detect: error: {tmp_path / 'empty.csv'}: not a CSV table (No columns to "
+                                       "parse from file)\n")  # fmt: skip
 
 
 def test_detect_reads_stereo_pairs_and_names_the_first_image_that_fails(tmp_path):
@@ -377,6 +396,8 @@ def test_intrinsics_defaults_and_the_camera_matrix_rules():
         CameraIntrinsics.from_matrix(K, [0.1, float("nan"), 0.0, 0.0, 0.0], 640, 480)
     with pytest.raises(ValueError, match=r"distortion coefficients beyond k3 \(\[0.01, 0.0, 0.0\]\) are not modelled"):
         CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.01, 0.0, 0.0], 640, 480)
+    with pytest.raises(ValueError, match=r"distortion coefficients beyond k3 \(\[0.0, 0.0, -0.02\]\) are not modelled"):
+        CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.0, 0.0, -0.02], 640, 480)  # a negative k6 too
     # the rational model's eight coefficients are read when k4 … k6 are 0
     assert CameraIntrinsics.from_matrix(K, [0.1, 0.2, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0], 640, 480).distortion == (
         0.1, 0.2, 0.0, 0.0, 0.3)  # fmt: skip

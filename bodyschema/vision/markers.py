@@ -294,11 +294,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("joints", help="CSV: column image (or image1, image2 for stereo) and the joint columns")
     parser.add_argument("--images", default=None, help="folder the image paths are relative to (default: the table's)")
     parser.add_argument("--out", required=True, help="data set CSV to write")
-    parser.add_argument("--dictionary", default="4X4_50", help="OpenCV dictionary, e.g. 4X4_50, 6X6_250, APRILTAG_36H11")
-    parser.add_argument("--marker-id", type=int, default=0)
-    parser.add_argument("--points", choices=POINTS, default="centre",
+    parser.add_argument("--dictionary", default=MarkerSpec.dictionary,
+                        help="OpenCV dictionary, e.g. 4X4_50, 6X6_250, APRILTAG_36H11")
+    parser.add_argument("--marker-id", type=int, default=MarkerSpec.marker_id)
+    parser.add_argument("--points", choices=POINTS, default=MarkerSpec.points,
                         help="observe the marker's centre, or its four corners (markers corner1 … corner4)")
-    parser.add_argument("--refine", choices=REFINEMENTS, default="edges",
+    parser.add_argument("--refine", choices=REFINEMENTS, default=MarkerSpec.refine,
                         help="corner refinement: edges (straight-edge fit, default) or OpenCV's subpix, contour, apriltag, none")
     args = parser.parse_args(argv)
     try:
