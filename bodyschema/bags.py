@@ -267,6 +267,8 @@ def write_bag_dataset(bag: str | Path, out: str | Path, topics: BagTopics, verbo
 
 def main(argv: list[str] | None = None) -> None:
     """``bodyschema-bag BAG --out data.csv``: a recorded data set from a ROS 1 or ROS 2 bag."""
+    from bodyschema.vision.markers import MarkerSpec
+
     parser = argparse.ArgumentParser(prog="bodyschema-bag", description=(
         "Turn a ROS 1 (.bag) or ROS 2 (folder) bag of joint states and marker observations into a recorded data "
         "set for bodyschema-run world=dataset (rosbags; no ROS installation needed)."))  # fmt: skip
@@ -284,12 +286,11 @@ def main(argv: list[str] | None = None) -> None:
                         help="drop rows where a joint moves faster than this (rad/s)")
     parser.add_argument("--stamp", choices=("header", "bag"), default=BagTopics.stamp,
                         help="match header stamps (default) or the times the recorder received the messages")
-    parser.add_argument("--dictionary", default="4X4_50", help="image topics: the marker's ArUco dictionary")
-    parser.add_argument("--marker-id", type=int, default=0, help="image topics: the marker's id")
+    parser.add_argument("--dictionary", default=MarkerSpec.dictionary, help="image topics: the marker's ArUco dictionary")
+    parser.add_argument("--marker-id", type=int, default=MarkerSpec.marker_id, help="image topics: the marker's id")
     args = parser.parse_args(argv)
     try:
         from bodyschema.results import check_output_file
-        from bodyschema.vision.markers import MarkerSpec
 
         topics = BagTopics(args.joint_topic, args.marker_topic, tuple(args.tf) if args.tf else None,
                            tuple(args.joints) if args.joints else None, args.tolerance_s, args.max_velocity, args.stamp,

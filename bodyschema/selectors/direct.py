@@ -9,8 +9,8 @@ trisection tries 1/6, 1/2 and 5/6 of each side); the cosine map puts those at 7 
 better one-step gains. It is not the default because it learns worse where the
 linearisation is poor: see the README (box maps).
 Two nlopt pitfalls are handled here: its objective argument is a view of an
-internal buffer (copied before use), and a non-finite objective aborts nlopt 2.11
-(mapped to the worst value, zero gain).
+internal buffer (never kept: each box map computes θ into a new array), and a
+non-finite objective aborts nlopt 2.11 (mapped to the worst value, zero gain).
 """
 
 from __future__ import annotations
@@ -55,7 +55,6 @@ def maximise_in_box(objective, lower: np.ndarray, upper: np.ndarray, max_evals: 
         if evals >= max_evals:
             raise nlopt.ForcedStop
         evals += 1
-        # a new array either way, never a view of nlopt's buffer
         theta = middle - half * np.cos(np.pi * u) if cosine else lower + u * span
         value = objective(theta)
         if not math.isfinite(value):
