@@ -3,14 +3,16 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
-# The paper's experiments (docs/experiments.md) and the criteria comparison: about 54 minutes on 2 cores
-# (53.5 measured with 20 seeds of every preset).
-PRESETS ?= fig3_baltazar fig4_arm12 fig5_real doubled_init criteria criteria_bayesopt
+# The paper's experiments (docs/experiments.md), 20 seeds each: `make reproduce` (69 minutes on 2 cores, 18 December).
+PAPER_PRESETS := fig3_baltazar fig4_arm12 fig5_real doubled_init
+# Beyond the paper, the criteria comparison: `make reproduce-all` runs both sets.
+EXTRA_PRESETS := criteria criteria_bayesopt
+PRESETS ?= $(PAPER_PRESETS)
 
 # Committed tables: `make reproduce` collects into $(RESULTS)/PRESET (compact .csv.xz).
 RESULTS ?= results
 
-.PHONY: run test test-slow lint wheel-check bench mutation reproduce figures report clean
+.PHONY: run test test-slow lint wheel-check bench mutation reproduce reproduce-all figures report clean
 
 $(PY):
 	@echo "make: creating the virtual environment $(VENV) (first run only)"
@@ -66,7 +68,7 @@ bench: $(VENV)/.installed-run
 	$(PY) scripts/bench_compliance.py
 	$(PY) scripts/bench_rendering.py
 
-## reproduce: every paper preset as a sweep on all cores (resumable), collected into $(RESULTS)/NAME/
+## reproduce: each of the paper's presets as a sweep on all cores (resumable), collected into $(RESULTS)/NAME/
 ## (compact tables); wall times go to outputs/reproduce-times-DATE.txt (not tracked)
 reproduce: $(VENV)/.installed-run
 	@mkdir -p $(RESULTS) outputs
@@ -78,6 +80,10 @@ reproduce: $(VENV)/.installed-run
 	  $(BIN)/bodyschema-collect multirun/$$preset --out $(RESULTS)/$$preset --compact > /dev/null || exit 1; \
 	  echo "$$preset: $$(( $$(date +%s) - start )) s wall"; \
 	done | tee outputs/reproduce-times-$$(date +%Y-%m-%d).txt
+
+## reproduce-all: the paper's presets and the criteria comparison
+reproduce-all:
+	$(MAKE) reproduce PRESETS="$(PAPER_PRESETS) $(EXTRA_PRESETS)"
 
 ## figures: every figure from the committed tables in results/ (no simulation) -> results/figures/
 figures: $(VENV)/.installed-run
