@@ -89,7 +89,7 @@ EQUIVALENT = [
      "every caller passes rows (3 for K, 1 for the distortion): the fallback is never taken"),
     ("bodyschema/vision/camera_files.py", r"if d\.size > 4 and np\.any\(d\[5:\] != 0\)",
      "five coefficients leave d[5:] empty: nothing to refuse"),
-    ("bodyschema/rendered.py", r"if len\(images\) <= 1 else", "a scene renders at least one camera"),
+    ("bodyschema/rendered.py", r"if len\((images|self\.scene\.cameras)\) <= 1 else", "a scene renders at least one camera"),
     ("bodyschema/rendered.py", r"useFixedBase=False", "the scene never steps the simulation: a free base stays where it is loaded"),
     ("bodyschema/rendered.py", r"computeForwardKinematics=False",
      "resetJointState has just recomputed the link frames that getLinkState returns"),
@@ -125,8 +125,6 @@ EQUIVALENT = [
     ("bodyschema/rendered.py", r"cell_px = [0-9]+$",
      "the texture's resolution only: 32 or 33 texels a cell map onto the same plate, whose size is "
      "marker_side_m's, and both are finer than the camera's pixels on it"),
-    ("bodyschema/rendered.py", r'columns = \["image"\] if len\(self\.scene\.cameras\) <= 1 else',
-     "a scene renders at least one camera"),
     ("bodyschema/rendered.py", r"\[0\.0, -?[0-9.]+, -\(f \+ n\) / \(f - n\), -2\.0 \* f \* n / \(f - n\)\]",
      "the depth row only orders surfaces and clips at near/far: the plate, the one body seen, sits far inside both"),
     ("bodyschema/vision/markers.py", r'if spec\.points <= "centre" else',
