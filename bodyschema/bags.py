@@ -89,15 +89,16 @@ def _image_array(msg, msgtype: str) -> np.ndarray:
         if image is None:
             raise ValueError("a CompressedImage that OpenCV cannot decode")
         return image
-    channels = {"mono8": 1, "8UC1": 1, "bgr8": 3, "rgb8": 3, "bgra8": 4, "rgba8": 4}.get(msg.encoding)
-    if channels is None:
+    # encoding -> bytes a pixel and OpenCV's conversion to grey (None: grey already)
+    encodings = {"mono8": (1, None), "8UC1": (1, None), "bgr8": (3, cv2.COLOR_BGR2GRAY), "rgb8": (3, cv2.COLOR_RGB2GRAY),
+                 "bgra8": (4, cv2.COLOR_BGRA2GRAY), "rgba8": (4, cv2.COLOR_RGBA2GRAY)}  # fmt: skip
+    if msg.encoding not in encodings:
         raise ValueError(f"image encoding '{msg.encoding}' is not read here (mono8, bgr8, rgb8, bgra8, rgba8)")
+    channels, code = encodings[msg.encoding]
     data = np.frombuffer(bytes(msg.data), np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
     data = data.reshape(msg.height, msg.width, channels)
-    if channels == 1:
+    if code is None:
         return data[..., 0]
-    code = {"rgb8": cv2.COLOR_RGB2GRAY, "bgr8": cv2.COLOR_BGR2GRAY, "rgba8": cv2.COLOR_RGBA2GRAY,
-            "bgra8": cv2.COLOR_BGRA2GRAY}[msg.encoding]  # fmt: skip
     return cv2.cvtColor(np.ascontiguousarray(data), code)
 
 
