@@ -192,7 +192,7 @@ def read_bag(path: str | Path, topics: BagTopics) -> BagData:
             raise ValueError(f"{path}: topic '{topics.joint_topic}' has no joint state with every joint "
                              f"({', '.join(names or [])})")  # fmt: skip
         if not marker_t:
-            raise ValueError(f"{path}: no marker message on {topics.marker_topic or 'tf ' + ' -> '.join(topics.tf_frames)}")
+            raise ValueError(f"{path}: no marker message on {topics.marker_topic}")  # tf: _tf_rows said why
     finally:
         reader.close()
     columns = {"pose": POSE_COLUMNS, "tf": POSE_COLUMNS, "point": ("x", "y", "z"), "image": ("u", "v")}[marker_type]

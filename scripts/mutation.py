@@ -109,11 +109,9 @@ EQUIVALENT = [
     ("bodyschema/vision/markers.py", r"if mine\.size <= 0:", "an array's size is never negative"),
     ("bodyschema/vision/markers.py", r"np\.abs\(corners - quad\)\.max\(\) <= max\(1\.5, 0\.5 \* cell\)",
      "a corner moved by exactly the bound: a sub-pixel fit cannot hit the float boundary"),
-    ("bodyschema/vision/markers.py", r"np\.abs\(corners - quad\)\.max\(\) < max\(1\.5, 0\.5 \+ cell\)",
-     "unreachable in practice: edge points are found only within the profile's reach of OpenCV's quad (at most "
-     "0.4 of a cell, and 3 px), so a fit that succeeds moves a corner by about that much; between half a cell and a "
-     "cell takes a corner so acute that the intersection amplifies the reach 1.25-fold and more (tried: quads off by "
-     "more than the reach keep OpenCV's corners under either bound)"),
+    ("bodyschema/vision/markers.py", r"params\.cornerRefinementMaxIterations = (99|101)$",
+     "OpenCV's refinement stops when a corner moves under cornerRefinementMinAccuracy (0.01 px) long before the "
+     "cap: 99 and 100 give the same corners to the bit on 30 views with subpix, contour and edges (5 differs)"),
     ("bodyschema/bags.py", r"if n != 1 else np\.zeros",
      "read_bag refuses a bag without joint states first: n is never 0, and for n ≥ 1 != 1 and > 1 agree"),
     ("bodyschema/bags.py", r"np\.where\(gap >= 0, gap, np\.inf\)",

@@ -276,6 +276,19 @@ def test_composed_poses_are_scipys_product_with_a_non_negative_qw():
     assert turned.approx_equal(Rotation.from_euler("z", 270, degrees=True), atol=1e-12)
 
 
+def test_a_pose_is_normalised_with_a_non_negative_qw():
+    from types import SimpleNamespace
+
+    from bodyschema.bags import _pose
+
+    position = SimpleNamespace(x=0.1, y=-0.2, z=0.3)
+    for w, x, y, z in ((-2.0, 0.0, 0.0, 2.0), (0.0, -1.0, 0.0, 0.0), (0.6, 0.0, -0.8, 0.0)):
+        pose = _pose(position, SimpleNamespace(w=w, x=x, y=y, z=z))
+        sign = -1.0 if w < 0 else 1.0  # the same rotation, its qw made non-negative
+        np.testing.assert_allclose(pose, [0.1, -0.2, 0.3, *(sign * np.array([w, x, y, z]) / np.linalg.norm([w, x, y, z]))],
+                                   rtol=0, atol=1e-15)  # fmt: skip
+
+
 def _bag_command(argv, capsys):
     """(exit code, stderr) of ``bodyschema-bag ARGV``, asked in-process."""
     from bodyschema.bags import main

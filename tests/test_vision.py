@@ -20,6 +20,7 @@ from bodyschema.vision.markers import (
     detect_dataset,
     detect_marker,
     diagonal_centre,
+    fit_is_plausible,
     marker_image,
     refine_by_edges,
 )
@@ -138,6 +139,20 @@ def test_the_edge_fit_reaches_a_pixel_either_side_even_on_a_tiny_marker():
     assert np.linalg.norm(truth[0] - truth[1]) < 12 and np.abs(refined - truth).max() < 0.2
 
 
+def test_an_edge_fit_may_move_a_corner_by_half_a_cell_or_a_pixel_and_a_half_not_more():
+    """A 60 px square of 6 cells: 10 px cells, so a move up to 5 px is a correction, one past it something else
+    (half the diagonal's cell would be 7.1 px); a 12 px square's half cell is 1 px, under the 1.5 px floor."""
+    for side, limit in ((60.0, 5.0), (12.0, 1.5)):
+        quad = np.array([[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]]) + 100.0
+        for corner in range(4):
+            for axis in (0, 1):
+                moved = quad.copy()
+                moved[corner, axis] += limit - 0.1
+                assert fit_is_plausible(moved, quad, 6)
+                moved[corner, axis] = quad[corner, axis] - (limit + 0.1)
+                assert not fit_is_plausible(moved, quad, 6)
+
+
 def test_a_marker_not_found_says_why():
     spec = MarkerSpec("4X4_50", 3)
     blank = np.full((480, 640), 200, np.uint8)
@@ -221,6 +236,15 @@ def test_a_bad_camera_file_is_one_line_naming_file_and_key(tmp_path, text, messa
     assert str(path) in str(info.value) and message in str(info.value) and "\n" not in str(info.value)
     with pytest.raises(ConfigError, match="sensor.camera_file: "):
         load_sensor_preset("pixel", camera_file=str(path))
+
+
+def test_a_missing_or_unreadable_camera_file_says_which():
+    missing = Path("/nonexistent/cam.yaml")
+    with pytest.raises(ValueError) as info:
+        read_camera_file(missing)
+    assert str(info.value) == "/nonexistent/cam.yaml: no such camera file"
+    with pytest.raises(ValueError, match=r"^/: cannot read camera file \(\[Errno 21\] Is a directory"):
+        read_camera_file("/")
 
 
 def _board_images(folder, n, seed, camera=K):

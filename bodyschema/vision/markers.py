@@ -163,10 +163,16 @@ def refine_by_edges(gray: np.ndarray, quad: np.ndarray, bits: int) -> np.ndarray
         (p, u), (q, w) = lines[k - 1], lines[k]
         s, _ = np.linalg.solve(np.column_stack([u, -w]), q - p)
         corners[k] = p + s * u
-    # a fit that moved a corner by more than half a cell saw something else (a neighbour, the image edge);
-    # OpenCV's unrefined quad is off by up to a few pixels on an aliased image
+    return corners if fit_is_plausible(corners, quad, bits) else quad
+
+
+def fit_is_plausible(corners: np.ndarray, quad: np.ndarray, bits: int) -> bool:
+    """Whether fitted corners (4, 2) moved no corner of OpenCV's quad (4, 2) by as much as half a cell
+    (the quad's shortest side over ``bits``) or 1.5 px, whichever is larger, along either image axis.
+    A fit that moved a corner farther saw something else (a neighbour, the image edge); OpenCV's
+    unrefined quad is off by up to a few pixels on an aliased image."""
     cell = min(np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=1)) / bits
-    return corners if np.abs(corners - quad).max() < max(1.5, 0.5 * cell) else quad
+    return bool(np.abs(corners - quad).max() < max(1.5, 0.5 * cell))
 
 
 def detect_marker(image: np.ndarray, spec: MarkerSpec, detector=None) -> Detection:
