@@ -178,6 +178,10 @@ def test_joint_states_are_interpolated_to_the_marker_time_within_the_tolerance()
     assert theta[:, 0].tolist() == [0.3, 0.3] and keep.all()
     theta, keep, _ = match_joint_states(np.array([0.2, 0.2]), np.array([[0.3], [0.4]]), np.array([0.2]), 0.11, 0.05)
     assert theta[:, 0].tolist() == [0.3] and keep.all()
+    # just outside the states but within the tolerance of both neighbours: the end angles, held, not extrapolated
+    theta, keep, _ = match_joint_states(np.array([0.1, 0.2, 0.25]), np.array([[0.0], [0.02], [0.025]]),
+                                        np.array([0.28, 0.095]), 0.11, 0.5)  # fmt: skip
+    assert theta[:, 0].tolist() == [0.025, 0.0] and keep.tolist() == [True, True]
 
 
 def test_the_bag_command_writes_a_data_set_the_runner_learns_from(tmp_path):
@@ -261,6 +265,8 @@ def test_a_message_is_timed_by_its_header_stamp_or_by_when_the_recorder_got_it()
     assert _stamp(stamped, 7_000_000_000, "header") == 5.25 and _stamp(stamped, 7_000_000_000, "bag") == 7.0
     assert _stamp(unstamped, 7_000_000_000, "header") == 7.0  # a zero stamp: the publisher never set it
     assert _stamp(SimpleNamespace(), 7_500_000_000, "header") == 7.5  # no header at all
+    whole_second = SimpleNamespace(header=SimpleNamespace(stamp=SimpleNamespace(sec=5, nanosec=0)))
+    assert _stamp(whole_second, 7_000_000_000, "header") == 5.0  # a set stamp on the second is still set
 
 
 def test_composed_poses_are_scipys_product_with_a_non_negative_qw():
@@ -287,6 +293,28 @@ def test_a_pose_is_normalised_with_a_non_negative_qw():
         sign = -1.0 if w < 0 else 1.0  # the same rotation, its qw made non-negative
         np.testing.assert_allclose(pose, [0.1, -0.2, 0.3, *(sign * np.array([w, x, y, z]) / np.linalg.norm([w, x, y, z]))],
                                    rtol=0, atol=1e-15)  # fmt: skip
+
+
+def test_a_single_channel_image_of_either_name_is_its_bytes_row_by_row():
+    """mono8 and 8UC1 frames, rows padded to a longer step (as drivers do): the image is the bytes of each row."""
+    from types import SimpleNamespace
+
+    from bodyschema.bags import _image_array
+
+    pixels = np.arange(12, dtype=np.uint8).reshape(3, 4) * 20
+    padded = np.hstack([pixels, np.full((3, 2), 7, np.uint8)])  # step 6 bytes for a 4 px row
+    for encoding in ("mono8", "8UC1"):
+        msg = SimpleNamespace(encoding=encoding, height=3, width=4, step=6, data=padded.ravel())
+        assert np.array_equal(_image_array(msg, "sensor_msgs/msg/Image"), pixels)
+
+
+def test_bag_topics_are_immutable_and_hashable():
+    from dataclasses import FrozenInstanceError
+
+    topics = BagTopics(marker_topic="/marker")
+    with pytest.raises(FrozenInstanceError):
+        topics.tolerance_s = 1.0
+    assert hash(topics) == hash(BagTopics(marker_topic="/marker"))
 
 
 def _bag_command(argv, capsys):

@@ -225,6 +225,8 @@ def test_a_ros_camera_info_file_as_ros_writes_it_is_read(tmp_path):
      "   rows: 5\n   cols: 1\n   dt: d\n   data: [0., 0., 0., 0., 0.]\n", "image_width must be a positive integer, got 640.5"),
     ("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [-500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
      "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "the focal lengths must be > 0, got fx=-500.0, fy=500.0"),
+    ("image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [0, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+     "distortion_coefficients: {rows: 1, cols: 5, data: [0,0,0,0,0]}\n", "the focal lengths must be > 0, got fx=0.0, fy=500.0"),
     ("camera_matrix: [\n", "not a YAML camera file (line 2, column 1)"),
     ("%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n", "missing key 'camera_matrix' (or cameraMatrix, K; OpenCV"),
 ])  # fmt: skip
