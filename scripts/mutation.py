@@ -106,6 +106,11 @@ EQUIVALENT = [
      "with full ambient light more light only brightens: white saturates at 255 and black stays 0"),
     ("bodyschema/bags.py", r'if marker_type >= "tf":',
      "the marker types are pose, point, image and tf: only tf sorts at or after 'tf'"),
+    ("bodyschema/rendered.py", r"^NEAR_M, FAR_M = ",
+     "near and far enter only the projection's depth row, which orders surfaces and clips: the plate, the one "
+     "body seen, is the only surface drawn"),
+    ("bodyschema/vision/camera_files.py", r'if file_format >= "ros":',
+     "the formats are opencv and ros (checked just above): only ros sorts at or after 'ros'"),
     ("bodyschema/vision/camera_files.py", r"if d\.size > 6 and np\.any",
      "the sizes let through just above are 0, 4, 5, 8, 12 and 14: none is 6"),
     ("bodyschema/vision/markers.py", r"ok = light - dark >= 0\.25 \* np\.ptp\(profile\)",

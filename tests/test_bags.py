@@ -182,6 +182,10 @@ def test_joint_states_are_interpolated_to_the_marker_time_within_the_tolerance()
     theta, keep, _ = match_joint_states(np.array([0.1, 0.2, 0.25]), np.array([[0.0], [0.02], [0.025]]),
                                         np.array([0.28, 0.095]), 0.11, 0.5)  # fmt: skip
     assert theta[:, 0].tolist() == [0.025, 0.0] and keep.tolist() == [True, True]
+    # two joint states: interpolated between them
+    theta, keep, _ = match_joint_states(np.array([0.0, 0.1]), np.array([[0.0], [0.01]]), np.array([0.025]), 0.11, 0.5)
+    np.testing.assert_allclose(theta[:, 0], [0.0025], rtol=0, atol=1e-15)
+    assert keep.tolist() == [True]
     # "within" includes the tolerance itself: a marker exactly 0.25 s from both neighbours is kept
     _, keep, _ = match_joint_states(np.array([0.0, 0.5]), np.array([[0.0], [0.0]]), np.array([0.25]), 0.25, 0.5)
     assert keep.tolist() == [True]

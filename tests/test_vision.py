@@ -137,6 +137,16 @@ def test_the_edge_fit_reaches_a_pixel_either_side_even_on_a_tiny_marker():
     quad = truth + np.random.default_rng(1).uniform(-0.6, 0.6, (4, 2))
     refined = refine_by_edges(image, quad, cells_across(spec.dictionary))
     assert np.linalg.norm(truth[0] - truth[1]) < 12 and np.abs(refined - truth).max() < 0.2
+    # 10-12 px markers, quads up to 0.6 px off: measured median 0.197 px of the worst corner (0.233 if the
+    # dark level took a third sample, which a quad 0.6 px outside puts across the edge)
+    worst = []
+    for distance_m in (2.0, 2.2, 2.4, 2.6):
+        t = np.r_[-square.mean(axis=0), distance_m]
+        image, truth = render_plane(texture, ppm, K, R, t), project_plane(K, R, t, square)
+        for seed in range(5):
+            quad = truth + np.random.default_rng(seed).uniform(-0.6, 0.6, (4, 2))
+            worst.append(np.abs(refine_by_edges(image, quad, cells_across(spec.dictionary)) - truth).max())
+    assert 0.15 < np.median(worst) < 0.215 and max(worst) < 0.4  # max measured 0.33
 
 
 def test_an_edge_fit_may_move_a_corner_by_half_a_cell_or_a_pixel_and_a_half_not_more():
@@ -240,6 +250,15 @@ def test_a_bad_camera_file_is_one_line_naming_file_and_key(tmp_path, text, messa
         load_sensor_preset("pixel", camera_file=str(path))
 
 
+def test_camera_intrinsics_are_immutable_and_hashable():
+    from dataclasses import FrozenInstanceError
+
+    camera = CameraIntrinsics(640, 480, 500.0, 500.0, 320.0, 240.0)
+    with pytest.raises(FrozenInstanceError):
+        camera.fx_px = 400.0
+    assert hash(camera) == hash(CameraIntrinsics(640, 480, 500.0, 500.0, 320.0, 240.0))
+
+
 def test_a_missing_or_unreadable_camera_file_says_which():
     missing = Path("/nonexistent/cam.yaml")
     with pytest.raises(ValueError) as info:
@@ -317,7 +336,9 @@ def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(t
         rows.append({"image": name, **{f"q{j + 1}": f"{rng.uniform(-0.5, 0.5):.6f}" for j in range(4)}})
     (tmp_path / "img05.png").write_text("truncated")
     rows.append({"image": "missing.png", **{f"q{j + 1}": "0.0" for j in range(4)}})
-    pd.DataFrame(rows).to_csv(tmp_path / "joints.csv", index=False)
+    columns = list(rows[0])  # written by hand, a space after each comma: as people type a table
+    lines = [columns] + [[str(r[c]) for c in columns] for r in rows]
+    (tmp_path / "joints.csv").write_text("".join(", ".join(line) + "\n" for line in lines))
     out = tmp_path / "data" / "detected" / "d.csv"  # folders that do not exist yet
     res = subprocess.run([str(BIN / "bodyschema-detect"), str(tmp_path / "joints.csv"), "--out", str(out),
                           "--marker-id", "5"], capture_output=True, text=True)  # fmt: skip
@@ -325,7 +346,7 @@ def test_detect_turns_images_and_joint_angles_into_a_data_set_the_runner_reads(t
     assert res.stderr.strip() == (f"bodyschema-detect: marker seen in 10 of 13 rows; not seen in 3 (1 no marker found; "
                                   f"1 not an image OpenCV reads; 1 no such file; listed in {out.with_name('d.not_seen.csv')})")  # fmt: skip
     missed = pd.read_csv(out.with_name("d.not_seen.csv"))
-    assert missed["line"].tolist() == [5, 7, 14]
+    assert missed.columns.tolist() == ["line", "reason"] and missed["line"].tolist() == [5, 7, 14]
     assert missed["reason"].tolist() == ["image img03.png: no marker found", "image img05.png: not an image OpenCV reads",
                                          "image missing.png: no such file"]  # fmt: skip
     table = pd.read_csv(out)
