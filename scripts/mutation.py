@@ -109,6 +109,8 @@ EQUIVALENT = [
     ("bodyschema/rendered.py", r"^NEAR_M, FAR_M = ",
      "near and far enter only the projection's depth row, which orders surfaces and clips: the plate, the one "
      "body seen, is the only surface drawn"),
+    ("bodyschema/vision/camera_files.py", r'_ros_matrix\(doc, "distortion_coefficients", path, 0\)',
+     "a rows hint of 0 is read as 1 (rows or 1), the distortion's own"),
     ("bodyschema/vision/camera_files.py", r'if file_format >= "ros":',
      "the formats are opencv and ros (checked just above): only ros sorts at or after 'ros'"),
     ("bodyschema/vision/camera_files.py", r"if d\.size > 6 and np\.any",
