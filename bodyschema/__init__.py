@@ -4,6 +4,10 @@ Data flow: robots → observations → estimators ⇄ selectors → metrics → 
 ``from bodyschema import Learner, robots`` gives the API for a robot loop.
 """
 
+from bodyschema.numerics import pin_kernels
+
+pin_kernels()  # first, before numpy loads OpenBLAS: the same bytes on every x86-64 host (bodyschema.numerics)
+
 __version__ = "0.1.0"
 __all__ = ["Learner", "robots"]
 

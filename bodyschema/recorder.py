@@ -19,6 +19,7 @@ from bodyschema import diagnostics, metrics, robots, urdf
 from bodyschema.assembly import RunState
 from bodyschema.config import RunConfig
 from bodyschema.estimators import NumericalError
+from bodyschema.numerics import platform_facts
 from bodyschema.progress import RunProgress
 from bodyschema.results import COMPLETE_MARKER, CsvLog, read_marker, write_atomic
 
@@ -57,10 +58,11 @@ def is_complete(cfg: RunConfig, out_dir: str | Path) -> bool:
 def mark_complete(out_dir: Path, cfg: RunConfig, job_sha256: str | None = None, config_sha256: str | None = None) -> None:
     """Write the completion marker: the typed config's digest (``config_sha256`` if already computed) and,
     from a sweep's job, the composed config's (:func:`bodyschema.resume.job_digest`, which lets a resumed
-    sweep skip the job without a worker)."""
+    sweep skip the job without a worker); then what computed it (:func:`bodyschema.numerics.platform_facts`)."""
     marker = {"config_sha256": config_sha256 or cfg.config_digest()}
     if job_sha256 is not None:
         marker["job_sha256"] = job_sha256
+    marker["platform"] = platform_facts()
     write_atomic(Path(out_dir) / COMPLETE_MARKER, json.dumps(marker) + "\n")
 
 
