@@ -19,14 +19,14 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
-$(VENV)/.installed-run: pyproject.toml setup.py | $(PY)
+$(VENV)/.installed-run: pyproject.toml setup.py constraints.txt | $(PY)
 	@echo "make: installing bodyschema and its dependencies into $(VENV) (first run only; 1-2 minutes)"
-	$(PY) -m pip install -q -e .
+	$(PY) -m pip install -q -c constraints.txt -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
+$(VENV)/.installed-test: pyproject.toml setup.py constraints.txt | $(PY)
 	@echo "make: installing bodyschema with the test extra into $(VENV) (first run only; 1-2 minutes)"
-	$(PY) -m pip install -q -e '.[test]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[test]'
 	touch $@ $(VENV)/.installed-run
 
 ## run: the smoke sweep (every selector, 2 seeds, seconds) on all cores, collected; prints the CSV paths
@@ -57,7 +57,7 @@ wheel-check: $(VENV)/.installed-run
 ## mutation: which plausible bugs the tests let through (cosmic-ray, sampled per module; not in CI;
 ## MUTATION_ARGS="--per-module 40 --modules metrics kinematics"); writes outputs/mutation/
 mutation: $(VENV)/.installed-test
-	$(PY) -m pip install -q -e '.[mutation]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[mutation]'
 	$(PY) scripts/mutation.py $(MUTATION_ARGS)
 
 ## bench: speed benchmarks, each against a plain reference in the same run

@@ -2,24 +2,25 @@
 
 Three libraries choose their machine code from the host CPU at run time, and a DIRECT-L run follows its
 criterion's maximum: a last-bit difference in one proposal's gain can send the whole run down another
-path. Measured: the committed Fig. 3 DIRECT-L runs (computed where OpenBLAS picked its Sandybridge
-kernels) came out different in 17 of 20 rls_direct seeds on a host where it picked Haswell's, and agree
-to the bit when that host is pinned to Sandybridge. What is pinned, each only if not set already:
+path. Measured on an AMD EPYC: left to its own choices (OpenBLAS Haswell, numba znver3 with FMA), 17 of
+the 20 committed Fig. 3 rls_direct runs left their path within ten observations, and OpenBLAS's kernel
+alone, or numba's use of FMA alone, moves a run. So every host is pinned to one level, each variable only
+if not set already: Sandybridge's (AVX, the x86-64 CPUs of 2011 on).
 
-- **OpenBLAS** (numpy's and scipy's BLAS and LAPACK): ``OPENBLAS_CORETYPE=Sandybridge``, the AVX kernels
-  that every x86-64 CPU since 2011 runs. No speed is lost on this package's small matrices (a 300-step
-  DIRECT-L job: the same time within run-to-run noise).
-- **numba**: ``NUMBA_CPU_NAME=haswell`` with Haswell's own instruction set (AVX2 and FMA), not the host's:
-  the criterion kernel is compiled with ``fastmath`` contraction and reassociation, so an AVX-512 host's
-  wider vectors would sum in another order.
-- **numpy's own SIMD loops**: the AVX-512 paths are disabled (``NPY_DISABLE_CPU_FEATURES``), so an
-  AVX-512 host runs the AVX2 loops (its float64 sin, cos and exp differ in the last bit otherwise).
+- **OpenBLAS** (numpy's and scipy's BLAS and LAPACK): ``OPENBLAS_CORETYPE=Sandybridge``, its AVX kernels.
+- **numba**: ``NUMBA_CPU_NAME=sandybridge`` with that CPU's own instruction set (AVX, no FMA), not the
+  host's: the criterion kernel is compiled with ``fastmath`` contraction and reassociation, so FMA or
+  wider vectors would round or sum differently.
+- **numpy's own SIMD loops**: its AVX2 and AVX-512 targets are disabled (``NPY_DISABLE_CPU_FEATURES``),
+  so every host runs numpy's baseline loops (an AVX-512 host's float64 sin, cos and exp round differently).
 
-Pinning happens only on x86-64 Linux whose ``/proc/cpuinfo`` shows AVX2 and FMA, and only if numpy has not
-been imported yet (``bodyschema/__init__`` imports this module first). ``BODYSCHEMA_HOST_KERNELS=1``
-keeps the host's choice. :func:`platform_facts` says what a run actually used; every run writes it into
-its ``complete.json``. Other architectures (aarch64) keep their host kernels and are not bit-compatible
-with x86-64 results.
+The cost, measured by ``scripts/bench_selection.py`` in one run each: the compiled criterion 35.3x the
+oracle's speed instead of 38.3x (Haswell's level), and a 1000-evaluation DIRECT-L selection 7.4 ms
+against 7.5 ms, the same within noise. Pinning happens only on x86-64 Linux whose ``/proc/cpuinfo`` shows
+AVX, and only if numpy has not been imported yet (``bodyschema/__init__`` imports this module first).
+``BODYSCHEMA_HOST_KERNELS=1`` keeps the host's choice. :func:`platform_facts` says what a run actually
+used; every run writes it into its ``complete.json``. Other architectures (aarch64) keep their host
+kernels and are not bit-compatible with x86-64 results.
 """
 
 from __future__ import annotations
@@ -32,12 +33,13 @@ from importlib import metadata
 __all__ = ["pin_kernels", "platform_facts", "OPENBLAS_CORE", "NUMBA_CPU"]
 
 OPENBLAS_CORE = "Sandybridge"
-NUMBA_CPU = "haswell"
-#: the CPU flags the pinned kernels execute (Haswell: AVX2, FMA, BMI1/2, F16C, MOVBE, LZCNT)
-_REQUIRED_FLAGS = frozenset({"avx", "avx2", "fma", "bmi1", "bmi2", "f16c", "movbe", "abm"})
-#: numpy's AVX-512 dispatch targets: named by x86-64 level from numpy 2.4, by feature before
-_NUMPY_AVX512 = {True: "X86_V4 AVX512_ICL AVX512_SPR",
-                 False: "AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"}  # fmt: skip
+NUMBA_CPU = "sandybridge"
+#: the CPU flags the pinned kernels execute (Sandybridge: AVX, SSE4.2, POPCNT, XSAVE)
+_REQUIRED_FLAGS = frozenset({"avx", "sse4_1", "sse4_2", "popcnt", "xsave"})
+#: numpy's dispatch targets above its baseline: named by x86-64 level from numpy 2.4, by feature before
+_NUMPY_ABOVE_BASELINE = {True: "X86_V3 X86_V4 AVX512_ICL AVX512_SPR",
+                         False: "F16C FMA3 AVX2 AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX AVX512_CLX "
+                                "AVX512_CNL AVX512_ICL AVX512_SPR"}  # fmt: skip
 _LIBRARIES = ("numpy", "scipy", "numba", "llvmlite", "nlopt", "pandas", "hydra-core")
 
 
@@ -80,7 +82,7 @@ def pin_kernels(environ=os.environ, machine: str | None = None, cpuinfo: str = "
         return {}
     wanted = {"OPENBLAS_CORETYPE": OPENBLAS_CORE, "NUMBA_CPU_NAME": NUMBA_CPU, "NUMBA_CPU_FEATURES": ""}
     try:
-        wanted["NPY_DISABLE_CPU_FEATURES"] = _NUMPY_AVX512[_numpy_levels(metadata.version("numpy"))]
+        wanted["NPY_DISABLE_CPU_FEATURES"] = _NUMPY_ABOVE_BASELINE[_numpy_levels(metadata.version("numpy"))]
     except (metadata.PackageNotFoundError, ValueError):
         pass  # an unreadable numpy version: its own dispatch stays
     if "NUMBA_CPU_NAME" in environ:  # the user's numba target comes with the user's features

@@ -6,6 +6,8 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+import bodyschema  # noqa: E402,F401  before any test imports numpy: the numeric kernels a run pins (bodyschema.numerics)
+
 #: seconds each slow test took (``pytest -m slow --record-slow-durations`` rewrites it): the slow tests
 #: run longest first, so that two workers finish together instead of one waiting on the last long test
 SLOW_DURATIONS = Path(__file__).with_name("slow_durations.json")
