@@ -11,11 +11,16 @@ Cells are copied as text, so numbers keep their exact digits, and rows are sorte
 by the keys, seed and step, so the same results always give the same bytes.
 ``timing.csv`` (one row per run: median and 90th-percentile select and update
 times) is the one table that differs between reruns: it holds wall-clock times.
+``platform.json`` lists what computed the runs (each run's ``complete.json`` platform: CPU, kernels,
+library versions) with how many runs each computed; runs computed with more than one set of kernels or
+library versions are named in a warning, since a rerun on one machine need not give every run's bytes
+(see :mod:`bodyschema.numerics`).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -23,14 +28,17 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from bodyschema.results import check_output_dir, table_path, write_table
+from bodyschema.results import check_output_dir, read_marker, table_path, write_atomic, write_table
 from bodyschema.runner import COMPLETE_MARKER
 
-__all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main"]
+__all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main", "platforms"]
 
 TABLES = ("metrics", "joints", "summary")
 _SKIP_KEYS = ("hydra.", "experiment", "method", "progress", "resume")
 _RUN_LABELS = ("robot", "estimator", "selector", "noise", "init", "seed")  # from each run's summary.csv
+PLATFORM_FILE = "platform.json"
+#: the platform fields that decide a run's bytes (the CPU's model name does not; the kernels it ran do)
+_DECISIVE = ("machine", "kernels", "python", "versions", "unrecorded")
 
 
 def job_dirs(sweep_dir: Path) -> tuple[list[Path], list[Path]]:
@@ -121,7 +129,31 @@ def collect(sweep_dirs: list[Path], out_dir: Path, compact: bool = False) -> dic
         if table == "summary":
             timing = _timing_table(jobs, data[order[:-1] if "step" in order else order])
             paths["timing"] = write_table(timing.astype(str), out_dir, "timing", compact)
+    paths["platform"] = _write_platforms(jobs, out_dir)
     return paths
+
+
+def platforms(jobs: list[Path]) -> list[dict]:
+    """The distinct ``platform`` records of the jobs' completion markers, each with ``runs`` (its count),
+    most runs first; runs finished before platforms were recorded count under ``{"unrecorded": true}``."""
+    counts: dict[str, int] = {}
+    for job in jobs:
+        key = json.dumps(read_marker(job).get("platform") or {"unrecorded": True}, sort_keys=True)
+        counts[key] = counts.get(key, 0) + 1
+    return [{**json.loads(key), "runs": n} for key, n in sorted(counts.items(), key=lambda item: (-item[1], item[0]))]
+
+
+def _write_platforms(jobs: list[Path], out_dir: Path) -> Path:
+    """``out_dir/platform.json``; warns when the runs' kernels or library versions were not all the same."""
+    found = platforms(jobs)
+    decisive = {json.dumps({k: p.get(k) for k in _DECISIVE}, sort_keys=True) for p in found}
+    if len(decisive) > 1:
+        print(f"bodyschema-collect: warning: the {len(jobs)} runs were computed with {len(decisive)} different sets "
+              f"of kernels or library versions (see {PLATFORM_FILE}): a rerun on one machine need not give every "
+              "run's bytes", file=sys.stderr)  # fmt: skip
+    path = out_dir / PLATFORM_FILE
+    write_atomic(path, json.dumps(found, indent=1, sort_keys=True) + "\n")
+    return path
 
 
 def _timing_table(jobs: list[Path], keys: pd.DataFrame) -> pd.DataFrame:
