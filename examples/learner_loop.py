@@ -7,6 +7,9 @@ A simulated arm and tracker stand in for the real ones: replace ``world.observe(
 import tempfile
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 
 from bodyschema import Learner, metrics, robots

@@ -9,6 +9,9 @@ Run: ``python examples/your_robot.py [OUT_DIR]``.
 import sys
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 import pandas as pd
 

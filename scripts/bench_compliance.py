@@ -12,6 +12,9 @@ from __future__ import annotations
 import argparse
 import tempfile
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import pandas as pd
 from hydra import compose, initialize_config_module
 

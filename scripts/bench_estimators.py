@@ -17,6 +17,9 @@ import statistics
 import tempfile
 import time
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_module

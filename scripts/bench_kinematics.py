@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import time
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 
 from bodyschema.body import kinematics, robots

@@ -19,6 +19,9 @@ import sys
 import time
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 
 from bodyschema import criteria, robots

@@ -24,6 +24,9 @@ from contextlib import redirect_stdout
 from io import StringIO
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_module

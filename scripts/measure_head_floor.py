@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import argparse
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 from hydra import compose, initialize_config_module
 

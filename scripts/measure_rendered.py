@@ -15,6 +15,9 @@ import argparse
 import time
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 from hydra import compose, initialize_config_module
 

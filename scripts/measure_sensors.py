@@ -23,6 +23,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import pandas as pd
 from hydra import compose, initialize_config_module
 

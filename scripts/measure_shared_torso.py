@@ -15,6 +15,9 @@ from __future__ import annotations
 import argparse
 import math
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 import pandas as pd
 

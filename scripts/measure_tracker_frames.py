@@ -19,6 +19,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every run pins (bodyschema.numerics)
+
+# isort: split
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_module
