@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 BIN    := $(VENV)/bin
-# The paper's experiments (docs/experiments.md), 20 seeds each: `make reproduce` (69 minutes on 2 cores, 18 December).
+# The paper's experiments (docs/experiments.md), 20 seeds each: `make reproduce` (29 minutes on 2 cores at a fast hour, 69 at a slow one; 18 December).
 PAPER_PRESETS := fig3_baltazar fig4_arm12 fig5_real doubled_init
 # Beyond the paper, the criteria comparison: `make reproduce-all` runs both sets.
 EXTRA_PRESETS := criteria criteria_bayesopt

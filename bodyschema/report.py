@@ -657,6 +657,31 @@ def criteria_table(results: str | Path) -> list[str]:
     return rows
 
 
+def provenance_table(results: str | Path) -> list[str]:
+    """One row per collected folder of ``results``: what computed its runs (its ``platform.json``, written
+    by ``bodyschema-collect``), or that it was not recorded (tables collected before it was)."""
+    import json
+
+    rows = []
+    for folder in sorted(p for p in Path(results).iterdir() if p.is_dir() and p.name != "figures"):
+        platform_file = folder / "platform.json"
+        if not platform_file.is_file():
+            rows.append(f"| {folder.name} | not recorded | | |")
+            continue
+        for p in json.loads(platform_file.read_text()):
+            if p.get("unrecorded"):
+                rows.append(f"| {folder.name} | not recorded | | {p['runs']} |")
+                continue
+            k, v = p["kernels"], p["versions"]
+            kernels = (f"OpenBLAS {'/'.join(k['openblas'])}, numba {k['numba_cpu']}"
+                       f"{'' if k['numba_features'] in ('', 'host') else ' +features'}"
+                       f"{' (host features)' if k['numba_features'] == 'host' else ''}, numpy "
+                       f"{'/'.join(k['numpy_simd']) or 'baseline'}")  # fmt: skip
+            versions = ", ".join(f"{name} {v[name]}" for name in ("numpy", "scipy", "numba", "nlopt") if v.get(name))
+            rows.append(f"| {folder.name} | {kernels} | {versions} | {p['runs']} |")
+    return rows
+
+
 def _claims_table(claims: list[Claim]) -> list[str]:
     return ["| claim | paper | ours | holds | rule |", "|---|---|---|---|---|",
             *(f"| {c.claim} | {c.paper} | {c.ours} | {c.holds} | {c.rule} |" for c in claims)]
@@ -749,6 +774,15 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
         lines += ["", "## Where we differ from the paper", ""]
         for c in differing:
             lines.append(f"- **{c.claim}** — paper: {c.paper}; ours: {c.ours}. {notes.get(c.claim, '')}".rstrip())
+    provenance = provenance_table(results)
+    if provenance:
+        lines += ["", "## What computed these tables", "",
+                  "From each folder's `platform.json` (`bodyschema-collect` writes it from the runs' "
+                  "`complete.json`). Tables with the kernels pinned (docs/reference.md, \"The same bytes on "
+                  "another machine\") rerun to the same bytes on any x86-64 host with these library versions; "
+                  "where it is not recorded, the tables were collected before 18 December, the host's "
+                  "kernels computed them, and a rerun elsewhere may follow other DIRECT-L paths.", "",
+                  "| folder | kernels | libraries | runs |", "|---|---|---|---|", *provenance]  # fmt: skip
     lines += ["", "## Figures", ""]
     for stem, command in figures.items():
         lines += [f"### {stem}", "", f"![{stem}](figures/{stem}.png)", "", f"Regenerate: `{command}`", ""]
@@ -780,6 +814,14 @@ NOTES = {
     "Doubled initial error: RLS with random converges": (
         "As above: a share of the random-exploration runs stays in a local solution for all 2000 "
         "observations, which puts the median run at 'never'."
+    ),
+    "Active beats random on axis orientation (final relative orientation error)": (
+        "RLS with DIRECT-L ends with the lower median orientation error in every experiment, but seed by seed "
+        "it wins barely half the time except in fig5_real: RLS's final errors spread over a band wider than "
+        "the gap. Which configurations DIRECT-L proposes follows the criterion's last bits, so both the "
+        "medians and the count of winning seeds move when the numeric kernels change (docs/reference.md, "
+        "\"The same bytes on another machine\"). The robust learner, the default, beats random clearly in "
+        "every experiment (its section below)."
     ),
     "The wrist joints are the hardest to learn": (
         "It holds on baltazar (joints 5-6). On arm12 the last joint (wrist deviation) is by far the hardest, "
