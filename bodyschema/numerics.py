@@ -30,7 +30,7 @@ import platform
 import sys
 from importlib import metadata
 
-__all__ = ["pin_kernels", "platform_facts", "OPENBLAS_CORE", "NUMBA_CPU"]
+__all__ = ["pin_kernels", "platform_facts", "openblas_cores", "OPENBLAS_CORE", "NUMBA_CPU"]
 
 OPENBLAS_CORE = "Sandybridge"
 NUMBA_CPU = "sandybridge"
@@ -92,6 +92,12 @@ def pin_kernels(environ=os.environ, machine: str | None = None, cpuinfo: str = "
     return chosen
 
 
+def openblas_cores(pools: list[dict]) -> list[str]:
+    """The kernel (core type) each loaded OpenBLAS uses, sorted, from ``threadpoolctl.threadpool_info()``;
+    other libraries (MKL, BLIS, OpenMP) are not OpenBLAS and have no core type."""
+    return sorted({pool.get("architecture") or "?" for pool in pools if pool.get("internal_api") == "openblas"})
+
+
 def platform_facts() -> dict:
     """What computed this process's numbers: CPU, the kernels OpenBLAS, numba and numpy chose, library versions.
 
@@ -102,8 +108,7 @@ def platform_facts() -> dict:
     import threadpoolctl
     from llvmlite import binding
 
-    blas = sorted({info.get("architecture") or "?" for info in threadpoolctl.threadpool_info()
-                   if info.get("internal_api") == "openblas"})  # fmt: skip
+    blas = openblas_cores(threadpoolctl.threadpool_info())
     simd = numpy._core._multiarray_umath.__cpu_dispatch__ if hasattr(numpy, "_core") else []
     found = numpy._core._multiarray_umath.__cpu_features__ if hasattr(numpy, "_core") else {}
     versions = {}

@@ -79,6 +79,8 @@ MODULES = {
     "camera_files": ("bodyschema/vision/camera_files.py", ["test_vision"]),
     "bags": ("bodyschema/bags.py", ["test_bags"]),
     "rendered": ("bodyschema/rendered.py", ["test_rendered"]),
+    "numerics": ("bodyschema/numerics.py", ["test_numerics"]),
+    "collect": ("bodyschema/collect.py", ["test_numerics", "test_sweeps", "test_usability", "test_reliability"]),
 }
 
 #: surviving mutants accepted as equivalent (no test can tell them from the original), each with its

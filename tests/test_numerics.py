@@ -80,6 +80,14 @@ def test_cpu_info_reads_the_first_processor(tmp_path):
     assert numerics._cpu_info(str(tmp_path / "missing")) == ("", frozenset())
 
 
+def test_only_openblas_pools_have_a_core_type():
+    pools = [{"internal_api": "openblas", "architecture": "Sandybridge"}, {"internal_api": "mkl", "architecture": "x"},
+             {"internal_api": "openmp"}, {"internal_api": "blis", "architecture": "zen"},
+             {"internal_api": "openblas", "architecture": "Sandybridge"}, {"internal_api": "openblas"}]  # fmt: skip
+    assert numerics.openblas_cores(pools) == ["?", "Sandybridge"]  # one entry per kernel; an unnamed one is '?'
+    assert numerics.openblas_cores([{"internal_api": "mkl", "architecture": "x"}]) == []
+
+
 def _fresh_python(code: str, **env) -> str:
     clean = {k: v for k, v in os.environ.items() if k not in
              ("OPENBLAS_CORETYPE", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NPY_DISABLE_CPU_FEATURES")}  # fmt: skip
