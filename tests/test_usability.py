@@ -61,7 +61,7 @@ def test_collect_defaults_beside_the_sweep_and_announces_replacement(tmp_path, m
     (tmp_path / "results").mkdir()
     collect_main([str(sweep)])
     assert sorted(p.name for p in (tmp_path / "sweep-collected").iterdir()) == [
-        "joints.csv", "metrics.csv", "summary.csv", "timing.csv"]  # fmt: skip
+        "joints.csv", "metrics.csv", "platform.json", "summary.csv", "timing.csv"]  # fmt: skip
     assert list((tmp_path / "results").iterdir()) == []
     assert "replacing" not in capsys.readouterr().err
     collect_main([str(sweep)])
