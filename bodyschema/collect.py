@@ -28,7 +28,7 @@ from pathlib import Path
 import pandas as pd
 import yaml
 
-from bodyschema.results import check_output_dir, read_marker, table_path, write_atomic, write_table
+from bodyschema.results import PLATFORM_FILE, check_output_dir, read_marker, table_path, write_atomic, write_table
 from bodyschema.runner import COMPLETE_MARKER
 
 __all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main", "platforms"]
@@ -36,7 +36,6 @@ __all__ = ["collect", "default_out_dir", "job_dirs", "job_keys", "main", "platfo
 TABLES = ("metrics", "joints", "summary")
 _SKIP_KEYS = ("hydra.", "experiment", "method", "progress", "resume")
 _RUN_LABELS = ("robot", "estimator", "selector", "noise", "init", "seed")  # from each run's summary.csv
-PLATFORM_FILE = "platform.json"
 #: the platform fields that decide a run's bytes (the CPU's model name does not; the kernels it ran do)
 _DECISIVE = ("machine", "kernels", "python", "versions", "unrecorded")
 

@@ -25,6 +25,7 @@ kernels and are not bit-compatible with x86-64 results.
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import sys
@@ -98,6 +99,7 @@ def openblas_cores(pools: list[dict]) -> list[str]:
     return sorted({pool.get("architecture") or "?" for pool in pools if pool.get("internal_api") == "openblas"})
 
 
+@functools.cache  # the kernels are chosen once per process: a worker running many jobs asks once
 def platform_facts() -> dict:
     """What computed this process's numbers: CPU, the kernels OpenBLAS, numba and numpy chose, library versions.
 

@@ -662,9 +662,11 @@ def provenance_table(results: str | Path) -> list[str]:
     by ``bodyschema-collect``), or that it was not recorded (tables collected before it was)."""
     import json
 
+    from bodyschema.results import PLATFORM_FILE
+
     rows = []
     for folder in sorted(p for p in Path(results).iterdir() if p.is_dir() and p.name != "figures"):
-        platform_file = folder / "platform.json"
+        platform_file = folder / PLATFORM_FILE
         if not platform_file.is_file():
             rows.append(f"| {folder.name} | not recorded | | |")
             continue
@@ -673,9 +675,8 @@ def provenance_table(results: str | Path) -> list[str]:
                 rows.append(f"| {folder.name} | not recorded | | {p['runs']} |")
                 continue
             k, v = p["kernels"], p["versions"]
-            kernels = (f"OpenBLAS {'/'.join(k['openblas'])}, numba {k['numba_cpu']}"
-                       f"{'' if k['numba_features'] in ('', 'host') else ' +features'}"
-                       f"{' (host features)' if k['numba_features'] == 'host' else ''}, numpy "
+            features = {"": "", "host": " (host features)"}.get(k["numba_features"], " +features")
+            kernels = (f"OpenBLAS {'/'.join(k['openblas'])}, numba {k['numba_cpu']}{features}, numpy "
                        f"{'/'.join(k['numpy_simd']) or 'baseline'}")  # fmt: skip
             versions = ", ".join(f"{name} {v[name]}" for name in ("numpy", "scipy", "numba", "nlopt") if v.get(name))
             rows.append(f"| {folder.name} | {kernels} | {versions} | {p['runs']} |")

@@ -21,10 +21,12 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "read_marker", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
+__all__ = ["check_output_dir", "check_output_file", "COMPLETE_MARKER", "PLATFORM_FILE", "read_marker", "CsvLog", "write_atomic", "format_value", "read_table", "table_path", "write_table", "COMPACT_DIGITS"]
 
 #: Written last into a run's folder: the digest of its config. Its presence means the run is complete.
 COMPLETE_MARKER = "complete.json"
+#: Written by ``bodyschema-collect`` beside a sweep's tables: what computed its runs (:mod:`bodyschema.collect`).
+PLATFORM_FILE = "platform.json"
 
 
 def read_marker(run_dir) -> dict:
