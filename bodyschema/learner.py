@@ -143,11 +143,11 @@ class Learner:
 
     def suggest(self) -> np.ndarray:
         """The next configuration to measure, (n,) radians."""
-        return self.selector_.propose(self.estimator_, self.robot, self.rng_)
+        return self.selector_.propose(self.estimator_.planning, self.robot, self.rng_)
 
     def choose(self, candidates: np.ndarray) -> int:
         """Index of the best of ``candidates`` (m, n), e.g. the configurations a planner can reach."""
-        return self.selector_.choose(self.estimator_, self.robot, np.asarray(candidates, dtype=float), self.rng_)
+        return self.selector_.choose(self.estimator_.planning, self.robot, np.asarray(candidates, dtype=float), self.rng_)
 
     def observe(self, theta: np.ndarray, y: np.ndarray) -> Learner:
         """Learn from one measurement: configuration (n,) radians and the sensor's measurement in its

@@ -83,7 +83,7 @@ def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
     for step in range(state.step + 1, n_steps + 1):
         t0 = time.perf_counter()
         if world.finite:
-            k = selector.choose(estimator, robot, world.candidates(), state.streams.selector)
+            k = selector.choose(estimator.planning, robot, world.candidates(), state.streams.selector)
             t1 = time.perf_counter()
             theta, y = world.take(k)
         else:

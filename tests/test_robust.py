@@ -217,7 +217,8 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
 
 
 @pytest.mark.parametrize("key, value, rule", [("decay_obs", 0.0, "> 0"), ("nis_alpha", 1.5, "in \\(0, 1\\)"),
-                                              ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0")])
+                                              ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0"),
+                                              ("posterior_track", "yes", "true or false")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
@@ -331,3 +332,71 @@ def test_after_a_re_solve_the_noise_restarts_from_what_the_posterior_justifies(f
             assert q == pytest.approx(min(clock_q, cap), rel=1e-9, abs=0.0)
             if justified > 0:
                 assert q < 0.5 * clock_q  # the posterior justifies far less than the clock would inject
+
+
+def _real_setting(seed, **kwargs):
+    """baltazar4 in the paper's real-robot setting (45° and 0.4 m off, σ_Q² = 0.005, a 3 cm sensor)."""
+    truth = robots.load("baltazar4")
+    rng = np.random.default_rng(seed)
+    prior = robots.perturb(truth.chain, rng, math.radians(45), 0.4, "exact")
+    var = robots.prior_variance(4, math.radians(45), 0.4, "exact")
+    return truth, rng, RobustFilter(seed=seed, **kwargs).start(prior, var, NoiseModel(1e-2, 5e-3, 9e-4))
+
+
+@pytest.mark.parametrize("seed", [5, 6, 7])
+def test_the_posterior_track_is_the_map_of_all_data_where_the_noisy_filter_is_not(seed):
+    # posterior_track: at a re-solve the track is the MAP fit (to rounding); 44 updates after the one at 256
+    # observations it is still the MAP of all 300 (whitened by the MAP's posterior on the observable
+    # directions: measured 0.49-1.99), where the filter, with its stabilising noise, has moved 11-16 away
+    truth, rng, est = _real_setting(seed, posterior_track=True)
+    thetas, ys = [], []
+    for m in range(1, 301):
+        theta = truth.sample(rng)
+        y = truth.chain.forward(theta) + 0.03 * rng.standard_normal(3)
+        est.update(theta, y)
+        thetas.append(theta)
+        ys.append(y)
+        if m == 12:
+            assert est.chain is est.chain_ and est.planning is est  # no re-solve yet: no track
+        if m == 128:  # a polish
+            np.testing.assert_allclose(est.chain.params(), est.chain_.params(), rtol=0, atol=1e-15)
+            np.testing.assert_array_equal(est.covariance, est.P)
+    assert est.last_resolve_obs_ == 256
+    fit = map_fit(est.chain.params(), np.array(thetas), np.array(ys), est._sigma(), est.prior_, est.prior_sd_, 100)
+    best = est.chain_.with_params(fit.x).canonical(est.reference_)
+    U = best.observable_basis()
+    inverse = np.linalg.inv(U.T @ fit.P @ U)
+
+    def whitened(chain):
+        return mahalanobis(U.T @ chain.params(), U.T @ best.params(), inverse)
+
+    assert whitened(est.chain) < 3.0
+    assert whitened(est.chain_) > 8.0
+    # what a selector plans with is the filter's own estimate and covariance, noise and all
+    view = est.planning
+    assert view.chain is est.chain_ and view.covariance is est.P and view.measurement_cov is est.R
+    assert view.n_learned == est.n_learned == 300
+    assert not np.array_equal(est.covariance, est.P)
+
+
+def test_learner_save_and_load_continue_exactly_with_the_posterior_track(tmp_path):
+    truth = robots.load("baltazar4")
+    prior = truth.with_chain(robots.perturb(truth.chain, np.random.default_rng(2), 0.3, 0.1))
+    rng = np.random.default_rng(3)
+    learner = Learner(prior, estimator="robust", selector="direct", noise_var_m2=1e-4, seed=4,
+                      estimator_params={"posterior_track": True})  # fmt: skip
+    for _ in range(30):
+        theta = learner.suggest()
+        learner.observe(theta, truth.chain.forward(theta) + 0.01 * rng.standard_normal(3))
+    assert learner.estimator_.track_chain_ is not None
+    learner.save(tmp_path / "model.yaml")
+    again = Learner.load(tmp_path / "model.yaml")
+    for _ in range(30):
+        y_noise = 0.01 * rng.standard_normal(3)
+        a, b = learner.suggest(), again.suggest()
+        assert np.array_equal(a, b)
+        learner.observe(a, truth.chain.forward(a) + y_noise)
+        again.observe(b, truth.chain.forward(b) + y_noise)
+    assert np.array_equal(learner.robot.chain.params(), again.robot.chain.params())
+    assert np.array_equal(learner.covariance, again.covariance)
+    assert np.array_equal(learner.estimator_.P, again.estimator_.P)

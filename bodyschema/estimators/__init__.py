@@ -151,6 +151,12 @@ class Estimator(ABC):
         """Measurement covariance R (d, d) the estimator assumes, from the noise given to :meth:`start`."""
         return np.diag(self.sensor.sd(self.noise_) ** 2)
 
+    @property
+    def planning(self):
+        """What a selector plans with — ``chain``, ``covariance``, ``measurement_cov`` and ``n_learned``: the
+        estimator itself, unless it reports another estimate than the one it searches with."""
+        return self
+
     #: whether :meth:`recover` re-solves (the runner asks it to when its fit is far worse than a batch fit)
     recovers: bool = False
 

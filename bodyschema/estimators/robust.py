@@ -10,6 +10,11 @@ Four parts around the RLS measurement update (docs/estimators.md, "The robust le
   ``resolve_noise_fraction`` / ``polish_noise_fraction`` set, the noise then restarts from what that
   posterior justifies rather than from the decay clock, which after a late re-solve injects as much as the
   posterior variance in a few dozen steps and forgets what the re-solve found (docs/estimators.md).
+- **Posterior track.** With ``posterior_track``, a second EKF restarts at each re-solve's MAP fit and its
+  Gauss–Newton covariance and takes every observation after it with the filter's R and no stabilising
+  noise: it keeps what the re-solve found, and it is the estimate reported (``chain``, ``covariance``).
+  The filter itself, noise and all, goes on searching: its consistency test raises the alarms, and
+  selectors plan with it (:attr:`planning`), as DIRECT-L's data are measurably better for it.
 - **Consistency test.** The normalised innovation squared ε = νᵀS⁻¹ν is χ²(d) for a consistent
   filter; the mean over the last ``nis_window_obs`` updates is compared with the upper
   ``1 − nis_alpha`` quantile of χ²(N d)/N.
@@ -32,6 +37,7 @@ Four parts around the RLS measurement update (docs/estimators.md, "The robust le
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import gammaincinv
@@ -40,7 +46,7 @@ from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, measures_positions
 from bodyschema.body.compliance import BLOCK_KINDS
 from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
-from bodyschema.estimators import ParameterFilter, restrict
+from bodyschema.estimators import ParameterFilter, repair_covariance, restrict
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
 from bodyschema.observations import NoiseModel
@@ -104,6 +110,16 @@ def multistart_map(starts: np.ndarray, thetas: np.ndarray, ys: np.ndarray, sigma
     return map_fit(best, thetas, ys, sigma_m, prior, prior_sd, polish_max_nfev, sensor=sensor)
 
 
+@dataclass(frozen=True)
+class PlanningView:
+    """The working filter as a selector sees it, when the robust learner reports its posterior track."""
+
+    chain: Chain
+    covariance: np.ndarray
+    measurement_cov: np.ndarray
+    n_learned: int
+
+
 class RobustFilter(ParameterFilter):
     """Parameters
     ----------
@@ -120,6 +136,7 @@ class RobustFilter(ParameterFilter):
         of the posterior; and decays from there. None (the default): the decay clock continues from m
     polish_noise_fraction : float or None — the same after a polishing re-solve (single start, at the
         doublings): smaller, as the filter it restarts was consistent and its linearisation good
+    posterior_track : bool — report the posterior track (see above; the default) instead of the filter's estimate
     adapt_noise : bool — estimate R from the data (covariance matching)
     noise_window_obs : float — forgetting window of the R estimate, in observations
     min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
@@ -128,7 +145,8 @@ class RobustFilter(ParameterFilter):
     seed : int — the random starts' stream
 
     Learned state (filterpy names as in RLS, plus): ``R`` estimated, ``nis_`` recent values,
-    ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``, ``n_runaway_``, ``n_realigned_``.
+    ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``, ``n_runaway_``, ``n_realigned_``, and the
+    posterior track ``track_chain_`` / ``track_P_`` (None before the first re-solve or without it).
     """
 
     #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
@@ -140,7 +158,7 @@ class RobustFilter(ParameterFilter):
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
                  polish_max_nfev: int = 60, polish_until_obs: int = 2000, resolve_noise_fraction: float | None = None,
-                 polish_noise_fraction: float | None = None,
+                 polish_noise_fraction: float | None = None, posterior_track: bool = True,
                  adapt_noise: bool = True,
                  noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
                  runaway_ratio: float = 10.0, seed: int = 0, canonical: bool = True):  # fmt: skip
@@ -154,6 +172,9 @@ class RobustFilter(ParameterFilter):
         self.polish_until_obs = polish_until_obs
         self.resolve_noise_fraction = resolve_noise_fraction
         self.polish_noise_fraction = polish_noise_fraction
+        if not isinstance(posterior_track, bool):
+            raise ValueError(f"estimator.posterior_track must be true or false, got {posterior_track}")
+        self.posterior_track = posterior_track
         self.adapt_noise = adapt_noise
         self.noise_window_obs = noise_window_obs
         self.min_noise_sd_m = min_noise_sd_m
@@ -198,6 +219,8 @@ class RobustFilter(ParameterFilter):
         self.n_runaway_ = 0
         self.n_realigned_ = 0
         self.last_resolve_obs_ = 0
+        self.track_chain_: Chain | None = None  # the posterior track (posterior_track), from the first re-solve on
+        self.track_P_: np.ndarray | None = None
         self.rng_ = np.random.default_rng(self.seed)
         self.rank_ = self.sensor.identifiable_rank(self.chain_)
         r, d = self.rank_, self.sensor.dim
@@ -227,6 +250,8 @@ class RobustFilter(ParameterFilter):
         self.nis_.append(nis(innovation, S))
         self.nis_dims_.append(int(np.count_nonzero(rows)))
         del self.nis_[: -self.nis_window_obs], self.nis_dims_[: -self.nis_window_obs]
+        if self.track_chain_ is not None:
+            self._track_update(theta, y, rows)
         if self.adapt_noise:  # covariance matching on the residual after the update (never negative)
             y_after, H_after = sensor.measure(self.chain_.with_params(x_post), theta)
             e = (y - y_after if sensor.linear else sensor.residual(y, y_after))[seen]
@@ -235,6 +260,45 @@ class RobustFilter(ParameterFilter):
             weight = 1.0 / min(len(self.ys_) + 2.0, self.noise_window_obs)
             self.R = self._floored((1.0 - weight) * self.R[0, 0] + weight * sample)
         return x_post, P_post, innovation, S, K
+
+    def _track_update(self, theta: np.ndarray, y: np.ndarray, rows: np.ndarray) -> None:
+        """The posterior track's EKF update on the entries ``rows`` seen, with the filter's R and no
+        stabilising noise (an observation its prediction cannot use leaves it where it is)."""
+        chain = self.track_chain_
+        y_pred, H = self.sensor.measure(chain, theta)
+        if not (np.all(np.isfinite(y_pred[rows])) and np.all(np.isfinite(H[rows]))):
+            return
+        x, P, *_ = rls_update(chain.params(), self.track_P_,
+                              *restrict(rows, y, y_pred, H, self.R, self._residual(y, y_pred)))  # fmt: skip
+        self._start_track(x, P)
+
+    def _start_track(self, x: np.ndarray, P: np.ndarray) -> None:
+        """Take ``x`` (p,), ``P`` (p, p) as the track's estimate: checked, repaired and canonicalised as the
+        filter's own (:meth:`set_estimate`)."""
+        self._check_estimate(x)
+        self.track_P_, repaired = repair_covariance(P)
+        self.n_repairs_ += repaired
+        chain = self.chain_.with_params(x)
+        self.track_chain_ = chain.canonical(self.reference_) if self.canonical else chain
+
+    @property
+    def chain(self) -> Chain:
+        """The estimate: the posterior track's once a re-solve has started it (``posterior_track``), else
+        the filter's."""
+        return self.chain_ if self.track_chain_ is None else self.track_chain_
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """The covariance (p, p) of :attr:`chain`: the posterior track's, else the filter's."""
+        return self.P if self.track_P_ is None else self.track_P_
+
+    @property
+    def planning(self):
+        """The filter's own estimate and covariance (stabilising noise and all), also when it reports
+        the posterior track's."""
+        if self.track_chain_ is None:
+            return self
+        return PlanningView(self.chain_, self.P, self.R, self.n_learned)
 
     def _nis_bound(self) -> float:
         """The window's NIS bound: χ²(Σ d_k) over the entries each observation had (every marker seen:
@@ -316,8 +380,12 @@ class RobustFilter(ParameterFilter):
         # a bending body's gravity torques from the current estimate, not the prior's geometry
         self.prior_ = self.prior_.with_torques_from(self.chain_)
         self.chain_ = self.chain_.with_torques_from(self.chain_)
-        starts = [self.x]
+        # a polish starts from the posterior track where there is one (the nearer the MAP); a multi-start
+        # re-solve from the filter's estimate as well
+        starts = [self.x if self.track_chain_ is None else self.track_chain_.params()]
         if multistart:
+            if self.track_chain_ is not None:
+                starts.append(self.x)
             starts += [self.x_prior_, *box_starts(self.prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
         fit = multistart_map(np.array(starts), thetas, ys, self._sigma(), self.prior_, self.prior_sd_,
                              self.start_max_nfev, self.polish_max_nfev, self.sensor)  # fmt: skip
@@ -328,6 +396,8 @@ class RobustFilter(ParameterFilter):
             fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,
                           sensor=self.sensor)  # fmt: skip
         self.set_estimate(fit.x, fit.P)
+        if self.posterior_track:
+            self._start_track(self.x, self.P)
         self.clock_ = self._clock_after_resolve(m, self.resolve_noise_fraction if multistart else self.polish_noise_fraction)
         self.nis_.clear()
         self.nis_dims_.clear()

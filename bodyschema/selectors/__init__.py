@@ -105,6 +105,7 @@ class Selector(ABC):
         use the covariance draws them one after another from its stream, as sequential proposals would;
         a batch of 1 is :meth:`propose`."""
         self.at_ = at
+        estimator = estimator.planning
         if self.batch_size == 1:
             return [self.propose(estimator, robot, rng)]
         view = AsIfObserved(estimator, robot)

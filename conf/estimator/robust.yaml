@@ -12,6 +12,7 @@ polish_max_nfev: 60       # ... and for the best start
 polish_until_obs: 2000    # re-solve from the estimate at every doubling of the observations up to this
 resolve_noise_fraction: null  # after a multi-start re-solve: restart the noise at this fraction of the posterior variance per observation (null: the decay clock goes on; docs/estimators.md)
 polish_noise_fraction: null   # ... after a polishing re-solve (the doublings)
+posterior_track: true     # report a second EKF restarted at each re-solve's MAP and fed without stabilising noise (docs/estimators.md)
 adapt_noise: true         # estimate R by covariance matching (starts at noise.measurement_var_m2)
 noise_window_obs: 50.0    # forgetting window of the R estimate, observations
 min_noise_sd_m: 1.0e-6    # floor of the estimated noise (1 µm): noise-free data cannot make R zero
