@@ -2,6 +2,7 @@
 recovery from a constructed local solution, multi-start where one start fails, recovery of a known robot,
 the noise estimate against the true noise, determinism, and exact save/restore through the Learner."""
 
+import copy
 import math
 
 import numpy as np
@@ -9,9 +10,11 @@ import pytest
 from scipy.spatial.distance import mahalanobis
 
 from bodyschema import Learner, metrics, robots
+from bodyschema.body.kinematics import forward_and_jacobian
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
 from bodyschema.estimators.robust import (
+    PlanningView,
     RobustFilter,
     box_starts,
     matched_noise_sample,
@@ -345,20 +348,27 @@ def _real_setting(seed, **kwargs):
 
 @pytest.mark.parametrize("seed", [5, 6, 7])
 def test_the_posterior_track_is_the_map_of_all_data_where_the_noisy_filter_is_not(seed):
-    # posterior_track: at a re-solve the track is the MAP fit (to rounding); 44 updates after the one at 256
-    # observations it is still the MAP of all 300 (whitened by the MAP's posterior on the observable
+    # posterior_track: at a re-solve the track is the MAP fit (to rounding), the next update is the EKF update
+    # without stabilising noise; 44 updates after the re-solve at 256 observations it is still the MAP of all 300 (whitened by the MAP's posterior on the observable
     # directions: measured 0.49-1.99), where the filter, with its stabilising noise, has moved 11-16 away
     truth, rng, est = _real_setting(seed, posterior_track=True)
     thetas, ys = [], []
     for m in range(1, 301):
         theta = truth.sample(rng)
         y = truth.chain.forward(theta) + 0.03 * rng.standard_normal(3)
+        if m == 257:  # the update after a polish: the EKF update of the track with the filter's R, no noise
+            y_pred, H = forward_and_jacobian(est.chain, theta)
+            x_one, P_one, *_ = rls_update(est.chain.params(), est.covariance, y, y_pred, H, est.R)
         est.update(theta, y)
+        if m == 257:
+            one = est.chain_.with_params(x_one).canonical(est.reference_)
+            np.testing.assert_allclose(est.chain.params(), one.params(), rtol=0, atol=1e-12)
+            np.testing.assert_allclose(est.covariance, P_one, rtol=1e-9, atol=1e-18)
         thetas.append(theta)
         ys.append(y)
         if m == 12:
             assert est.chain is est.chain_ and est.planning is est  # no re-solve yet: no track
-        if m == 128:  # a polish
+        if m in (128, 256):  # a polish
             np.testing.assert_allclose(est.chain.params(), est.chain_.params(), rtol=0, atol=1e-15)
             np.testing.assert_array_equal(est.covariance, est.P)
     assert est.last_resolve_obs_ == 256
@@ -389,6 +399,13 @@ def test_learner_save_and_load_continue_exactly_with_the_posterior_track(tmp_pat
         theta = learner.suggest()
         learner.observe(theta, truth.chain.forward(theta) + 0.01 * rng.standard_normal(3))
     assert learner.estimator_.track_chain_ is not None
+    # the Learner suggests what its selector proposes for the filter (planning), not for the track
+    rngs = [copy.deepcopy(learner.rng_) for _ in range(2)]
+    for_filter = learner.selector_.propose(learner.estimator_.planning, learner.robot, rngs[0])
+    for_track = learner.selector_.propose(learner.estimator_, learner.robot, rngs[1])
+    assert not np.array_equal(for_filter, for_track)  # 8e-6 rad apart here: the track is near the filter
+    probe = copy.deepcopy(learner)
+    np.testing.assert_array_equal(probe.suggest(), for_filter)
     learner.save(tmp_path / "model.yaml")
     again = Learner.load(tmp_path / "model.yaml")
     for _ in range(30):
@@ -400,3 +417,28 @@ def test_learner_save_and_load_continue_exactly_with_the_posterior_track(tmp_pat
     assert np.array_equal(learner.robot.chain.params(), again.robot.chain.params())
     assert np.array_equal(learner.covariance, again.covariance)
     assert np.array_equal(learner.estimator_.P, again.estimator_.P)
+
+
+@pytest.mark.parametrize("batch_size", [1, 3])
+def test_selectors_plan_with_the_filter_and_report_the_track(batch_size):
+    # a selector's plan (a batch too) is what it proposes for the filter's estimate and noisy covariance
+    # (est.planning), not for the reported posterior track, whose far smaller covariance moves DIRECT-L elsewhere
+    from bodyschema.selectors.direct import DirectSelector
+
+    truth, rng, est = _real_setting(6)
+    for _ in range(70):
+        theta = truth.sample(rng)
+        est.update(theta, truth.chain.forward(theta) + 0.03 * rng.standard_normal(3))
+    U = est.chain_.observable_basis()
+    observable = [np.trace(U.T @ P @ U) for P in (est.P, est.track_P_)]
+    assert est.track_chain_ is not None and observable[0] > 1.3 * observable[1]  # measured 1.50, 6 after 64
+    selector = DirectSelector(max_evals=200)
+    selector.batch_size = batch_size
+    robot = truth.with_chain(est.chain_)
+
+    def planned(estimator):
+        return np.array(selector.plan(estimator, robot, np.random.default_rng(9)))
+
+    np.testing.assert_array_equal(planned(est), planned(est.planning))
+    track = PlanningView(est.chain, est.covariance, est.R, est.n_learned)
+    assert np.abs(planned(est) - planned(track)).max() > 0.1  # rad: another configuration

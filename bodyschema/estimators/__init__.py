@@ -7,6 +7,7 @@ An estimator is built from its hyperparameters (stored unchanged), then::
     est.chain                                          # current estimate (Chain)
     est.covariance                                     # (p, p) or None if it keeps none
     est.predict(theta)                                 # marker position(s)
+    est.planning                                       # what selectors plan with (itself, by default)
 
 A new estimator is one module here plus one file in ``conf/estimator/`` whose
 ``_target_`` names its class.

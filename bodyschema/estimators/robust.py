@@ -119,6 +119,10 @@ class PlanningView:
     measurement_cov: np.ndarray
     n_learned: int
 
+    @property
+    def planning(self) -> PlanningView:
+        return self
+
 
 class RobustFilter(ParameterFilter):
     """Parameters
