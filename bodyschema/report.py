@@ -202,9 +202,12 @@ def robust_targets(results: str | Path) -> list[Claim]:
     return claims
 
 
-#: the tables of the robust learner's two noise schedules after a re-solve: the default's, and with
-#: estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1 (results/fig5_noise)
-NOISE_SCHEDULES = (("fig5_real", "the decay clock (default)"), ("fig5_noise", "restarted from the posterior"))
+#: the tables of what the robust learner does after a re-solve: report the posterior track (the default),
+#: report the filter (estimator.posterior_track=false, results/fig5_filter), and the track with the noise
+#: restarted from the posterior (estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1,
+#: results/fig5_noise)
+NOISE_SCHEDULES = (("fig5_real", "the posterior track (default)"), ("fig5_filter", "the filter's own estimate"),
+                   ("fig5_noise", "the track, noise restarted from the posterior"))
 
 
 def _rise_after(metrics: pd.DataFrame, method: str, column: str, start: int = 200) -> float:
@@ -216,7 +219,7 @@ def _rise_after(metrics: pd.DataFrame, method: str, column: str, start: int = 20
 
 
 def noise_schedule_claims(results: str | Path) -> list[Claim]:
-    """The re-solve targets on fig5_real, for the default noise schedule and the posterior-justified restart."""
+    """The re-solve targets on fig5_real, for each of :data:`NOISE_SCHEDULES` whose tables are there."""
     results = Path(results)
     claims = []
     for preset, schedule in NOISE_SCHEDULES:
@@ -729,11 +732,13 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "The same rules applied to `robust_direct` (active) and `robust_random` (random) in the same "
          "presets and seeds (docs/estimators.md explains the learner). The paper's method above stays "
          "the reproduction."),
-        (noise, "### After its re-solves: the stabilising noise",
-         "fig5_real's robust jobs with the default schedule (the decay clock goes on after a re-solve; "
-         "`results/fig5_real/`) and with the noise restarted from what the re-solve's posterior "
-         "justifies (`estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1`, the "
-         "same seeds; `results/fig5_noise/`; docs/estimators.md)."),
+        (noise, "### After its re-solves: the posterior track and the stabilising noise",
+         "fig5_real's robust jobs reporting the posterior track, restarted at each re-solve's MAP and fed "
+         "without stabilising noise (the default; `results/fig5_real/`); reporting the filter's own "
+         "estimate, whose noise decays on its clock (`estimator.posterior_track=false`, "
+         "`results/fig5_filter/`); and the track with the filter's noise restarted from what the "
+         "re-solve's posterior justifies (`estimator.resolve_noise_fraction=1 "
+         "estimator.polish_noise_fraction=0.1`, `results/fig5_noise/`); the same seeds (docs/estimators.md)."),
         (ukf, "### The unscented filter's innovation",
          "RLS and the UKF with its innovation at the estimate (the default) and at the sigma points' mean "
          "(the textbook UKF, `method=ukf_random_sigma_mean`), random selection, seeds 100–107 of fig5_real, "

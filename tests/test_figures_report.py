@@ -402,3 +402,33 @@ def test_compliance_claims_on_hand_computed_tables(tmp_path):
     assert pool.ours.startswith("1.600 / 1.700 mm / 2.500 mm") and pool.holds == "yes"
     fig = figures.compliance_figure(metrics, "t")
     assert len(fig.axes) == 1 and len(fig.axes[0].get_lines()) == 4  # rigid, joint, known (random); joint (direct)
+
+
+def test_noise_schedule_claims_and_the_rise_above_the_running_minimum_by_hand(tmp_path):
+    # two seeds whose median curve after 200 observations is 1.0, 0.8, 1.0, 0.6, 0.66 (orientation) and
+    # 0.004, 0.004, 0.0041, 0.004, 0.0039 (location): rises 1.0/0.8 - 1 = 25 % and 0.0041/0.004 - 1 = 2.5 %;
+    # the early 30° at step 100 lies before the window and does not count
+    steps = [100, 200, 210, 220, 230, 240]
+    orient = {0: [30, 0.9, 0.7, 0.9, 0.5, 0.56], 1: [30, 1.1, 0.9, 1.1, 0.7, 0.76]}
+    loc = {0: [0.1, 0.003, 0.003, 0.0031, 0.003, 0.0029], 1: [0.1, 0.005, 0.005, 0.0051, 0.005, 0.0049]}
+    rows = [{"method": m, "seed": s, "step": t, "orient_err_deg": orient[s][i] * (1 if m == "robust_direct" else 2),
+             "loc_err_m": loc[s][i]} for m in ("robust_direct", "robust_random") for s in (0, 1)
+            for i, t in enumerate(steps)]  # fmt: skip
+    metrics = pd.DataFrame(rows)
+    assert report._rise_after(metrics, "robust_direct", "orient_err_deg") == pytest.approx(0.25, rel=1e-12)
+    assert report._rise_after(metrics, "robust_direct", "loc_err_m") == pytest.approx(0.025, rel=1e-9)
+    summary = _summary({"robust_direct": [(30, 20), (40, 30)], "robust_random": [(90, 20), (120, 30)]})
+    summary["final_orient_err_deg"] = [0.5, 0.6, 1.0, 1.2]
+    summary["final_loc_err_m"] = [0.002, 0.004, 0.005, 0.006]
+    (tmp_path / "fig5_real").mkdir()
+    summary.to_csv(tmp_path / "fig5_real" / "summary.csv", index=False)
+    metrics.to_csv(tmp_path / "fig5_real" / "metrics.csv", index=False)
+    claims = report.noise_schedule_claims(tmp_path)
+    assert len(claims) == 3  # only the default's folder exists
+    final, converged, rise = claims
+    assert final.ours == "0.55° / 3.0 mm (median, 2 seeds)" and final.holds == "yes"
+    # strict converged-at, the lower median of max(orient, loc) per run: 30 (of 30, 40) and 90 (of 90, 120)
+    assert converged.ours == "90 against 30 (3.00×)" and converged.holds == "yes"
+    assert rise.ours == ("largest rise above the running minimum direct orient 25%, direct loc 3%, random orient 25%, "
+                         "random loc 3%")
+    assert rise.holds == "no"
