@@ -63,6 +63,13 @@ def test_the_selector_averages_only_while_the_posterior_is_wide():
     plain, rng_a, rng_b = DirectSelector(max_evals=100), np.random.default_rng(5), np.random.default_rng(5)
     np.testing.assert_array_equal(plain.propose(wide, robot, rng_a),
                                   DirectSelector(max_evals=100, posterior_samples=0).propose(wide, robot, rng_b))
+    # ... not even to judge the posterior's width, wide as it is: the stream is where the criterion leaves it
+    rng_a, rng_b = np.random.default_rng(6), np.random.default_rng(6)
+    assert not isinstance(plain.prepared(wide, robot, rng_a), ExpectedGain) and plain.n_expected_ == 0
+    criteria.get("a_opt").prepare(wide.chain, wide.covariance, wide.measurement_cov, robot, rng_b)
+    assert rng_a.bit_generator.state == rng_b.bit_generator.state
+    # and one configuration at a time unless batch_size says otherwise
+    assert len(plain.plan(wide, robot, np.random.default_rng(7))) == 1
 
 
 @pytest.mark.parametrize("kwargs, message", [
