@@ -250,14 +250,18 @@ class ParameterFilter(Estimator):
         return self
 
     def set_estimate(self, x: np.ndarray, P: np.ndarray) -> None:
-        """Take ``x`` (p,) and ``P`` (p, p) as the estimate: checked finite, P repaired if it is not
-        positive definite (counted), the chain canonicalised so the unobservable directions never drift."""
+        """Take ``x`` (p,) and ``P`` (p, p) as the estimate (:meth:`settled`)."""
+        self.chain_, self.P = self.settled(x, P)
+        self.x = self.chain_.params()
+
+    def settled(self, x: np.ndarray, P: np.ndarray) -> tuple[Chain, np.ndarray]:
+        """(chain, P) of ``x`` (p,) and ``P`` (p, p): x checked finite, P repaired if it is not positive
+        definite (counted), the chain canonicalised so the unobservable directions never drift."""
         self._check_estimate(x)
-        self.P, repaired = repair_covariance(P)
+        P, repaired = repair_covariance(P)
         self.n_repairs_ += repaired
         chain = self.chain_.with_params(x)
-        self.chain_ = chain.canonical(self.reference_) if self.canonical else chain
-        self.x = self.chain_.params()
+        return (chain.canonical(self.reference_) if self.canonical else chain), P
 
     def add_state_noise(self, P: np.ndarray) -> np.ndarray:
         """P after the stabilising noise of this step (here σ_Q² on every variance; called before the

@@ -46,7 +46,7 @@ from bodyschema.alignment import MIN_ALIGN_ROWS, align_prior, measures_positions
 from bodyschema.body.compliance import BLOCK_KINDS
 from bodyschema.body.kinematics import Chain
 from bodyschema.config import check_positive_int
-from bodyschema.estimators import ParameterFilter, repair_covariance, restrict
+from bodyschema.estimators import ParameterFilter, restrict
 from bodyschema.estimators.batch import map_fit
 from bodyschema.estimators.rls import rls_update
 from bodyschema.observations import NoiseModel
@@ -277,13 +277,8 @@ class RobustFilter(ParameterFilter):
         self._start_track(x, P)
 
     def _start_track(self, x: np.ndarray, P: np.ndarray) -> None:
-        """Take ``x`` (p,), ``P`` (p, p) as the track's estimate: checked, repaired and canonicalised as the
-        filter's own (:meth:`set_estimate`)."""
-        self._check_estimate(x)
-        self.track_P_, repaired = repair_covariance(P)
-        self.n_repairs_ += repaired
-        chain = self.chain_.with_params(x)
-        self.track_chain_ = chain.canonical(self.reference_) if self.canonical else chain
+        """Take ``x`` (p,), ``P`` (p, p) as the track's estimate, settled as the filter's own is."""
+        self.track_chain_, self.track_P_ = self.settled(x, P)
 
     @property
     def chain(self) -> Chain:
