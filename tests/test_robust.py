@@ -442,3 +442,49 @@ def test_selectors_plan_with_the_filter_and_report_the_track(batch_size):
     np.testing.assert_array_equal(planned(est), planned(est.planning))
     track = PlanningView(est.chain, est.covariance, est.R, est.n_learned)
     assert np.abs(planned(est) - planned(track)).max() > 0.1  # rad: another configuration
+
+
+def test_the_runner_chooses_recorded_rows_with_the_filter_and_reports_the_track(tmp_path, monkeypatch):
+    # on a recorded data set (world=dataset) the pool selector is handed est.planning: the filter's own
+    # estimate and noisy covariance, while the run's metrics come from the posterior track
+    from hydra import compose, initialize_config_module
+
+    from bodyschema.config import RunConfig
+    from bodyschema.datasets import write_dataset
+    from bodyschema.runner import run
+    from bodyschema.selectors.pool import PoolSelector
+
+    data = tmp_path / "data.csv"
+    write_dataset(data, robots.load("baltazar4"), NoiseModel(9e-4), 60, np.random.default_rng(11))
+    filters, seen = [], []
+    update, choose = RobustFilter.update, PoolSelector.choose
+
+    def spy_update(self, theta, y):
+        filters.append(self)
+        return update(self, theta, y)
+
+    def spy_choose(self, estimator, robot, candidates, rng):
+        if filters:  # what it was handed, against the estimator's filter and track at that moment
+            est = filters[-1]
+            seen.append((type(estimator), estimator.chain, estimator.covariance, est.chain_, est.P, est.covariance))
+        return choose(self, estimator, robot, candidates, rng)
+
+    monkeypatch.setattr(RobustFilter, "update", spy_update)
+    monkeypatch.setattr(PoolSelector, "choose", spy_choose)
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        cfg = RunConfig.from_dictconfig(compose("config", [
+            "robot=baltazar4", "world=dataset", f"world.path={data}", "estimator=robust", "selector=pool",
+            "noise=real", "steps=40", "eval_every=10", "n_heldout=30", "seed=5",
+            "progress=false"]))  # fmt: skip
+    run(cfg, tmp_path / "run")
+    assert len(seen) == 39 and len({id(f) for f in filters}) == 1
+    # handed the filter's estimate and covariance at every row, before the first re-solve and after it
+    assert all(chain is chain_ and cov is P for _, chain, cov, chain_, P, _ in seen)
+    # after the first re-solve the track and the filter part, and the selector is not handed the track
+    parted = [(kind, cov, reported) for kind, _, cov, _, _, reported in seen if reported is not cov]
+    assert all(kind is PlanningView for kind, _, _ in parted)
+    # equal right after each of the two re-solves (at 13 and 26 rows), then the filter's stabilising noise
+    # widens it: the selector saw a covariance 9e-4 to 0.016 (max entry) wider than the reported one
+    parting = np.array([np.abs(cov - reported).max() for _, cov, reported in parted])
+    assert len(parted) == 27 and np.count_nonzero(parting == 0.0) == 2
+    assert np.sort(parting)[2] > 5e-4
