@@ -1,6 +1,6 @@
 """Measure the recorded-data compliance targets (docs/compliance.md) on data sets of our own, and write a table.
 
-    python scripts/measure_compliance.py --seeds 300-309 --out results/compliance_recorded/recorded.csv
+    python scripts/measure_compliance.py --seeds 300-309 --out results/compliance/recorded.csv
 
 Per seed and robot (dual_arm, a tree; arm12, a chain) ``bodyschema-dataset`` writes a bending robot's
 data set: every loaded joint sags by up to 0.5° (each joint's own peak in ±50 % of it), gravity tilted by

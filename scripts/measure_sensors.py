@@ -1,7 +1,7 @@
 """Measure the sensor targets (docs/sensors.md) on seeds the tests do not use, and write a table.
 
-    python scripts/measure_sensors.py --seeds 200-219 --only stereo pose --out results/sensors/sensors.csv
-    python scripts/measure_sensors.py --seeds 200-209 --only cost --out results/sensors/cost.csv   (a quiet machine)
+    python scripts/measure_sensors.py --seeds 200-219 --only stereo --out results/sensors/stereo.csv  (pose, recorded alike)
+    python scripts/measure_sensors.py --seeds 200-209 --only cost --out results/sensors/cost.csv     (a quiet machine)
 
 Three comparisons, each over the same seeds (the same initial errors and noise streams):
 
