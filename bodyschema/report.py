@@ -787,7 +787,9 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "`complete.json`). Tables with the kernels pinned (docs/reference.md, \"The same bytes on "
                   "another machine\") rerun to the same bytes on any x86-64 host with these library versions; "
                   "where it is not recorded, the tables were collected before 18 December, the host's "
-                  "kernels computed them, and a rerun elsewhere may follow other DIRECT-L paths.", "",
+                  "kernels computed them, and a rerun elsewhere may follow other DIRECT-L paths; they also "
+                  "predate the robust learner's posterior track, so their robust rows report the filter's own "
+                  "estimate (what `estimator.posterior_track=false` gives today).", "",
                   "| folder | kernels | libraries | runs |", "|---|---|---|---|", *provenance]  # fmt: skip
     lines += ["", "## Figures", ""]
     for stem, command in figures.items():
