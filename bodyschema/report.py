@@ -244,7 +244,27 @@ def noise_schedule_claims(results: str | Path) -> list[Claim]:
                             "largest rise above the running minimum " + ", ".join(
                                 f"{m.split('_')[1]} {c.split('_')[0]} {v:.0%}" for (m, c), v in rises.items()),
                             "yes" if rises[worst] <= 0.1 else "no", "no rise above 10 %"))  # fmt: skip
-    return claims
+    floor = map_floor_claim(results)
+    return claims + ([] if floor is None else [floor])
+
+
+def map_floor_claim(results: str | Path) -> Claim | None:
+    """The rise bar applied to the batch MAP of each fig5_real run's own observations
+    (``scripts/measure_map_floor.py``, ``results/fig5_real/map_floor``): what the data themselves carry."""
+    floor = read_table(Path(results) / "fig5_real", "map_floor")
+    methods = ("robust_direct", "robust_random")
+    if floor is None or not set(methods) <= set(floor["method"]):
+        return None
+    rises = {(m, c): (_rise_after(floor, m, f"map_{c}"), _rise_after(floor, m, c))
+             for m in methods for c in ("orient_err_deg", "loc_err_m")}  # fmt: skip
+    worst = max(best for best, _ in rises.values())
+    seeds = floor.groupby("method")["seed"].nunique().min()
+    return Claim("fig5_real: the batch MAP of each run's own observations, median curves after 200", "—",
+                 "largest rise above the running minimum " + ", ".join(
+                     f"{m.split('_')[1]} {c.split('_')[0]} {best:.0%} (reported {mine:.0%})"
+                     for (m, c), (best, mine) in rises.items()) + f", {seeds} seeds",
+                 "yes" if worst <= 0.1 else "no",
+                 "no rise above 10 %: where the MAP itself rises more, no estimator of those data meets the bar")  # fmt: skip
 
 
 #: the last observation count of experiment=rendered, where its errors are compared
@@ -738,7 +758,9 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "estimate, whose noise decays on its clock (`estimator.posterior_track=false`, "
          "`results/fig5_filter/`); and the track with the filter's noise restarted from what the "
          "re-solve's posterior justifies (`estimator.resolve_noise_fraction=1 "
-         "estimator.polish_noise_fraction=0.1`, `results/fig5_noise/`); the same seeds (docs/estimators.md)."),
+         "estimator.polish_noise_fraction=0.1`, `results/fig5_noise/`); the same seeds (docs/estimators.md). "
+         "The last row applies the rise bar to the batch MAP of each default run's own observations, every "
+         "10 observations (`scripts/measure_map_floor.py`, `results/fig5_real/map_floor.csv`)."),
         (ukf, "### The unscented filter's innovation",
          "RLS and the UKF with its innovation at the estimate (the default) and at the sigma points' mean "
          "(the textbook UKF, `method=ukf_random_sigma_mean`), random selection, seeds 100–107 of fig5_real, "

@@ -432,3 +432,28 @@ def test_noise_schedule_claims_and_the_rise_above_the_running_minimum_by_hand(tm
     assert rise.ours == ("largest rise above the running minimum direct orient 25%, direct loc 3%, random orient 25%, "
                          "random loc 3%")
     assert rise.holds == "no"
+
+
+def test_the_map_floor_claim_applies_the_rise_bar_to_the_data_s_own_map_by_hand(tmp_path):
+    # the MAP's median curves (two seeds) after 200: 1.0, 0.9, 0.95 (orientation, +5.6 %) and 2, 2, 2 mm
+    # (flat); the reported ones 1.0, 0.8, 1.0 (+25 %) and 2, 2, 2.2 mm (+10 %); random doubles both
+    steps = [190, 200, 210, 220]
+    rows = []
+    for m, k in (("robust_direct", 1.0), ("robust_random", 2.0)):
+        for s, d in ((0, -0.1), (1, 0.1)):
+            for t, best, mine, mine_mm in zip(steps, [9, 1.0, 0.9, 0.95], [9, 1.0, 0.8, 1.0], [9, 2, 2, 2.2]):
+                rows.append({"method": m, "seed": s, "step": t, "map_orient_err_deg": k * (best + d),
+                             "orient_err_deg": k * (mine + d), "map_loc_err_m": k * 2e-3 * (1 + d),
+                             "loc_err_m": k * 1e-3 * (mine_mm + 2 * d)})  # fmt: skip
+    assert report.map_floor_claim(tmp_path) is None  # no table, no claim
+    (tmp_path / "fig5_real").mkdir()
+    pd.DataFrame(rows).to_csv(tmp_path / "fig5_real" / "map_floor.csv", index=False)
+    claim = report.map_floor_claim(tmp_path)
+    assert claim.ours == ("largest rise above the running minimum direct orient 6% (reported 25%), direct loc 0% "
+                          "(reported 10%), random orient 6% (reported 25%), random loc 0% (reported 10%), 2 seeds")
+    assert claim.holds == "yes"
+    pd.DataFrame(rows).assign(map_orient_err_deg=lambda f: f["orient_err_deg"]).to_csv(
+        tmp_path / "fig5_real" / "map_floor.csv", index=False)
+    assert report.map_floor_claim(tmp_path).holds == "no"  # the MAP's orientation now rises 25 %
+    # no summary: the schedules' own claims need one; the floor's does not
+    assert [c.claim for c in report.noise_schedule_claims(tmp_path)] == [claim.claim]
