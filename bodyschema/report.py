@@ -760,7 +760,7 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "re-solve's posterior justifies (`estimator.resolve_noise_fraction=1 "
          "estimator.polish_noise_fraction=0.1`, `results/fig5_noise/`); the same seeds (docs/estimators.md). "
          "The last row applies the rise bar to the batch MAP of each default run's own observations, every "
-         "10 observations (`scripts/measure_map_floor.py`, `results/fig5_real/map_floor.csv`)."),
+         "10 observations (`scripts/measure_map_floor.py`, `results/fig5_real/map_floor.csv.xz`)."),
         (ukf, "### The unscented filter's innovation",
          "RLS and the UKF with its innovation at the estimate (the default) and at the sigma points' mean "
          "(the textbook UKF, `method=ukf_random_sigma_mean`), random selection, seeds 100–107 of fig5_real, "

@@ -1,6 +1,6 @@
 """The floor of fig5_real's error curves: the batch MAP of each run's own observations, as the run goes.
 
-    python scripts/measure_map_floor.py --seeds 0-19 --out results/fig5_real/map_floor.csv
+    python scripts/measure_map_floor.py --seeds 0-19 --out results/fig5_real/map_floor.csv.xz
 
 For each seed and robust method of ``experiment=fig5_real``, the run is the runner's own loop (the same
 selections, observations and estimates as ``bodyschema-run``; the reported errors are those of
