@@ -221,7 +221,8 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
 
 @pytest.mark.parametrize("key, value, rule", [("decay_obs", 0.0, "> 0"), ("nis_alpha", 1.5, "in \\(0, 1\\)"),
                                               ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0"),
-                                              ("posterior_track", "yes", "true or false")])
+                                              ("posterior_track", "yes", "true or false"),
+                                              ("polish_spacing_obs", 0, "a positive integer")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
@@ -488,3 +489,23 @@ def test_the_runner_chooses_recorded_rows_with_the_filter_and_reports_the_track(
     parting = np.array([np.abs(cov - reported).max() for _, cov, reported in parted])
     assert len(parted) == 27 and np.count_nonzero(parting == 0.0) == 2
     assert np.sort(parting)[2] > 5e-4
+
+
+@pytest.mark.parametrize("spacing, polished", [(None, [64, 128]), (32, [64, 96, 128, 160]), (48, [64, 96, 144])])
+def test_polishes_come_at_the_doublings_and_then_at_most_polish_spacing_obs_apart(monkeypatch, spacing, polished):
+    # baltazar4: multi-start re-solves at 13, 26 and 51 observations; polishes after them at the doublings,
+    # and with polish_spacing_obs K at the doublings up to 2 K, then at every multiple of K (48: 64, then 96, 144)
+    est = RobustFilter(polish_spacing_obs=spacing)
+    assert [m for m in range(1, 2049) if est.polishes_at(m)][:3] == [1, 2, 4]
+    truth, rng = robots.load("baltazar4"), np.random.default_rng(8)
+    prior = robots.perturb(truth.chain, rng, 0.2, 0.05)
+    est.start(prior, robots.prior_variance(4, 0.2, 0.05, "uniform"), NoiseModel(1e-4))
+    calls, resolve = [], RobustFilter.resolve
+
+    def spy(self, multistart):
+        calls.append((self.n_learned, multistart))
+        return resolve(self, multistart=multistart)
+
+    monkeypatch.setattr(RobustFilter, "resolve", spy)
+    _drive(est, truth, 170, rng, 0.01)
+    assert calls == [(13, True), (26, True), (51, True)] + [(m, False) for m in polished]

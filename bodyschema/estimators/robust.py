@@ -134,6 +134,8 @@ class RobustFilter(ParameterFilter):
     n_starts : int — starts of a multi-start re-solve
     start_max_nfev, polish_max_nfev : int — LM evaluations per start, and for the best start
     polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
+    polish_spacing_obs : int or None — the longest gap between polishes: the doublings up to twice this,
+        then every multiple of it (None: the doublings only)
     resolve_noise_fraction : float or None — after a multi-start re-solve of m observations, σ_Q² restarts
         at no more than this fraction of the posterior's mean variance on the observable directions per
         observation, f · tr(Uᵀ P U) / (r m), so that the m steps to the next doubling add at most about f
@@ -161,7 +163,8 @@ class RobustFilter(ParameterFilter):
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
-                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, resolve_noise_fraction: float | None = None,
+                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, polish_spacing_obs: int | None = None,
+                 resolve_noise_fraction: float | None = None,
                  polish_noise_fraction: float | None = None, posterior_track: bool = True,
                  adapt_noise: bool = True,
                  noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
@@ -174,6 +177,8 @@ class RobustFilter(ParameterFilter):
         self.start_max_nfev = check_positive_int(start_max_nfev, "estimator.start_max_nfev")
         self.polish_max_nfev = check_positive_int(polish_max_nfev, "estimator.polish_max_nfev")
         self.polish_until_obs = polish_until_obs
+        self.polish_spacing_obs = None if polish_spacing_obs is None else \
+            check_positive_int(polish_spacing_obs, "estimator.polish_spacing_obs")  # fmt: skip
         self.resolve_noise_fraction = resolve_noise_fraction
         self.polish_noise_fraction = polish_noise_fraction
         if not isinstance(posterior_track, bool):
@@ -343,8 +348,16 @@ class RobustFilter(ParameterFilter):
             self.nis_.clear()
             self.nis_dims_.clear()
         elif m > self.min_resolve_obs_ and m >= max(self.checkpoints_, default=0) and m <= self.polish_until_obs \
-                and (m & (m - 1)) == 0:
-            self.resolve(multistart=False)  # every doubling: polish to the MAP of all data
+                and self.polishes_at(m):
+            self.resolve(multistart=False)  # polish to the MAP of all data
+
+    def polishes_at(self, m: int) -> bool:
+        """Whether ``m`` observations are a polishing checkpoint (when past the multi-start ones): every
+        doubling; with ``polish_spacing_obs`` K, the doublings up to 2 K and then every multiple of K, so
+        that no two polishes are more than K observations apart."""
+        doubling = (m & (m - 1)) == 0
+        spacing = self.polish_spacing_obs
+        return doubling if spacing is None else (doubling and m <= 2 * spacing) or m % spacing == 0
 
     # --- global recovery ---------------------------------------------------------------------------
 
