@@ -497,9 +497,9 @@ def test_polishes_come_at_the_doublings_and_then_at_most_polish_spacing_obs_apar
     # and with polish_spacing_obs K at the doublings up to 2 K, then at every multiple of K (48: 64, then 96, 144)
     est = RobustFilter(polish_spacing_obs=spacing)
     assert [m for m in range(1, 2049) if est.polishes_at(m)][:3] == [1, 2, 4]
-    # the default, 512: a 2000-observation run polishes once more than the doublings, at 1536
-    default = RobustFilter()
-    assert [m for m in range(600, 2049) if default.polishes_at(m)] == [1024, 1536, 2048]
+    # 512: a 2000-observation run polishes once more than the doublings (the default), at 1536
+    assert [m for m in range(600, 2049) if RobustFilter(polish_spacing_obs=512).polishes_at(m)] == [1024, 1536, 2048]
+    assert [m for m in range(600, 2049) if RobustFilter().polishes_at(m)] == [1024, 2048]
     truth, rng = robots.load("baltazar4"), np.random.default_rng(8)
     prior = robots.perturb(truth.chain, rng, 0.2, 0.05)
     est.start(prior, robots.prior_variance(4, 0.2, 0.05, "uniform"), NoiseModel(1e-4))

@@ -163,7 +163,7 @@ class RobustFilter(ParameterFilter):
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
                  resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
-                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, polish_spacing_obs: int | None = 512,
+                 polish_max_nfev: int = 60, polish_until_obs: int = 2000, polish_spacing_obs: int | None = None,
                  resolve_noise_fraction: float | None = None,
                  polish_noise_fraction: float | None = None, posterior_track: bool = True,
                  adapt_noise: bool = True,

@@ -10,7 +10,7 @@ n_starts: 24              # starts of a multi-start re-solve (estimate, prior, r
 start_max_nfev: 12        # Levenberg-Marquardt evaluations per start
 polish_max_nfev: 60       # ... and for the best start
 polish_until_obs: 2000    # re-solve from the estimate at every doubling of the observations up to this
-polish_spacing_obs: 512  # the longest gap between polishes: doublings up to twice this, then every multiple (null: doublings only)
+polish_spacing_obs: null  # the longest gap between polishes: doublings up to twice this, then every multiple (null: doublings only)
 resolve_noise_fraction: null  # after a multi-start re-solve: restart the noise at this fraction of the posterior variance per observation (null: the decay clock goes on; docs/estimators.md)
 polish_noise_fraction: null   # ... after a polishing re-solve (the doublings)
 posterior_track: true     # report a second EKF restarted at each re-solve's MAP and fed without stabilising noise (docs/estimators.md)
