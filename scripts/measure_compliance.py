@@ -30,7 +30,7 @@ import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every 
 import numpy as np
 import pandas as pd
 from hydra import compose, initialize_config_module
-from measure_sensors import seeds_from  # scripts/ is on the path when this script runs
+from measure_sensors import seeds_from, write_rows  # scripts/ is on the path when this script runs
 
 from bodyschema.config import RunConfig
 from bodyschema.datasets import main as write_data
@@ -85,9 +85,7 @@ def main(argv: list[str] | None = None) -> None:
                                  **{f"err_m_{int(s)}": e for s, e in zip(metrics["step"], errors)}})  # fmt: skip
                     print(f"{robot} seed {seed} {label}: {errors[-1] * 1e3:.3f} mm (prior {errors[0] * 1e3:.1f} mm), "
                           f"batch ratio {comparison.get('ratio', math.nan):.4f}", file=sys.stderr)  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
-    print(args.out)
+    write_rows(rows, args.out)
 
 
 if __name__ == "__main__":

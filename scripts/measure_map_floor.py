@@ -25,9 +25,8 @@ import bodyschema  # noqa: F401  first, before numpy: the numeric kernels every 
 
 # isort: split
 import numpy as np
-import pandas as pd
 from hydra import compose, initialize_config_module
-from measure_sensors import seeds_from  # scripts/ is on the path when this script runs
+from measure_sensors import seeds_from, write_rows  # scripts/ is on the path when this script runs
 
 from bodyschema.assembly import RunState, fresh_state
 from bodyschema.config import RunConfig
@@ -89,9 +88,7 @@ def main(argv: list[str] | None = None) -> None:
                 last = probe.rows[-1]
                 print(f"{method} seed {seed}: reported {last['orient_err_deg']:.3f}°, MAP "
                       f"{last['map_orient_err_deg']:.3f}° after {last['step']}", file=sys.stderr)  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
-    print(args.out)
+    write_rows(rows, args.out)
 
 
 if __name__ == "__main__":

@@ -71,6 +71,13 @@ def seeds_from(text: str) -> list[int]:
     return list(range(int(lo), int(hi or lo) + 1))
 
 
+def write_rows(rows: list[dict], out: Path) -> None:
+    """The measure scripts' table: one CSV row per run (6 significant digits), and its path on stdout."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(out, index=False, float_format="%.6g")
+    print(out)
+
+
 def recorded_files(tmp: Path, seed: int) -> list[str]:
     """The overrides that learn from seed's recorded pose data set (written on first use)."""
     data, prior = tmp / f"poses-{seed}.csv", tmp / f"prior-{seed}.yaml"
@@ -125,9 +132,7 @@ def main(argv: list[str] | None = None) -> None:
                     rows.append(row)
                     print(f"{comparison} {label} seed {seed}: orientation {summary['final_orient_err_deg']}°, "
                           f"prediction {summary['pred_err_m']} m", file=sys.stderr)  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(rows).to_csv(args.out, index=False, float_format="%.6g")
-    print(args.out)
+    write_rows(rows, args.out)
 
 
 if __name__ == "__main__":
