@@ -811,7 +811,10 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
                   "where it is not recorded, the tables were collected before 18 December, the host's "
                   "kernels computed them, and a rerun elsewhere may follow other DIRECT-L paths; they also "
                   "predate the robust learner's posterior track, so their robust rows report the filter's own "
-                  "estimate (what `estimator.posterior_track=false` gives today).", "",
+                  "estimate (what `estimator.posterior_track=false` gives today). The `scripts/measure_*.py` "
+                  "tables record no platform: of those with robust rows, `sensors/stereo.csv`, "
+                  "`sensors/recorded.csv` and `compliance/recorded.csv` were computed on 18 December with the "
+                  "kernels pinned and the posterior track.", "",
                   "| folder | kernels | libraries | runs |", "|---|---|---|---|", *provenance]  # fmt: skip
     lines += ["", "## Figures", ""]
     for stem, command in figures.items():
