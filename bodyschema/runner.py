@@ -40,7 +40,7 @@ from bodyschema.recorder import (
 from bodyschema.results import COMPLETE_MARKER, read_marker
 from bodyschema.selectors import NoVisibleConfiguration
 
-__all__ = ["run", "main", "summarise", "is_complete", "build_world", "METRIC_COLUMNS", "JOINT_COLUMNS",
+__all__ = ["run", "learn", "main", "summarise", "is_complete", "build_world", "METRIC_COLUMNS", "JOINT_COLUMNS",
            "TIMING_COLUMNS", "SUMMARY_COLUMNS", "COMPLETE_MARKER", "RunStreams"]
 
 
@@ -70,14 +70,16 @@ def run(cfg: RunConfig, out_dir: str | Path, job_sha256: str | None = None) -> P
     with Recorder(cfg, out_dir, state, resumed, job_sha256) as recorder:
         if not resumed:
             recorder.evaluate(0)
-        _learn(cfg, state, recorder, noise)
+        learn(cfg, state, recorder, noise)
     recorder.finish(noise)
     return recorder.metrics_path
 
 
-def _learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
+def learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
     """The steps from ``state.step + 1`` to the end: choose, observe, learn; evaluate every
-    ``eval_every`` steps and checkpoint every ``checkpoint_every``."""
+    ``eval_every`` steps and checkpoint every ``checkpoint_every``. ``recorder`` is the run's
+    :class:`Recorder` or anything with its ``evaluate(step)``, ``timing(step, select_s, update_s)`` and
+    ``checkpoint()`` (a measurement script's probe)."""
     world, robot, estimator, selector = state.world, state.learner_robot, state.estimator, state.selector
     n_steps = state.n_steps
     for step in range(state.step + 1, n_steps + 1):

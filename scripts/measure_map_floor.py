@@ -31,7 +31,7 @@ from measure_sensors import seeds_from, write_rows  # scripts/ is on the path wh
 from bodyschema.assembly import RunState, fresh_state
 from bodyschema.config import RunConfig
 from bodyschema.estimators.batch import map_fit
-from bodyschema.runner import _learn
+from bodyschema.runner import learn
 
 METHODS = ("robust_direct", "robust_random")
 MAP_MAX_NFEV = 100
@@ -83,7 +83,7 @@ def main(argv: list[str] | None = None) -> None:
                 noise = cfg.noise.model()
                 state = fresh_state(cfg, noise)
                 probe = MapProbe(state, args.start)
-                _learn(cfg, state, probe, noise)
+                learn(cfg, state, probe, noise)
                 rows += [{"method": method, "seed": seed, **row} for row in probe.rows]
                 last = probe.rows[-1]
                 print(f"{method} seed {seed}: reported {last['orient_err_deg']:.3f}°, MAP "
