@@ -3,7 +3,6 @@
 # arm12 (sim noise and prior), 300 observations, 20 seeds; each run's simulated clock in metrics.csv
 # (robot_time_s: trapezoidal moves at 1 rad/s and 2 rad/s^2, 0.5 s settle). Run:
 #   bodyschema-run -m experiment=robot_time
-# (results/robot_time: the travel-aware runs with steps=400, which it needs to reach the others' errors)
 defaults:
   - override /noise: sim
   - override /init: sim
