@@ -185,11 +185,13 @@ def test_same_seed_same_result_other_seed_other_starts():
     assert not np.array_equal(a.x, c.x)  # the multi-start draws come from the seed
 
 
-def test_learner_save_and_load_continue_exactly_with_the_robust_learner(tmp_path):
+@pytest.mark.parametrize("params, n_resolves", [(None, 3), ({"resolve_again_move": 1e-12}, 7)])
+def test_learner_save_and_load_continue_exactly_with_the_robust_learner(tmp_path, params, n_resolves):
+    # with resolve_again_move, the re-solve at 32 observations is due when the learner is saved at 30
     truth = robots.load("baltazar4")
     prior = truth.with_chain(robots.perturb(truth.chain, np.random.default_rng(2), 0.3, 0.1))
     rng = np.random.default_rng(3)
-    learner = Learner(prior, estimator="robust", selector="direct", noise_var_m2=1e-4, seed=4)
+    learner = Learner(prior, estimator="robust", selector="direct", noise_var_m2=1e-4, seed=4, estimator_params=params)
     for _ in range(30):  # past two multi-start checkpoints
         theta = learner.suggest()
         learner.observe(theta, truth.chain.forward(theta) + 0.01 * rng.standard_normal(3))
@@ -201,7 +203,7 @@ def test_learner_save_and_load_continue_exactly_with_the_robust_learner(tmp_path
         assert np.array_equal(a, b)
         learner.observe(a, truth.chain.forward(a) + y_noise)
         again.observe(b, truth.chain.forward(b) + y_noise)
-    assert learner.estimator_.n_resolves_ == again.estimator_.n_resolves_ == 3
+    assert learner.estimator_.n_resolves_ == again.estimator_.n_resolves_ == n_resolves
     assert np.array_equal(learner.robot.chain.params(), again.robot.chain.params())
     assert np.array_equal(learner.covariance, again.covariance)
     assert learner.estimator_.measurement_var_m2 == again.estimator_.measurement_var_m2
@@ -222,7 +224,8 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
 @pytest.mark.parametrize("key, value, rule", [("decay_obs", 0.0, "> 0"), ("nis_alpha", 1.5, "in \\(0, 1\\)"),
                                               ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0"),
                                               ("posterior_track", "yes", "true or false"),
-                                              ("polish_spacing_obs", 0, "a positive integer")])
+                                              ("polish_spacing_obs", 0, "a positive integer"),
+                                              ("resolve_again_move", 0.0, "> 0 \\(or null\\)")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
@@ -512,3 +515,61 @@ def test_polishes_come_at_the_doublings_and_then_at_most_polish_spacing_obs_apar
     monkeypatch.setattr(RobustFilter, "resolve", spy)
     _drive(est, truth, 170, rng, 0.01)
     assert calls == [(13, True), (26, True), (51, True)] + [(m, False) for m in polished]
+
+
+_RESOLVE = RobustFilter.resolve  # unpatched: each run below spies on it afresh
+
+
+def _early_resolves(monkeypatch, noise_sd_m, error_rad, error_m, **params):
+    """A baltazar4 run of 60 observations: [(observations, the re-solve's move)] of its multi-start
+    re-solves, with the move recomputed from the estimates before and after and the new posterior."""
+    truth, rng = robots.load("baltazar4"), np.random.default_rng(4)
+    prior = robots.perturb(truth.chain, rng, error_rad, error_m, "exact")
+    est = RobustFilter(seed=0, **params).start(prior, robots.prior_variance(4, error_rad, error_m, "exact"),
+                                                NoiseModel(noise_sd_m**2, 5e-3 if noise_sd_m > 0.01 else 1e-8))  # fmt: skip
+    seen = []
+
+    def spy(self, multistart):
+        before = self.x.copy()
+        _RESOLVE(self, multistart=multistart)
+        if multistart:
+            U = self.chain_.observable_basis()
+            step = np.linalg.lstsq(U, self.x - before, rcond=None)[0]  # coordinates on the observable directions
+            seen.append((self.n_learned, float(step @ np.linalg.solve(U.T @ self.P @ U, step)) / U.shape[1],
+                         self.last_resolve_move_))  # fmt: skip
+        return self
+
+    monkeypatch.setattr(RobustFilter, "resolve", spy)
+    _drive(est, truth, 60, rng, noise_sd_m)
+    return est, seen
+
+
+def test_a_re_solve_that_moved_the_filter_far_brings_the_next_one_forward(monkeypatch):
+    # fig5_real's regime (3 cm noise, 45 deg and 0.4 m off): the filter lags the MAP of its own data, the
+    # re-solves move it by 1-10 posterior sd per direction, and each large move brings a re-solve forward
+    # to the next multiple of 19/3 observations (13, 19, 26, 32, ...); resolve_at's 13, 26, 51 always come
+    est, seen = _early_resolves(monkeypatch, 0.03, math.radians(45), 0.4, resolve_again_move=1.0)
+    at = [m for m, _, _ in seen]
+    assert {13, 26, 51} <= set(at) and len(at) >= 5
+    for (m, recomputed, move), nxt in zip(seen, at[1:] + [None]):
+        assert move == pytest.approx(recomputed, rel=1e-9)
+        grid = [g for g in (19, 26, 32, 38, 45, 51) if g > m]
+        # the next re-solve: the next multiple of r/d after a large move, else the next resolve_at checkpoint
+        assert nxt == (grid[0] if move > 1.0 else next(g for g in (26, 51) if g > m)) if grid else nxt is None
+    moves = np.array([move for _, _, move in seen])
+    assert moves.max() > 3.0 and np.count_nonzero(moves > 1.0) >= 5  # measured: 1.4 to 9.0, all seven above 1
+    # thresholds at the two ends: never again (resolve_at alone) and always (every multiple of r/d)
+    _, never = _early_resolves(monkeypatch, 0.03, math.radians(45), 0.4, resolve_again_move=1e9)
+    assert [m for m, _, _ in never] == [13, 26, 51]
+    always, every = _early_resolves(monkeypatch, 0.03, math.radians(45), 0.4, resolve_again_move=1e-12)
+    dense, grid = _early_resolves(monkeypatch, 0.03, math.radians(45), 0.4, resolve_at=(2, 3, 4, 5, 6, 7, 8))
+    assert [m for m, _, _ in every] == [m for m, _, _ in grid] == [13, 19, 26, 32, 38, 45, 51]
+    assert np.array_equal(always.x, dense.x) and np.array_equal(always.P, dense.P)  # the same run
+
+
+def test_in_simulation_the_re_solves_barely_move_the_filter_and_come_only_at_resolve_at(monkeypatch):
+    # 1 mm noise and a prior 5 deg / 2 cm off: the EKF sits on the MAP of its data between re-solves
+    est, seen = _early_resolves(monkeypatch, 0.001, math.radians(5), 0.02, resolve_again_move=1.0)
+    assert [m for m, _, _ in seen] == [13, 26, 51]
+    assert max(move for _, _, move in seen) < 1.0  # measured: 0.87 at 13 observations, then 0.02 and 0.06
+    assert est.extra_resolve_obs_ == 0

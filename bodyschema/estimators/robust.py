@@ -131,6 +131,10 @@ class RobustFilter(ParameterFilter):
     nis_window_obs : int — observations in the windowed consistency test
     nis_alpha : float — false-alarm probability of one test
     resolve_at : list of float — early multi-start checkpoints, in units of r/d observations (r: the identifiable rank)
+    resolve_again_move : float or None — after an early multi-start re-solve that moved the filter's estimate
+        by more than this (the mean squared move per observable direction, in the re-solve's posterior sd),
+        re-solve again at the next multiple of r/d observations, up to the last ``resolve_at``; None (the default):
+        only at ``resolve_at``. A filter that far from the MAP of its own data lags it (large noise, far prior)
     n_starts : int — starts of a multi-start re-solve
     start_max_nfev, polish_max_nfev : int — LM evaluations per start, and for the best start
     polish_until_obs : int — doubling checkpoints (single start, from the estimate) up to this count
@@ -162,7 +166,8 @@ class RobustFilter(ParameterFilter):
     estimates_noise = True
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
-                 resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), n_starts: int = 24, start_max_nfev: int = 12,
+                 resolve_at: tuple[float, ...] = (2.0, 4.0, 8.0), resolve_again_move: float | None = None,
+                 n_starts: int = 24, start_max_nfev: int = 12,
                  polish_max_nfev: int = 60, polish_until_obs: int = 2000, polish_spacing_obs: int | None = None,
                  resolve_noise_fraction: float | None = None,
                  polish_noise_fraction: float | None = None, posterior_track: bool = True,
@@ -173,6 +178,7 @@ class RobustFilter(ParameterFilter):
         self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
         self.nis_alpha = nis_alpha
         self.resolve_at = tuple(resolve_at)
+        self.resolve_again_move = resolve_again_move
         self.n_starts = check_positive_int(n_starts, "estimator.n_starts")
         self.start_max_nfev = check_positive_int(start_max_nfev, "estimator.start_max_nfev")
         self.polish_max_nfev = check_positive_int(polish_max_nfev, "estimator.polish_max_nfev")
@@ -195,6 +201,7 @@ class RobustFilter(ParameterFilter):
                               ("nis_alpha", 0 < nis_alpha < 1, "in (0, 1)"),
                               ("min_noise_sd_m", min_noise_sd_m > 0, "> 0"),
                               ("runaway_ratio", runaway_ratio > 1, "> 1"),
+                              ("resolve_again_move", resolve_again_move is None or resolve_again_move > 0, "> 0 (or null)"),
                               ("resolve_noise_fraction", resolve_noise_fraction is None or resolve_noise_fraction >= 0,
                                ">= 0 (or null)"),
                               ("polish_noise_fraction", polish_noise_fraction is None or polish_noise_fraction >= 0,
@@ -228,6 +235,8 @@ class RobustFilter(ParameterFilter):
         self.n_runaway_ = 0
         self.n_realigned_ = 0
         self.last_resolve_obs_ = 0
+        self.last_resolve_move_ = 0.0  # the last multi-start re-solve's mean squared move per observable direction
+        self.extra_resolve_obs_ = 0  # an early re-solve after a large move (resolve_again_move), or 0: none due
         self.track_chain_: Chain | None = None  # the posterior track (posterior_track), from the first re-solve on
         self.track_P_: np.ndarray | None = None
         self.rng_ = np.random.default_rng(self.seed)
@@ -341,7 +350,7 @@ class RobustFilter(ParameterFilter):
         if self.runaway(m):
             self.n_runaway_ += 1
             self.recover()
-        elif m in self.checkpoints_ or (inconsistent and m >= self.min_resolve_obs_):
+        elif m in self.checkpoints_ or m == self.extra_resolve_obs_ or (inconsistent and m >= self.min_resolve_obs_):
             self.resolve(multistart=True)
         elif inconsistent:
             self.clock_ = 0.0  # too few observations to re-solve: inject noise again instead
@@ -389,6 +398,7 @@ class RobustFilter(ParameterFilter):
     def resolve(self, multistart: bool = True) -> RobustFilter:
         """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
+        x_filter = self.x
         # a bending body's gravity torques from the current estimate, not the prior's geometry
         self.prior_ = self.prior_.with_torques_from(self.chain_)
         self.chain_ = self.chain_.with_torques_from(self.chain_)
@@ -408,6 +418,8 @@ class RobustFilter(ParameterFilter):
             fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,
                           sensor=self.sensor)  # fmt: skip
         self.set_estimate(fit.x, fit.P)
+        if multistart:
+            self._schedule_after_move(m, x_filter)
         if self.posterior_track:
             self._start_track(self.x, self.P)
         self.clock_ = self._clock_after_resolve(m, self.resolve_noise_fraction if multistart else self.polish_noise_fraction)
@@ -416,6 +428,21 @@ class RobustFilter(ParameterFilter):
         self.n_resolves_ += 1
         self.last_resolve_obs_ = m
         return self
+
+    def _schedule_after_move(self, m: int, x_filter: np.ndarray) -> None:
+        """Record how far a multi-start re-solve of ``m`` observations moved the filter's estimate
+        ``x_filter`` (mean squared move per observable direction, whitened by the new posterior), and with
+        ``resolve_again_move`` set, schedule an early re-solve at the next multiple of r/d observations if it
+        moved further."""
+        U = self.chain_.observable_basis()  # (6n+3, r), orthonormal columns
+        move = U.T @ (self.x - x_filter)
+        self.last_resolve_move_ = float(move @ np.linalg.solve(U.T @ self.P @ U, move)) / U.shape[1]
+        self.extra_resolve_obs_ = 0
+        r, d = self.rank_, self.sensor.dim
+        again = -(-((m * d // r + 1) * r) // d)  # the next multiple of r/d observations, rounded up as resolve_at is
+        if self.resolve_again_move is not None and self.last_resolve_move_ > self.resolve_again_move \
+                and again <= max(self.checkpoints_, default=0):
+            self.extra_resolve_obs_ = again
 
     def _clock_after_resolve(self, m: int, f: float | None) -> float:
         """The decay clock after a re-solve of ``m`` observations: at least m (the fit holds them all),

@@ -6,6 +6,7 @@ decay_obs: 20.0           # t0 of the noise decay sigma_Q^2 (t0 / (t0 + t))^2, o
 nis_window_obs: 20        # observations in the windowed consistency test
 nis_alpha: 1.0e-3         # false-alarm probability of one test
 resolve_at: [2.0, 4.0, 8.0]  # multi-start re-solves after these multiples of (4n+3)/3 observations
+resolve_again_move: null  # after an early re-solve that moved the filter by more than this (mean squared move per observable direction, in posterior sd), re-solve again (4n+3)/3 observations later, up to the last resolve_at (null: only at resolve_at)
 n_starts: 24              # starts of a multi-start re-solve (estimate, prior, random over the prior's box)
 start_max_nfev: 12        # Levenberg-Marquardt evaluations per start
 polish_max_nfev: 60       # ... and for the best start
