@@ -225,7 +225,8 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
                                               ("noise_window_obs", 0.5, ">= 1"), ("min_noise_sd_m", 0.0, "> 0"),
                                               ("posterior_track", "yes", "true or false"),
                                               ("polish_spacing_obs", 0, "a positive integer"),
-                                              ("resolve_again_move", 0.0, "> 0 \\(or null\\)")])
+                                              ("resolve_again_move", 0.0, "> 0 \\(or null\\)"),
+                                              ("polish_restarts_filter", "yes", "true or false")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
@@ -573,3 +574,32 @@ def test_in_simulation_the_re_solves_barely_move_the_filter_and_come_only_at_res
     assert [m for m, _, _ in seen] == [13, 26, 51]
     assert max(move for _, _, move in seen) < 1.0  # measured: 0.87 at 13 observations, then 0.02 and 0.06
     assert est.extra_resolve_obs_ == 0
+
+
+@pytest.mark.parametrize("restarts_filter", [True, False])
+def test_a_track_only_polish_moves_the_track_to_the_map_and_leaves_the_filter(monkeypatch, restarts_filter):
+    truth, rng = robots.load("baltazar4"), np.random.default_rng(6)
+    prior = robots.perturb(truth.chain, rng, math.radians(20), 0.1, "exact")
+    est = RobustFilter(seed=0, polish_restarts_filter=restarts_filter).start(
+        prior, robots.prior_variance(4, math.radians(20), 0.1, "exact"), NoiseModel(4e-4, 5e-3))  # fmt: skip
+    _drive(est, truth, 63, rng, 0.02)
+    before = copy.deepcopy(est)
+    _drive(est, truth, 1, rng, 0.02)  # the 64th observation: a polish (the first doubling after 51)
+    assert est.n_resolves_ == before.n_resolves_ + 1
+    # the MAP of the 64 rows from the track, with the learner's R before the polish and its prior
+    step = copy.deepcopy(before)
+    step.polish_until_obs = 0
+    step.update(est.thetas_[-1], est.ys_[-1])  # the same update without the polish
+    assert step.n_resolves_ == before.n_resolves_
+    fit = map_fit(step.track_chain_.params(), np.array(est.thetas_), np.array(est.ys_), step._sigma(), step.prior_,
+                  step.prior_sd_, step.polish_max_nfev)  # fmt: skip
+    if restarts_filter:  # both restart: at a refit with the R of the fit's residuals, so near the MAP, not at it
+        assert not np.array_equal(est.x, step.x) and np.allclose(est.track_chain_.params(), est.x, atol=1e-9)
+        assert 1e-4 < np.abs(est.x - fit.x).max() < 5e-3  # measured 1.7e-3
+        assert est.nis_ == [] and len(step.nis_) > 0 and est.last_resolve_obs_ == 64  # its test window restarts
+    else:  # the filter, its covariance, noise clock, R and consistency window exactly as without the polish
+        assert np.array_equal(est.x, step.x) and np.array_equal(est.P, step.P) and np.array_equal(est.R, step.R)
+        assert est.clock_ == step.clock_ and est.nis_ == step.nis_ and est.last_resolve_obs_ == step.last_resolve_obs_
+        settled, _ = est.settled(fit.x, fit.P)
+        np.testing.assert_allclose(est.track_chain_.params(), settled.params(), atol=1e-6)  # measured 7e-8
+        assert np.abs(est.track_chain_.params() - step.track_chain_.params()).max() > 1e-6  # it did move

@@ -147,6 +147,8 @@ class RobustFilter(ParameterFilter):
     polish_noise_fraction : float or None — the same after a polishing re-solve (single start, at the
         doublings): smaller, as the filter it restarts was consistent and its linearisation good
     posterior_track : bool — report the posterior track (see above; the default) instead of the filter's estimate
+    polish_restarts_filter : bool — a polishing re-solve restarts the filter and the track at the MAP (the
+        default); false (with ``posterior_track``): the track only, and the filter goes on as it was, its R too
     adapt_noise : bool — estimate R from the data (covariance matching)
     noise_window_obs : float — forgetting window of the R estimate, in observations
     min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
@@ -171,6 +173,7 @@ class RobustFilter(ParameterFilter):
                  polish_max_nfev: int = 60, polish_until_obs: int = 2000, polish_spacing_obs: int | None = None,
                  resolve_noise_fraction: float | None = None,
                  polish_noise_fraction: float | None = None, posterior_track: bool = True,
+                 polish_restarts_filter: bool = True,
                  adapt_noise: bool = True,
                  noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
                  runaway_ratio: float = 10.0, seed: int = 0, canonical: bool = True):  # fmt: skip
@@ -190,6 +193,9 @@ class RobustFilter(ParameterFilter):
         if not isinstance(posterior_track, bool):
             raise ValueError(f"estimator.posterior_track must be true or false, got {posterior_track}")
         self.posterior_track = posterior_track
+        if not isinstance(polish_restarts_filter, bool):
+            raise ValueError(f"estimator.polish_restarts_filter must be true or false, got {polish_restarts_filter}")
+        self.polish_restarts_filter = polish_restarts_filter
         self.adapt_noise = adapt_noise
         self.noise_window_obs = noise_window_obs
         self.min_noise_sd_m = min_noise_sd_m
@@ -413,6 +419,11 @@ class RobustFilter(ParameterFilter):
                              self.start_max_nfev, self.polish_max_nfev, self.sensor)  # fmt: skip
         m, entries = len(ys), int(self.sensor.seen_entries(ys).sum())  # every marker seen: m d
         r = self.rank_
+        if not (multistart or self.polish_restarts_filter) and self.posterior_track:
+            # the track alone moves to the MAP: the filter, which the selectors plan with, keeps its x, P, R
+            self._start_track(fit.x, fit.P)
+            self.n_resolves_ += 1
+            return self
         if self.adapt_noise and entries > 2 * r:  # residual variance of the fit, per coordinate
             self.R = self._floored(fit.residual_ss_m2 / (entries - r))
             fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,

@@ -15,6 +15,7 @@ polish_spacing_obs: null  # the longest gap between polishes: doublings up to tw
 resolve_noise_fraction: null  # after a multi-start re-solve: restart the noise at this fraction of the posterior variance per observation (null: the decay clock goes on; docs/estimators.md)
 polish_noise_fraction: null   # ... after a polishing re-solve (the doublings)
 posterior_track: true     # report a second EKF restarted at each re-solve's MAP and fed without stabilising noise (docs/estimators.md)
+polish_restarts_filter: true  # a polish restarts the filter and the track at the MAP; false: the track only (the filter and its R go on)
 adapt_noise: true         # estimate R by covariance matching (starts at noise.measurement_var_m2)
 noise_window_obs: 50.0    # forgetting window of the R estimate, observations
 min_noise_sd_m: 1.0e-6    # floor of the estimated noise (1 µm): noise-free data cannot make R zero
