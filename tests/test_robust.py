@@ -226,7 +226,8 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
                                               ("posterior_track", "yes", "true or false"),
                                               ("polish_spacing_obs", 0, "a positive integer"),
                                               ("resolve_again_move", 0.0, "> 0 \\(or null\\)"),
-                                              ("polish_restarts_filter", "yes", "true or false")])
+                                              ("polish_restarts_filter", "yes", "true or false"),
+                                              ("resolve_again_move", "abc", "a number > 0 \\(or null\\)")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})

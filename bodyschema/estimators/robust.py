@@ -181,6 +181,9 @@ class RobustFilter(ParameterFilter):
         self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
         self.nis_alpha = nis_alpha
         self.resolve_at = tuple(resolve_at)
+        if resolve_again_move is not None and (isinstance(resolve_again_move, bool)
+                                               or not isinstance(resolve_again_move, (int, float))):
+            raise ValueError(f"estimator.resolve_again_move must be a number > 0 (or null), got {resolve_again_move}")
         self.resolve_again_move = resolve_again_move
         self.n_starts = check_positive_int(n_starts, "estimator.n_starts")
         self.start_max_nfev = check_positive_int(start_max_nfev, "estimator.start_max_nfev")
