@@ -405,9 +405,10 @@ class RobustFilter(ParameterFilter):
         return self.resolve(multistart=True)
 
     def resolve(self, multistart: bool = True) -> RobustFilter:
-        """Re-solve the MAP problem over all observations so far; restart the filter at the best solution."""
+        """Re-solve the MAP problem over all observations so far; restart the filter (and the track) at the best
+        solution, or the track alone for a polish with ``polish_restarts_filter`` false."""
         thetas, ys = np.array(self.thetas_), np.array(self.ys_)
-        x_filter = self.x
+        x_filter = self.x.copy()
         # a bending body's gravity torques from the current estimate, not the prior's geometry
         self.prior_ = self.prior_.with_torques_from(self.chain_)
         self.chain_ = self.chain_.with_torques_from(self.chain_)
