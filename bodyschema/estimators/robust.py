@@ -250,11 +250,10 @@ class RobustFilter(ParameterFilter):
         self.track_P_: np.ndarray | None = None
         self.rng_ = np.random.default_rng(self.seed)
         self.rank_ = self.sensor.identifiable_rank(self.chain_)
-        r, d = self.rank_, self.sensor.dim
-        self.checkpoints_ = sorted({max(1, math.ceil(c * r / d)) for c in self.resolve_at})
+        self.checkpoints_ = sorted({self._checkpoint_obs(c) for c in self.resolve_at})
         # a re-solve needs more residuals than observable parameters: 2 r / d observations
-        self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else math.ceil(2 * r / d)
-        self.nis_bound_ = nis_upper_bound(self.nis_window_obs, d, self.nis_alpha)
+        self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else self._checkpoint_obs(2)
+        self.nis_bound_ = nis_upper_bound(self.nis_window_obs, self.sensor.dim, self.nis_alpha)
         return self
 
     # --- the measurement update ------------------------------------------------------------------
@@ -444,6 +443,10 @@ class RobustFilter(ParameterFilter):
         self.last_resolve_obs_ = m
         return self
 
+    def _checkpoint_obs(self, c: float) -> int:
+        """The observation count of ``c`` × r/d observations, rounded up (at least 1)."""
+        return max(1, math.ceil(c * self.rank_ / self.sensor.dim))
+
     def _schedule_after_move(self, m: int, x_filter: np.ndarray) -> None:
         """Record how far a multi-start re-solve of ``m`` observations moved the filter's estimate
         ``x_filter`` (mean squared move per observable direction, whitened by the new posterior), and with
@@ -453,8 +456,7 @@ class RobustFilter(ParameterFilter):
         move = U.T @ (self.x - x_filter)
         self.last_resolve_move_ = float(move @ np.linalg.solve(U.T @ self.P @ U, move)) / U.shape[1]
         self.extra_resolve_obs_ = 0
-        r, d = self.rank_, self.sensor.dim
-        again = -(-((m * d // r + 1) * r) // d)  # the next multiple of r/d observations, rounded up as resolve_at is
+        again = self._checkpoint_obs(m * self.sensor.dim // self.rank_ + 1)  # the next multiple of r/d after m
         if self.resolve_again_move is not None and self.last_resolve_move_ > self.resolve_again_move \
                 and again <= max(self.checkpoints_, default=0):
             self.extra_resolve_obs_ = again
