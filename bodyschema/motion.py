@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Motion", "trapezoid_time_s"]
+__all__ = ["Motion", "trapezoid_time_s", "trapezoid_reach_rad"]
 
 
 def trapezoid_time_s(distance_rad: np.ndarray, max_velocity: np.ndarray, max_acceleration: np.ndarray) -> np.ndarray:
@@ -27,6 +27,14 @@ def trapezoid_time_s(distance_rad: np.ndarray, max_velocity: np.ndarray, max_acc
     v, a = np.asarray(max_velocity, dtype=float), np.asarray(max_acceleration, dtype=float)
     triangular = d <= v * v / a
     return np.where(triangular, 2.0 * np.sqrt(d / a), d / v + v / a)
+
+
+def trapezoid_reach_rad(time_s: np.ndarray, max_velocity: np.ndarray, max_acceleration: np.ndarray) -> np.ndarray:
+    """The distance (rad) a rest-to-rest trapezoidal move covers in ``time_s`` (s): the inverse of
+    :func:`trapezoid_time_s`, ``a t² / 4`` while t ≤ 2 v / a (triangular), else ``v (t − v / a)``."""
+    t = np.maximum(np.asarray(time_s, dtype=float), 0.0)
+    v, a = np.asarray(max_velocity, dtype=float), np.asarray(max_acceleration, dtype=float)
+    return np.where(t <= 2.0 * v / a, 0.25 * a * t * t, v * (t - v / a))
 
 
 @dataclass(frozen=True)

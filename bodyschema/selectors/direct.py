@@ -22,6 +22,7 @@ import numpy as np
 
 from bodyschema.config import check_positive_int
 from bodyschema.estimators import Estimator
+from bodyschema.motion import trapezoid_reach_rad, trapezoid_time_s
 from bodyschema.robots import Robot
 from bodyschema.selectors import ActiveSelector
 
@@ -82,7 +83,10 @@ class DirectSelector(ActiveSelector):
     evaluations per selection; ``algorithm`` an nlopt DIRECT variant (default ``GN_DIRECT_L``);
     ``box_map`` how the unit cube maps to the joint box (``linear``, default, or ``cosine``);
     ``per_second``: maximise the information per second of robot time, gain(θ) / (move from where the
-    robot is + settle + measure) (:mod:`bodyschema.motion`), instead of per observation."""
+    robot is + settle + measure) (:mod:`bodyschema.motion`), instead of per observation; ``travel_scales``:
+    with ``per_second``, the search is split over this many boxes of what the robot reaches in a move of
+    T, T/2, T/4, ... (T: the move to the box's farthest corner), ``max_evals`` shared among them, so that
+    DIRECT-L resolves the short moves near where the robot is (1: the whole box only)."""
 
     def __init__(
         self,
@@ -92,11 +96,13 @@ class DirectSelector(ActiveSelector):
         algorithm: str = "GN_DIRECT_L",
         box_map: str = "linear",
         per_second: bool = False,
+        travel_scales: int = 1,
         posterior_samples: int = 0,
         handover_sd: float = 0.05,
     ):
         super().__init__(criterion, criterion_params, posterior_samples, handover_sd)
         self.per_second = bool(per_second)
+        self.travel_scales = check_positive_int(travel_scales, "selector.travel_scales")
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
         if box_map not in BOX_MAPS:
@@ -116,14 +122,35 @@ class DirectSelector(ActiveSelector):
         step_time_s = robot.motion.step_time_s
         return lambda theta: prepared.gain(theta) / step_time_s(start, theta)
 
+    def search(self, objective, robot: Robot, entries, seed: int):
+        """Maximise ``objective`` over the joint box's ``entries`` (an index into θ): the whole box, or with
+        ``per_second`` and ``travel_scales`` > 1 the boxes reachable from where the robot is in shorter and
+        shorter moves. Returns the best point and the evaluations spent."""
+        lower, upper = robot.lower[entries], robot.upper[entries]
+        if not self.per_second or self.travel_scales == 1:
+            best, _, evals = maximise_in_box(objective, lower, upper, self.max_evals, self.algorithm, seed, self.box_map)
+            return best, evals
+        start = np.clip((robot.home if self.at_ is None else self.at_)[entries], lower, upper)
+        v, a = robot.motion.max_velocity[entries], robot.motion.max_acceleration[entries]
+        longest = trapezoid_time_s(np.maximum(upper - start, start - lower), v, a).max()
+        shares = np.full(self.travel_scales, self.max_evals // self.travel_scales)
+        shares[: self.max_evals % self.travel_scales] += 1
+        best, best_value, spent = None, -np.inf, 0
+        for k, share in enumerate(shares):
+            reach = trapezoid_reach_rad(longest * 0.5**k, v, a)
+            lo, hi = np.maximum(lower, start - reach), np.minimum(upper, start + reach)
+            theta, value, evals = maximise_in_box(objective, lo, hi, int(share), self.algorithm, seed, self.box_map)
+            spent += evals
+            if value > best_value:
+                best, best_value = theta, value
+        return best, spent
+
     def propose(self, estimator: Estimator, robot: Robot, rng: np.random.Generator) -> np.ndarray:
         prepared = self.prepared(estimator, robot, rng)
         objective = self.objective(prepared, robot)
         seed = int(rng.integers(2**31 - 1))
         if robot.servo is None:
-            theta, _, self.last_evals_ = maximise_in_box(
-                objective, robot.lower, robot.upper, self.max_evals, self.algorithm, seed, self.box_map
-            )
+            theta, self.last_evals_ = self.search(objective, robot, slice(None), seed)
             return self.ensure_visible(theta, estimator, robot, rng)
         # a servoing head: search the other coordinates, each candidate's head where the servo would take it
         free, model = robot.free_joints, estimator.chain
@@ -132,6 +159,5 @@ class DirectSelector(ActiveSelector):
         def gain(values):
             return objective(robot.complete(model, robot.embed(values), tree))
 
-        best, _, self.last_evals_ = maximise_in_box(gain, robot.lower[free], robot.upper[free], self.max_evals,
-                                                    self.algorithm, seed, self.box_map)  # fmt: skip
+        best, self.last_evals_ = self.search(gain, robot, free, seed)
         return self.ensure_visible(robot.complete(model, robot.embed(best), tree), estimator, robot, rng)

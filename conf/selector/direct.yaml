@@ -9,6 +9,7 @@ max_evals: 1000           # criterion evaluations per selection (see the README'
 algorithm: GN_DIRECT_L    # or another nlopt DIRECT variant (GN_DIRECT, GN_DIRECT_L_RAND, ...)
 box_map: linear           # unit cube -> joint box: linear (the paper's) or cosine (reaches the limits sooner)
 per_second: false         # true: information per second of robot time (move + settle + measure), not per observation
+travel_scales: 1          # with per_second: the search split over boxes reachable in moves of T, T/2, T/4, ... (1: the whole box)
 posterior_samples: 0      # 0: the criterion at the estimate (the paper's); k (even): its mean over the estimate and k posterior samples while the posterior is wide
 handover_sd: 0.05         # wide: the predicted measurement sd above this, in the sensor's units (m; px for cameras)
 batch_size: 1             # configurations planned at once, each as if the ones before were observed; observed one per step
