@@ -59,6 +59,9 @@ def _check_run(estimator: Estimator, selector: Selector, cfg: RunConfig, world) 
                           f"(estimator=robust); estimator '{cfg.estimator['name']}' needs a variance in m²")  # fmt: skip
     if cfg.noise.measurement_var_m2 == "auto" and cfg.world.name == "sim" and cfg.noise.sensor_var_m2 is None:
         raise ConfigError("noise.measurement_var_m2=auto in simulation needs noise.sensor_var_m2 (the simulated sensor)")
+    if cfg.max_robot_time_s is not None and world.finite:
+        raise ConfigError(f"max_robot_time_s={cfg.max_robot_time_s} stops a run by its robot clock, which a recorded data "
+                          "set (world=dataset) does not keep: use steps")  # fmt: skip
     if world.finite and selector.batch_size > 1:
         raise ConfigError(f"selector.batch_size={selector.batch_size} plans configurations in the joint box; the rows of "
                           "a recorded data set (world=dataset) are chosen one at a time: selector.batch_size=1")  # fmt: skip

@@ -800,6 +800,7 @@ class RunConfig:
 
     seed: int = 0
     steps: Any = 200  # a positive integer, or "all" (every training row of a recorded data set)
+    max_robot_time_s: Any = None  # stop after the first step whose robot clock reaches this (s); steps is the cap
     eval_every: int = 10
     n_heldout: int = 500
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -823,7 +824,9 @@ class RunConfig:
     def config_digest(self) -> str:
         """SHA-256 of everything that determines the results (not resume/progress)."""
         doc = OmegaConf.to_yaml(OmegaConf.structured(self))
-        doc = "\n".join(line for line in doc.splitlines() if not line.startswith(RUN_CONTROL_KEYS))
+        # max_robot_time_s at its null default is left out: the digests of runs from before it existed still match
+        doc = "\n".join(line for line in doc.splitlines()
+                         if not line.startswith(RUN_CONTROL_KEYS) and line != "max_robot_time_s: null")
         return hashlib.sha256(doc.encode()).hexdigest()
 
     def __post_init__(self) -> None:
@@ -836,6 +839,9 @@ class RunConfig:
             value = getattr(self, key)
             if value != "all" and value <= 0:
                 raise ConfigError(f"{key} must be a positive integer, got {value}")
+        budget = self.max_robot_time_s
+        if budget is not None and (isinstance(budget, bool) or not isinstance(budget, (int, float)) or not budget > 0):
+            raise ConfigError(f"max_robot_time_s must be a positive number of seconds or null, got {budget!r}")
         if not self.progress_every_s >= 0:
             raise ConfigError(f"progress_every_s must be >= 0 seconds, got {self.progress_every_s}")
         if self.seed < 0:

@@ -77,7 +77,8 @@ def run(cfg: RunConfig, out_dir: str | Path, job_sha256: str | None = None) -> P
 
 def learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
     """The steps from ``state.step + 1`` to the end: choose, observe, learn; evaluate every
-    ``eval_every`` steps and checkpoint every ``checkpoint_every``. ``recorder`` is the run's
+    ``eval_every`` steps and checkpoint every ``checkpoint_every``; the last step is ``steps``, or the first
+    whose robot clock reaches ``max_robot_time_s`` (``state.n_steps`` is then set to it). ``recorder`` is the run's
     :class:`Recorder` or anything with its ``evaluate(step)``, ``timing(step, select_s, update_s)`` and
     ``checkpoint()`` (a measurement script's probe)."""
     world, robot, estimator, selector = state.world, state.learner_robot, state.estimator, state.selector
@@ -105,13 +106,17 @@ def learn(cfg: RunConfig, state: RunState, recorder: Recorder, noise) -> None:
             state.n_hidden += 1
         t2 = time.perf_counter()
         recorder.timing(step, t1 - t0, t2 - t1)
-        if step == n_steps:  # before the last evaluation, so that a recovery shows in it
+        last = step == n_steps or (cfg.max_robot_time_s is not None and state.robot_time_s >= cfg.max_robot_time_s)
+        if last:  # before the last evaluation, so that a recovery shows in it
             state.comparison = _check_against_batch(estimator, robot.chain, state.prior_var, state.observed,
                                                     state.observed_y, robot.sensor, noise)  # fmt: skip
-        if step % cfg.eval_every == 0 or step == n_steps:
+        if step % cfg.eval_every == 0 or last:
             recorder.evaluate(step)
         state.step = step
-        if step % cfg.checkpoint_every == 0 and step < n_steps:
+        if last:
+            state.n_steps = step
+            break
+        if step % cfg.checkpoint_every == 0:
             recorder.checkpoint()
 
 

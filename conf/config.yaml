@@ -27,6 +27,7 @@ init:            # keys every init option takes (init=sim, real, doubled, nomina
 
 seed: 0          # one seed fixes the initial error, held-out set, noise and selector draws
 steps: 200       # observations to learn from
+max_robot_time_s: null  # or stop after the first step whose robot clock (robot_time_s, s) reaches this; steps stays the cap
 eval_every: 10   # evaluate metrics every this many steps (step 0 and the last are always evaluated)
 n_heldout: 500   # noise-free held-out configurations for the prediction error
 

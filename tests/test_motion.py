@@ -9,7 +9,7 @@ import pytest
 from hydra import compose, initialize_config_module
 
 from bodyschema.config import ConfigError, RunConfig
-from bodyschema.motion import Motion, trapezoid_time_s
+from bodyschema.motion import Motion, trapezoid_reach_rad, trapezoid_time_s
 from bodyschema.runner import run
 
 
@@ -21,6 +21,15 @@ def test_trapezoid_times_by_hand():
     np.testing.assert_allclose(times, [1.0, 2 * math.sqrt(0.1), 2.5, 0.0, 2.5], rtol=1e-12)
     # continuous at the boundary: just above 0.5 rad, Δ/v + v/a → 0.5 + 0.5 = 1.0
     assert trapezoid_time_s(0.5 + 1e-9, 1.0, 2.0) == pytest.approx(1.0, abs=1e-8)
+
+
+def test_the_reach_in_a_given_time_inverts_the_trapezoid():
+    # v = 1 rad/s, a = 2 rad/s²: triangular up to t = 2 v / a = 1 s, a t² / 4; then v (t − v / a)
+    times = np.array([0.0, 0.5, 1.0, 2.5, 4.0])
+    np.testing.assert_allclose(trapezoid_reach_rad(times, 1.0, 2.0), [0.0, 0.125, 0.5, 2.0, 3.5], rtol=1e-12)
+    distances = np.random.default_rng(3).uniform(0.0, 4.0, 200)
+    for v, a in ((1.0, 2.0), (0.4, 3.0), (2.0, 0.5)):
+        np.testing.assert_allclose(trapezoid_reach_rad(trapezoid_time_s(distances, v, a), v, a), distances, rtol=1e-12)
 
 
 def test_a_configuration_change_takes_its_slowest_joint_plus_settle_and_measure():
@@ -116,6 +125,43 @@ def test_the_travel_aware_selector_moves_less_per_observation(tmp_path):
     assert travel < 0.85 * plain
 
 
+def test_the_travel_scales_search_shorter_and_shorter_moves_with_the_whole_budget():
+    from bodyschema.assembly import fresh_state
+    from bodyschema.selectors.direct import DirectSelector
+
+    cfg = _cfg("robot=arm12", "estimator=robust", "seed=3")
+    state = fresh_state(cfg, cfg.noise.model())
+    robot, estimator = state.learner_robot, state.estimator
+    motion = robot.motion
+    start = robot.lower + 0.3 * (robot.upper - robot.lower)
+    longest = trapezoid_time_s(np.maximum(robot.upper - start, start - robot.lower), 1.0, 2.0).max()
+    values = {}
+    for scales in (1, 4):
+        selector = DirectSelector(max_evals=401, per_second=True, travel_scales=scales)
+        selector.at_ = start
+        seen = []
+        objective = selector.objective
+
+        def recording(prepared, robot_):
+            inner = objective(prepared, robot_)
+            return lambda theta: seen.append(theta.copy()) or inner(theta)
+
+        selector.objective = recording
+        theta = selector.propose(estimator, robot, np.random.default_rng(11))
+        assert selector.last_evals_ == 401 and len(seen) == 401
+        moves = motion.move_time_s(start, np.array(seen))
+        values[scales] = (selector.objective(selector.prepared(estimator, robot, np.random.default_rng(0)), robot)(theta),
+                          motion.move_time_s(start, theta))  # fmt: skip
+        if scales == 4:  # 101, 100, 100, 100 evaluations in the boxes reached in T, T/2, T/4, T/8
+            for k, (lo, hi) in enumerate(((0, 101), (101, 201), (201, 301), (301, 401))):
+                assert moves[lo:hi].max() <= longest * 0.5**k * (1 + 1e-9)
+                assert moves[lo:hi].max() >= 0.5 * longest * 0.5**k  # each box is searched out to its edge
+    # the per-second gain found is larger with the short moves resolved (measured 0.143 -> 0.254, x 1.77),
+    # and here the best is to measure again where the robot is (the smallest box's centre; 0.75 s -> 0 s)
+    assert 1.5 * values[1][0] < values[4][0] < 2.1 * values[1][0]
+    assert values[4][1] < 0.2 * values[1][1]
+
+
 def test_errors_read_at_robot_times_are_the_last_evaluated_before_each_time():
     from bodyschema.figures import over_robot_time
 
@@ -124,3 +170,42 @@ def test_errors_read_at_robot_times_are_the_last_evaluated_before_each_time():
     table = over_robot_time(rows, "orient_err_deg", np.array([0.0, 5.0, 10.0, 15.0, 25.0]))
     np.testing.assert_array_equal(table[0], [3.0, 3.0, 2.0, 2.0, np.nan])  # past the run's end: no value
     np.testing.assert_array_equal(table[1], [9.0, np.nan, np.nan, np.nan, np.nan])
+
+
+def test_a_robot_time_budget_ends_the_run_at_the_first_step_past_it(tmp_path):
+    overrides = ["robot=baltazar4", "estimator=rls", "steps=200", "eval_every=1", "n_heldout=20", "seed=2",
+                 "progress=false", "max_robot_time_s=30"]  # fmt: skip
+    run(_cfg(*overrides), tmp_path / "budget")
+    m = pd.read_csv(tmp_path / "budget" / "metrics.csv")
+    clock = m["robot_time_s"].to_numpy()
+    assert clock[-1] >= 30.0 > clock[-2]  # the step that reached 30 s is the last
+    last = int(m["step"].iloc[-1])
+    assert 12 <= last <= 24  # each observation takes 1-3 s here (measured: 17 steps)
+    assert pd.read_csv(tmp_path / "budget" / "summary.csv")["steps"].iloc[0] == last
+    # the same run capped by steps instead: the same bytes up to there
+    run(_cfg(*overrides[:-1], f"steps={last}"), tmp_path / "steps")
+    assert (tmp_path / "steps" / "metrics.csv").read_bytes() == (tmp_path / "budget" / "metrics.csv").read_bytes()
+
+
+@pytest.mark.parametrize("value, message", [
+    ("0", "max_robot_time_s must be a positive number of seconds or null, got 0"),
+    ("-5", "max_robot_time_s must be a positive number of seconds or null, got -5"),
+    ("abc", "max_robot_time_s must be a positive number of seconds or null, got 'abc'"),
+    ("true", "max_robot_time_s must be a positive number of seconds or null, got True"),
+])  # fmt: skip
+def test_a_bad_robot_time_budget_is_refused_by_name(value, message):
+    with pytest.raises(ConfigError, match=message):
+        _cfg(f"max_robot_time_s={value}")
+
+
+def test_a_robot_time_budget_on_recorded_data_is_refused_by_name(tmp_path):
+    from bodyschema import robots
+    from bodyschema.datasets import write_dataset
+    from bodyschema.observations import NoiseModel
+
+    data = tmp_path / "data.csv"
+    write_dataset(data, robots.load("baltazar4"), NoiseModel(1e-6), 20, np.random.default_rng(0))
+    cfg = _cfg("steps=2", "robot=baltazar4", "world=dataset", f"world.path={data}", "selector=pool",
+               "max_robot_time_s=60")  # fmt: skip
+    with pytest.raises(ConfigError, match="max_robot_time_s=60 stops a run by its robot clock, which a recorded data"):
+        run(cfg, tmp_path / "run")
