@@ -153,13 +153,35 @@ def test_the_travel_scales_search_shorter_and_shorter_moves_with_the_whole_budge
         values[scales] = (selector.objective(selector.prepared(estimator, robot, np.random.default_rng(0)), robot)(theta),
                           motion.move_time_s(start, theta))  # fmt: skip
         if scales == 4:  # 101, 100, 100, 100 evaluations in the boxes reached in T, T/2, T/4, T/8
-            for k, (lo, hi) in enumerate(((0, 101), (101, 201), (201, 301), (301, 401))):
-                assert moves[lo:hi].max() <= longest * 0.5**k * (1 + 1e-9)
-                assert moves[lo:hi].max() >= 0.5 * longest * 0.5**k  # each box is searched out to its edge
+            for k, (first, end) in enumerate(((0, 101), (101, 201), (201, 301), (301, 401))):
+                assert moves[first:end].max() <= longest * 0.5**k * (1 + 1e-9)
+                reach = trapezoid_reach_rad(longest * 0.5**k, 1.0, 2.0)  # the box, computed here
+                lo, hi = np.maximum(robot.lower, start - reach), np.minimum(robot.upper, start + reach)
+                points = np.array(seen[first:end])
+                assert np.all(points >= lo - 1e-12) and np.all(points <= hi + 1e-12)
+                # DIRECT's first trisections sample 1/6 and 5/6 of every side: the box is searched to its edges
+                assert np.all(points.min(axis=0) <= lo + (hi - lo) / 6 + 1e-12)
+                assert np.all(points.max(axis=0) >= hi - (hi - lo) / 6 - 1e-12)
     # the per-second gain found is larger with the short moves resolved (measured 0.143 -> 0.254, x 1.77),
     # and here the best is to measure again where the robot is (the smallest box's centre; 0.75 s -> 0 s)
     assert 1.5 * values[1][0] < values[4][0] < 2.1 * values[1][0]
     assert values[4][1] < 0.2 * values[1][1]
+
+
+def test_a_travel_search_that_finds_no_gain_still_proposes_a_configuration_in_the_box():
+    from bodyschema.selectors.direct import DirectSelector
+
+    robot = _cfg("robot=baltazar").robot.load()
+    selector = DirectSelector(max_evals=90, per_second=True, travel_scales=3)
+    theta, evals = selector.search(lambda th: 0.0, robot, slice(None), seed=1)  # all out of view, say
+    assert evals == 90
+    assert np.all(theta >= robot.lower) and np.all(theta <= robot.upper)
+
+
+def test_the_motion_limits_cannot_be_changed_after_the_fact():
+    motion = Motion(np.array([1.0, 2.0]), np.array([2.0, 2.0]))
+    with pytest.raises(ValueError, match="read-only"):
+        motion.max_velocity[0] = 5.0
 
 
 def test_errors_read_at_robot_times_are_the_last_evaluated_before_each_time():
