@@ -795,7 +795,8 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
         (robot_time, "## Beyond the paper: robot time and batches",
          "Each run's simulated clock (trapezoidal moves at 1 rad/s and 2 rad/s², 0.5 s settle; "
          "docs/selection.md): `bodyschema-run -m experiment=robot_time` (the robust learner; DIRECT-L per "
-         "observation, DIRECT-L per second of robot time and random on baltazar and arm12, 20 seeds; "
+         "observation, DIRECT-L per second of robot time (the D-optimal gain, searched over the joint box and the half-length moves) "
+         "and random on baltazar and arm12, 15 minutes of robot time each, 20 seeds; "
          "`results/robot_time/`), and the same preset's DIRECT-L planning 10 configurations at a time "
          "(`method=robust_direct selector.batch_size=10`, `results/batch/`)."),
     ]
