@@ -604,3 +604,27 @@ def test_a_track_only_polish_moves_the_track_to_the_map_and_leaves_the_filter(mo
         settled, _ = est.settled(fit.x, fit.P)
         np.testing.assert_allclose(est.track_chain_.params(), settled.params(), atol=1e-6)  # measured 7e-8
         assert np.abs(est.track_chain_.params() - step.track_chain_.params()).max() > 1e-6  # it did move
+
+
+def test_a_servoing_head_whose_generic_configurations_see_no_marker_still_re_solves(tmp_path):
+    # robot=baltazar_humanoid sensor=head_stereo head=servo, seed 0: none of the generic configurations the rank
+    # is measured at (uniform in ±π, no servo) shows the hand to the head's cameras, so the identifiable rank is
+    # 0 and every re-solve checkpoint is observation 1 (with seed 1 the rank is 48). The move test after that
+    # re-solve divided by the rank (ZeroDivisionError); it now schedules nothing extra.
+    from hydra import compose, initialize_config_module
+
+    from bodyschema.assembly import fresh_state
+    from bodyschema.config import RunConfig
+    from bodyschema.runner import run
+
+    with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
+        cfg = RunConfig.from_dictconfig(compose("config", [
+            "robot=baltazar_humanoid", "sensor=head_stereo", "head=servo", "selector=random", "steps=6",
+            "eval_every=3", "n_heldout=20", "seed=0", "progress=false", "estimator.resolve_again_move=1.0"]))  # fmt: skip
+    assert fresh_state(cfg, cfg.noise.model()).estimator.rank_ == 0
+    run(cfg, tmp_path / "run")
+    import pandas as pd
+
+    m = pd.read_csv(tmp_path / "run" / "metrics.csv")
+    # re-solves: the multi-start one at observation 1, then the polishes at the doublings 2 and 4
+    assert m["step"].tolist() == [0, 3, 6] and m["n_resolves"].iloc[-1] == 3

@@ -456,6 +456,8 @@ class RobustFilter(ParameterFilter):
         move = U.T @ (self.x - x_filter)
         self.last_resolve_move_ = float(move @ np.linalg.solve(U.T @ self.P @ U, move)) / U.shape[1]
         self.extra_resolve_obs_ = 0
+        if self.rank_ == 0:  # no generic configuration sees a marker (a servoing head): every checkpoint is 1
+            return
         again = self._checkpoint_obs(m * self.sensor.dim // self.rank_ + 1)  # the next multiple of r/d after m
         if self.resolve_again_move is not None and self.last_resolve_move_ > self.resolve_again_move \
                 and again <= max(self.checkpoints_, default=0):
