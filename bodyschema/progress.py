@@ -47,12 +47,15 @@ def format_duration(seconds: float) -> str:
 
 
 class RunProgress:
-    """Progress of one run on stderr: in place on a terminal, else a line every ``every_s`` seconds."""
+    """Progress of one run on stderr: in place on a terminal, else a line every ``every_s`` seconds. With a
+    robot-time budget ``budget_s`` (``max_robot_time_s``) the run may end before ``total`` steps: the line
+    shows the robot clock, and the time left counts from whichever of the two is further along."""
 
     _ERRORS = (("orient_err_deg", 1, 2, "deg"), ("loc_err_m", 1e3, 1, "mm"), ("pred_err_m", 1e3, 1, "mm"))
 
-    def __init__(self, label: str, total: int, enabled: bool, every_s: float = 10.0, stream=None):
-        self.label, self.total, self.every_s = label, total, every_s
+    def __init__(self, label: str, total: int, enabled: bool, every_s: float = 10.0, stream=None,
+                 budget_s: float | None = None):  # fmt: skip
+        self.label, self.total, self.every_s, self.budget_s = label, total, every_s, budget_s
         self.stream = stream or sys.stderr
         self.enabled = enabled
         self.tty = enabled and self.stream.isatty()
@@ -64,8 +67,12 @@ class RunProgress:
                            if row.get(key) is not None)  # fmt: skip
         elapsed = time.monotonic() - self.start
         step = row["step"]
-        left = f", about {format_duration(elapsed / step * (self.total - step))} left" if 0 < step < self.total else ""
-        return f"{self.label}: step {step}/{self.total}  {errors}  ({format_duration(elapsed)}{left})"
+        done, clock = step / self.total, ""
+        if self.budget_s is not None and row.get("robot_time_s") is not None:
+            done = max(done, row["robot_time_s"] / self.budget_s)
+            clock = f", robot time {format_duration(row['robot_time_s'])}/{format_duration(self.budget_s)}"
+        left = f", about {format_duration(elapsed / done * (1.0 - done))} left" if 0 < done < 1 else ""
+        return f"{self.label}: step {step}/{self.total}  {errors}  ({format_duration(elapsed)}{clock}{left})"
 
     def show(self, row: dict) -> None:
         if not self.enabled:

@@ -104,7 +104,8 @@ class Recorder:
         }
         self.metrics_path = out_dir / "metrics.csv"
         self.progress = RunProgress(f"{robot.name} {cfg.estimator['name']}+{cfg.selector['name']} seed {cfg.seed}",
-                                    state.n_steps, cfg.progress, cfg.progress_every_s)  # fmt: skip
+                                    state.n_steps, cfg.progress, cfg.progress_every_s,
+                                    budget_s=cfg.max_robot_time_s)  # fmt: skip
         sizes = state.log_sizes if resumed else {}
         self.logs = {
             "metrics.csv": CsvLog(self.metrics_path, METRIC_COLUMNS + state.world.metric_columns, sizes.get("metrics.csv")),

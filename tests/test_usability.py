@@ -215,6 +215,12 @@ def test_progress_off_a_terminal_prints_a_line_every_interval(monkeypatch):
     quiet = _Pipe(tty=False)
     RunProgress("run", 100, False, every_s=0.0, stream=quiet).show({"step": 1})
     assert quiet.text == ""
+    # a robot-time budget: 30 of 3000 steps, but 450 of 900 s of robot time, after 20 s: half done, 20 s left
+    budget = _Pipe(tty=False)
+    progress = RunProgress("run", 3000, True, every_s=0.0, stream=budget, budget_s=900.0)
+    now[0] = 45.0
+    progress.show({"step": 30, "robot_time_s": 450.0})
+    assert budget.text.endswith("(20s, robot time 7m30s/15m00s, about 20s left)\n")
 
 
 def test_format_duration():
