@@ -178,6 +178,15 @@ def test_a_travel_search_that_finds_no_gain_still_proposes_a_configuration_in_th
     assert np.all(theta >= robot.lower) and np.all(theta <= robot.upper)
 
 
+def test_travel_scales_without_the_per_second_gain_are_refused_by_name():
+    from bodyschema.selectors.direct import DirectSelector
+
+    with pytest.raises(ValueError, match="selector.travel_scales=3 splits the search of the gain per second of robot "
+                                         "time: it needs selector.per_second=true"):  # fmt: skip
+        DirectSelector(travel_scales=3)
+    assert DirectSelector(travel_scales=1).travel_scales == 1  # the default: the whole box, with or without
+
+
 def test_the_motion_limits_cannot_be_changed_after_the_fact():
     motion = Motion(np.array([1.0, 2.0]), np.array([2.0, 2.0]))
     with pytest.raises(ValueError, match="read-only"):

@@ -103,6 +103,9 @@ class DirectSelector(ActiveSelector):
         super().__init__(criterion, criterion_params, posterior_samples, handover_sd)
         self.per_second = bool(per_second)
         self.travel_scales = check_positive_int(travel_scales, "selector.travel_scales")
+        if self.travel_scales > 1 and not self.per_second:
+            raise ValueError(f"selector.travel_scales={travel_scales} splits the search of the gain per second of "
+                             "robot time: it needs selector.per_second=true")  # fmt: skip
         if algorithm not in ALGORITHMS:
             raise ValueError(f"selector.algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
         if box_map not in BOX_MAPS:
