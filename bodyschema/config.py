@@ -40,6 +40,8 @@ __all__ = [
 
 #: Keys that control how a run is carried out, not what it computes: left out of the config digest.
 RUN_CONTROL_KEYS = ("resume:", "progress:", "progress_every_s:", "strict:", "checkpoint_every:", "overwrite:")
+#: keys added after runs were made, left out of the digest at their default so that those runs still resume
+NEW_KEYS_AT_DEFAULT = ("max_robot_time_s: null",)
 
 
 #: Launchers that come with an optional extra of the package:
@@ -824,9 +826,8 @@ class RunConfig:
     def config_digest(self) -> str:
         """SHA-256 of everything that determines the results (not resume/progress)."""
         doc = OmegaConf.to_yaml(OmegaConf.structured(self))
-        # max_robot_time_s at its null default is left out: the digests of runs from before it existed still match
         doc = "\n".join(line for line in doc.splitlines()
-                         if not line.startswith(RUN_CONTROL_KEYS) and line != "max_robot_time_s: null")
+                         if not line.startswith(RUN_CONTROL_KEYS) and line not in NEW_KEYS_AT_DEFAULT)
         return hashlib.sha256(doc.encode()).hexdigest()
 
     def __post_init__(self) -> None:

@@ -114,6 +114,10 @@ class DirectSelector(ActiveSelector):
         self.max_evals = check_positive_int(max_evals, "selector.max_evals")
         self.algorithm = algorithm
 
+    def _where(self, robot: Robot) -> np.ndarray:
+        """Where the robot is when the next move starts: ``at_``, or its home before the first move."""
+        return robot.home if self.at_ is None else self.at_
+
     def objective(self, prepared, robot: Robot):
         """What the search maximises over configurations θ (n,): the gain, or with ``per_second`` the gain
         per second of robot time from where the robot is (``at_``; its home before the first move)."""
@@ -121,7 +125,7 @@ class DirectSelector(ActiveSelector):
             return prepared.gain
         if robot.motion is None:
             raise ValueError("selector.per_second needs the robot's motion limits (robot.max_velocity, ...)")
-        start = robot.home if self.at_ is None else self.at_
+        start = self._where(robot)
         step_time_s = robot.motion.step_time_s
         return lambda theta: prepared.gain(theta) / step_time_s(start, theta)
 
@@ -130,10 +134,10 @@ class DirectSelector(ActiveSelector):
         ``per_second`` and ``travel_scales`` > 1 the boxes reachable from where the robot is in shorter and
         shorter moves. Returns the best point and the evaluations spent."""
         lower, upper = robot.lower[entries], robot.upper[entries]
-        if not self.per_second or self.travel_scales == 1:
+        if self.travel_scales == 1:  # (above 1 only with per_second: refused otherwise)
             best, _, evals = maximise_in_box(objective, lower, upper, self.max_evals, self.algorithm, seed, self.box_map)
             return best, evals
-        start = np.clip((robot.home if self.at_ is None else self.at_)[entries], lower, upper)
+        start = np.clip(self._where(robot)[entries], lower, upper)
         v, a = robot.motion.max_velocity[entries], robot.motion.max_acceleration[entries]
         longest = trapezoid_time_s(np.maximum(upper - start, start - lower), v, a).max()
         shares = np.full(self.travel_scales, self.max_evals // self.travel_scales)
