@@ -190,12 +190,11 @@ class Recorder:
             write_atomic(out_dir / "model.compliance.yaml",
                          robots.compliance_sidecar_text(_in_urdf_frame(cfg, final, state.world.alignment)))
         var_m2 = float(estimator.measurement_cov[0, 0]) if estimator.has_covariance else noise.measurement_var_m2
-        seen = generic = None
-        if final.is_tree:  # which markers each observation had; the rank at configurations of the joint box
+        seen = None
+        if final.is_tree:  # which markers each observation had
             ys = np.array(state.observed_y, dtype=float).reshape(-1, sensor.dim)
             seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, sensor.marker_dim)[:, :, 0]
-            generic = final.sample(np.random.default_rng(0),
-                                   20 * (3 * final.chain.layout.reduced_size // sensor.marker_dim + 3))  # fmt: skip
+        generic = final.rank_configurations(final.chain)  # the rank where the robot observes, as the learner's
         report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                       estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
         report["frame_alignment"] = None if state.world.alignment is None else state.world.alignment.to_dict()

@@ -606,25 +606,43 @@ def test_a_track_only_polish_moves_the_track_to_the_map_and_leaves_the_filter(mo
         assert np.abs(est.track_chain_.params() - step.track_chain_.params()).max() > 1e-6  # it did move
 
 
-def test_a_servoing_head_whose_generic_configurations_see_no_marker_still_re_solves(tmp_path):
-    # robot=baltazar_humanoid sensor=head_stereo head=servo, seed 0: none of the generic configurations the rank
-    # is measured at (uniform in ±π, no servo) shows the hand to the head's cameras, so the identifiable rank is
-    # 0 and every re-solve checkpoint is observation 1 (with seed 1 the rank is 48). The move test after that
-    # re-solve divided by the rank (ZeroDivisionError); it now schedules nothing extra.
+def _servoing_humanoid_state(seed: int, *extra: str):
     from hydra import compose, initialize_config_module
 
     from bodyschema.assembly import fresh_state
     from bodyschema.config import RunConfig
-    from bodyschema.runner import run
 
     with initialize_config_module(config_module="bodyschema.conf", version_base="1.3"):
         cfg = RunConfig.from_dictconfig(compose("config", [
-            "robot=baltazar_humanoid", "sensor=head_stereo", "head=servo", "selector=random", "steps=6",
-            "eval_every=3", "n_heldout=20", "seed=0", "progress=false", "estimator.resolve_again_move=1.0"]))  # fmt: skip
-    assert fresh_state(cfg, cfg.noise.model()).estimator.rank_ == 0
-    run(cfg, tmp_path / "run")
-    import pandas as pd
+            "robot=baltazar_humanoid", "sensor=head_stereo", "head=servo", "selector=random", "n_heldout=20",
+            f"seed={seed}", "progress=false", *extra]))  # fmt: skip
+    return cfg, fresh_state(cfg, cfg.noise.model())
 
-    m = pd.read_csv(tmp_path / "run" / "metrics.csv")
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_rank_of_a_servoing_head_is_measured_where_the_robot_observes(seed):
+    # robot=baltazar_humanoid sensor=head_stereo head=servo: the head's 55 reduced coordinates less the base
+    # frame (6) and the global scale (1) that cameras on the body cannot see (as setup=humanoid: 48). The
+    # generic configurations of the sensor (uniform in ±π, no servo) show the hand to the cameras with seed 0
+    # in none (rank 0: every re-solve at observation 1), with seed 1 in enough; the robot's own (its joint
+    # box, the head servoed) in both.
+    _, state = _servoing_humanoid_state(seed)
+    est, robot = state.estimator, state.learner_robot
+    assert robot.chain.layout.reduced_size == 55 and est.rank_ == 55 - 7
+    assert est.sensor.identifiable_rank(robot.chain) == (0 if seed == 0 else 48)
+    d = est.sensor.dim
+    assert est.checkpoints_ == [math.ceil(c * 48 / d) for c in (2, 4, 8)]
+
+
+def test_an_estimator_given_no_configuration_that_sees_a_marker_still_re_solves():
+    # rank 0 (the sensor's generic configurations, seed 0 above): every re-solve checkpoint is observation 1.
+    # The move test after that re-solve divided by the rank (ZeroDivisionError); it schedules nothing extra.
+    _, state = _servoing_humanoid_state(0, "estimator.resolve_again_move=1.0")
+    est, robot, world = state.estimator, state.learner_robot, state.world
+    est.start(robot.chain, state.prior_var, est.noise_, robot.sensor)
+    assert est.rank_ == 0 and est.checkpoints_ == [1]
+    rng = np.random.default_rng(3)
+    for q in robot.sample_completed(rng, robot.chain, 6):
+        est.update(*world.measure(q))
     # re-solves: the multi-start one at observation 1, then the polishes at the doublings 2 and 4
-    assert m["step"].tolist() == [0, 3, 6] and m["n_resolves"].iloc[-1] == 3
+    assert len(est.thetas_) == 6 and est.n_resolves_ == 3 and est.extra_resolve_obs_ == 0

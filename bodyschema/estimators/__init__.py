@@ -129,9 +129,12 @@ class Estimator(ABC):
         return sensor
 
     @abstractmethod
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None) -> Estimator:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None,
+              rank_configurations: np.ndarray | None = None) -> Estimator:
         """Reset to the prior estimate ``prior`` with diagonal variance ``prior_var`` (p,), learning from
-        ``sensor`` (None: the 3-D point sensor)."""
+        ``sensor`` (None: the 3-D point sensor); ``rank_configurations`` (m, n) are where the robot can
+        observe, for an estimator that needs the identifiable rank (None: the sensor's generic ones;
+        :meth:`bodyschema.robots.Robot.rank_configurations`)."""
 
     @abstractmethod
     def update(self, theta: np.ndarray, y: np.ndarray) -> Estimator:
@@ -204,7 +207,8 @@ class ParameterFilter(Estimator):
     def n_learned(self) -> int:
         return self.n_updates_
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None):
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None,
+              rank_configurations: np.ndarray | None = None):
         self.sensor = self.check_sensor(sensor, prior)
         prior_var = np.asarray(prior_var, dtype=float)
         if prior_var.shape != (prior.n_params,):

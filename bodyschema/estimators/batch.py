@@ -121,7 +121,8 @@ class BatchMAP(Estimator):
         self.max_nfev = check_positive_int(max_nfev, "estimator.max_nfev")
         self.tol = tol
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None) -> BatchMAP:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None,
+              rank_configurations: np.ndarray | None = None) -> BatchMAP:
         self.sensor = self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.prior_ = prior

@@ -66,7 +66,8 @@ class Hersch(Estimator):
         self.outlier_m = outlier_m
         self.repeats = check_positive_int(repeats, "estimator.repeats")
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None) -> Hersch:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None,
+              rank_configurations=None) -> Hersch:
         self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.axes_, self.links_ = links_from_chain(prior)

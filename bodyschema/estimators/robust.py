@@ -218,7 +218,8 @@ class RobustFilter(ParameterFilter):
             if not ok:
                 raise ValueError(f"estimator.{key} must be {rule}, got {getattr(self, key)}")
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None):
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor: Sensor | None = None,
+              rank_configurations: np.ndarray | None = None):
         super().start(prior, prior_var, noise, sensor)
         sd = self.sensor.sd(noise)
         # R = σ² diag(shape): σ² (the first coordinate's variance) is estimated, the shape is the sensor's
@@ -249,7 +250,8 @@ class RobustFilter(ParameterFilter):
         self.track_chain_: Chain | None = None  # the posterior track (posterior_track), from the first re-solve on
         self.track_P_: np.ndarray | None = None
         self.rng_ = np.random.default_rng(self.seed)
-        self.rank_ = self.sensor.identifiable_rank(self.chain_)
+        # where the robot observes: generic configurations in ±π may show a head's cameras nothing (rank 0)
+        self.rank_ = self.sensor.identifiable_rank(self.chain_, rank_configurations)
         self.checkpoints_ = sorted({self._checkpoint_obs(c) for c in self.resolve_at})
         # a re-solve needs more residuals than observable parameters: 2 r / d observations
         self.min_resolve_obs_ = self.checkpoints_[0] if self.checkpoints_ else self._checkpoint_obs(2)
@@ -456,7 +458,7 @@ class RobustFilter(ParameterFilter):
         move = U.T @ (self.x - x_filter)
         self.last_resolve_move_ = float(move @ np.linalg.solve(U.T @ self.P @ U, move)) / U.shape[1]
         self.extra_resolve_obs_ = 0
-        if self.rank_ == 0:  # no generic configuration sees a marker (a servoing head): every checkpoint is 1
+        if self.rank_ == 0:  # no configuration it was given shows a marker: every checkpoint is 1
             return
         again = self._checkpoint_obs(m * self.sensor.dim // self.rank_ + 1)  # the next multiple of r/d after m
         if self.resolve_again_move is not None and self.last_resolve_move_ > self.resolve_again_move \

@@ -26,7 +26,8 @@ class SGD(Estimator):
         self.learning_rate = learning_rate
         self.outlier_m = outlier_m
 
-    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None) -> SGD:
+    def start(self, prior: Chain, prior_var: np.ndarray, noise: NoiseModel, sensor=None,
+              rank_configurations=None) -> SGD:
         self.check_sensor(sensor, prior)
         self.noise_ = noise
         self.reference_ = np.array(prior.points)

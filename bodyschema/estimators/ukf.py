@@ -79,7 +79,7 @@ class UKF(ParameterFilter):
         self.kappa = kappa
         self.sigma_space = sigma_space
 
-    def start(self, prior, prior_var, noise, sensor=None) -> UKF:
+    def start(self, prior, prior_var, noise, sensor=None, rank_configurations=None) -> UKF:
         super().start(prior, prior_var, noise, sensor)
         k = self.x.size if self.sigma_space == "full" else self.chain_.layout.reduced_size
         self.lam_, self.wm_, self.wc_ = sigma_weights(k, self.alpha, self.beta, self.kappa)
