@@ -223,6 +223,20 @@ def test_a_urdf_run_writes_model_urdf_in_place(tmp_path):
             learned.chain.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
 
 
+def test_a_urdf_run_in_the_base_frame_writes_no_measurement_frame_link(tmp_path):
+    # simulated data are in the base frame: model.urdf keeps the user's links and adds only the marker
+    run(_cfg("robot=urdf", f"robot.path={UR5}", "robot.base_link=base_link", "robot.tip_link=tool0",
+             "robot.marker=[0.05,0.03,0.1]", "steps=5", "eval_every=5", "n_heldout=20", "progress=false"),
+        tmp_path / "run")  # fmt: skip
+    text = (tmp_path / "run" / "model.urdf").read_text()
+    assert urdf.MARKER_LINK in text and urdf.MEASUREMENT_LINK not in text
+    learned = robots.from_yaml(tmp_path / "run" / "model.yaml")
+    for theta in learned.sample(np.random.default_rng(1), 5):
+        np.testing.assert_allclose(
+            _pinocchio_position(tmp_path / "run" / "model.urdf", learned.joint_names, theta, urdf.MARKER_LINK,
+                                "base_link"), learned.chain.forward(theta), rtol=0, atol=1e-9)  # fmt: skip
+
+
 # --- warnings where the user looks --------------------------------------------------------------------
 
 
