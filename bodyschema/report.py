@@ -206,7 +206,7 @@ def robust_targets(results: str | Path) -> list[Claim]:
 #: report the filter (estimator.posterior_track=false, results/fig5_filter), and the track with the noise
 #: restarted from the posterior (estimator.resolve_noise_fraction=1 estimator.polish_noise_fraction=0.1,
 #: results/fig5_noise), and the default with early re-solves brought forward after a large move
-#: (estimator.resolve_again_move=1, results/fig5_early)
+#: (estimator.resolve_again_move=0.3, results/fig5_early)
 NOISE_SCHEDULES = (("fig5_real", "the posterior track (default)"), ("fig5_filter", "the filter's own estimate"),
                    ("fig5_noise", "the track, noise restarted from the posterior"),
                    ("fig5_early", "early re-solves brought forward after a large move"))
@@ -762,8 +762,8 @@ def render(claims: list[Claim], notes: dict[str, str], figures: dict[str, str], 
          "re-solve's posterior justifies (`estimator.resolve_noise_fraction=1 "
          "estimator.polish_noise_fraction=0.1`, `results/fig5_noise/`); and the default with an early "
          "re-solve brought forward to the next multiple of (4n+3)/3 observations whenever the last one moved "
-         "the filter by more than one posterior sd per observable direction (`estimator.resolve_again_move=1`, "
-         "`results/fig5_early/`); the same seeds (docs/estimators.md). "
+         "the filter by more than 0.3 (mean squared move per observable direction, in posterior sd; "
+         "`estimator.resolve_again_move=0.3`, `results/fig5_early/`); the same seeds (docs/estimators.md). "
          "The last row applies the rise bar to the batch MAP of each default run's own observations, every "
          "10 observations (`scripts/measure_map_floor.py`, `results/fig5_real/map_floor.csv.xz`)."),
         (ukf, "### The unscented filter's innovation",
