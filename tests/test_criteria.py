@@ -124,3 +124,32 @@ def test_a_parameter_the_criterion_does_not_take_is_named():
     with pytest.raises(ValueError, match=r"criterion_params.n_ref=5: criterion 'v_opt' takes .*n_reference"):
         criteria.get("v_opt", n_ref=5)
     assert criteria.get("v_opt", n_reference=None) is not None  # an unset (None) key is no key
+
+
+_BATCH_AGAINST_SINGLE = """
+import bodyschema, numpy as np
+from bodyschema import criteria, robots
+rng = np.random.default_rng(4)
+robot = robots.load("arm12")
+chain = robots.perturb(robot.chain, rng, 0.3, 0.1)
+A = rng.normal(size=(chain.n_params, chain.n_params))
+prep = criteria.get("a_opt").prepare(chain, A @ A.T / chain.n_params + 0.01 * np.eye(chain.n_params),
+                                     1e-3 * np.eye(3), robot, rng)
+thetas = robot.sample(rng, 40)
+print(np.array_equal(prep.gains(thetas), [prep.gain(t) for t in thetas]), prep.gains(thetas)[:3].tolist())
+"""
+
+
+def test_batch_gains_equal_single_gains_with_numbas_cache_cold_and_warm(tmp_path):
+    # the batch kernel loaded from numba's on-disk cache rounded differently from the same kernel compiled in
+    # the process (last bits, 2e-15 here): the second process, with the cache warm, saw gains() != gain()
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    outputs = [subprocess.run([sys.executable, "-c", _BATCH_AGAINST_SINGLE], env=env, capture_output=True, text=True,
+                              check=True).stdout.split(" ", 1) for _ in range(2)]  # fmt: skip
+    assert [equal for equal, _ in outputs] == ["True", "True"]
+    assert outputs[0][1] == outputs[1][1]  # the same bytes, cold or warm
+    assert any((tmp_path / "numba").rglob("*.nbi"))  # the second process did find a cache

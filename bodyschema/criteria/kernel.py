@@ -225,7 +225,11 @@ def _gain_pixels_batch(axes, points, marker, thetas, cols, marker_col, plan, bas
                               cams, y, jac, jr, hq, z, A, S, T, M3, T3, zero3)  # fmt: skip
 
 
-@numba.njit(cache=True)
+# not cached: loaded from numba's cache, this caller of the fastmath _gain_one rounds differently from the
+# same code compiled in the process (gains() then differed from gain() in the last bits, and a pool run's
+# bytes depended on whether the cache was warm); compiled once per process instead (0.8 s here, as long as
+# 15 pool selections of 10,000 candidates)
+@numba.njit(cache=False)
 def _gain_batch(axes, points, marker, thetas, cols, marker_col, plan, basis, Q, R, logdet_R, kind, cam, p, out):
     y = np.empty(3)
     jac = np.empty((3, p))
