@@ -48,7 +48,7 @@ def start_learning(estimator_node: dict, selector_node: dict, robot: robots.Robo
     if selector.needs_covariance and not estimator.has_covariance:
         raise ConfigError(f"selector '{selector_node['name']}' needs a covariance, which estimator "
                           f"'{estimator_node['name']}' does not keep; use estimator=rls or selector=random")  # fmt: skip
-    estimator.start(robot.chain, prior_var, noise, robot.sensor, robot.rank_configurations(robot.chain))
+    estimator.start(robot.chain, prior_var, noise, robot.sensor, robot.rank_configurations())
     return estimator, selector
 
 

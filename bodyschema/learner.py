@@ -222,7 +222,7 @@ class Learner:
         if found.applied:
             self.prior_robot_ = prior.with_chain(found.apply(prior.chain))
             self.estimator_.start(self.prior_robot_.chain, self.prior_var_, self.noise, prior.sensor,
-                                  self.prior_robot_.rank_configurations(self.prior_robot_.chain))
+                                  self.prior_robot_.rank_configurations())
             for theta, measured in self.observations_:
                 self.estimator_.update(theta, measured)
         self.observations_ = []

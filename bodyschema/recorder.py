@@ -194,7 +194,7 @@ class Recorder:
         if final.is_tree:  # which markers each observation had
             ys = np.array(state.observed_y, dtype=float).reshape(-1, sensor.dim)
             seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, sensor.marker_dim)[:, :, 0]
-        generic = final.rank_configurations(final.chain)  # the rank where the robot observes, as the learner's
+        generic = final.rank_configurations()  # the rank where the robot observes, as the learner's
         report = diagnostics.diagnose(final.chain, final.joint_names, np.array(observed).reshape(-1, final.n_joints),
                                       estimator.covariance, var_m2, sensor, seen, generic)  # fmt: skip
         report["frame_alignment"] = None if state.world.alignment is None else state.world.alignment.to_dict()

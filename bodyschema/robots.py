@@ -181,13 +181,13 @@ class Robot:
         q[..., self.servo.joints] = self.home[self.servo.joints]
         return self.complete(chain, q)
 
-    def rank_configurations(self, chain) -> np.ndarray:
+    def rank_configurations(self) -> np.ndarray:
         """Configurations (m, n) where the robot can observe, for an identifiable rank
         (:meth:`bodyschema.sensors.base.Sensor.identifiable_rank` keeps those its sensor sees): seeded
-        draws of the joint box (the same every call), a servoing head where the servo takes it as
-        ``chain`` predicts; 20 × the fewest a rank needs (3 r / marker_dim + 3, r = ``chain``'s reduced size)."""
-        need = 3 * chain.layout.reduced_size // self.sensor.marker_dim + 3
-        return self.sample_completed(np.random.default_rng(0), chain, 20 * need)
+        draws of the joint box (the same every call), a servoing head where the servo takes it as the
+        robot's chain predicts; 20 × the fewest a rank needs (3 r / marker_dim + 3, r = the chain's reduced size)."""
+        need = 3 * self.chain.layout.reduced_size // self.sensor.marker_dim + 3
+        return self.sample_completed(np.random.default_rng(0), self.chain, 20 * need)
 
     def embed(self, free_values: np.ndarray) -> np.ndarray:
         """A configuration (n,) from the selector's coordinates (:attr:`free_joints`), the head at home."""

@@ -1,5 +1,7 @@
 """Each criterion against its definition computed from full matrices; fast path against the oracle."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from oracles import reference_gain
@@ -126,15 +128,14 @@ def test_a_parameter_the_criterion_does_not_take_is_named():
     assert criteria.get("v_opt", n_reference=None) is not None  # an unset (None) key is no key
 
 
-_BATCH_AGAINST_SINGLE = """
+_BATCH_AGAINST_SINGLE = f"""
+import sys
 import bodyschema, numpy as np
-from bodyschema import criteria, robots
-rng = np.random.default_rng(4)
-robot = robots.load("arm12")
-chain = robots.perturb(robot.chain, rng, 0.3, 0.1)
-A = rng.normal(size=(chain.n_params, chain.n_params))
-prep = criteria.get("a_opt").prepare(chain, A @ A.T / chain.n_params + 0.01 * np.eye(chain.n_params),
-                                     1e-3 * np.eye(3), robot, rng)
+sys.path.insert(0, {str(Path(__file__).parent)!r})
+from bodyschema import criteria
+from test_criteria import _state
+robot, chain, P, R, rng = _state("arm12", 4)
+prep = criteria.get("a_opt").prepare(chain, P, R, robot, rng)
 thetas = robot.sample(rng, 40)
 print(np.array_equal(prep.gains(thetas), [prep.gain(t) for t in thetas]), prep.gains(thetas)[:3].tolist())
 """
