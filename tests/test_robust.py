@@ -227,7 +227,10 @@ def test_auto_noise_is_refused_by_an_estimator_that_cannot_estimate_it(tmp_path)
                                               ("polish_spacing_obs", 0, "a positive integer"),
                                               ("resolve_again_move", 0.0, "> 0 \\(or null\\)"),
                                               ("polish_restarts_filter", "yes", "true or false"),
-                                              ("resolve_again_move", "abc", "a number > 0 \\(or null\\)")])
+                                              ("resolve_again_move", "abc", "a number > 0 \\(or null\\)"),
+                                              ("outlier_alpha", 0.0, "in \\(0, 1\\) \\(or null\\)"),
+                                              ("outlier_alpha", 1.0, "in \\(0, 1\\) \\(or null\\)"),
+                                              ("outlier_alpha", True, "in \\(0, 1\\) \\(or null\\)")])
 def test_out_of_range_hyperparameters_name_the_key(key, value, rule):
     with pytest.raises(ValueError, match=rf"^estimator\.{key} must be {rule}, got {value}$"):
         RobustFilter(**{key: value})
@@ -646,3 +649,82 @@ def test_an_estimator_given_no_configuration_that_sees_a_marker_still_re_solves(
         est.update(*world.measure(q))
     # re-solves: the multi-start one at observation 1, then the polishes at the doublings 2 and 4
     assert len(est.thetas_) == 6 and est.n_resolves_ == 3 and est.extra_resolve_obs_ == 0
+
+
+def _glitchy_log(n_obs: int, glitch_rows: np.ndarray, glitch_m: float, seed: int):
+    """baltazar 2° / 1 cm off its prior, measured by a 1 mm tracker whose rows ``glitch_rows`` are off by
+    ``glitch_m`` in a random direction (a tracker glitch): truth, prior, prior variance, thetas, ys."""
+    truth = robots.load("baltazar")
+    rng = np.random.default_rng(seed)
+    prior = robots.perturb(truth.chain, rng, math.radians(2), 0.01)
+    thetas = truth.sample(rng, n_obs)
+    ys = truth.chain.forward(thetas) + 1e-3 * rng.standard_normal((n_obs, 3))
+    away = rng.standard_normal((len(glitch_rows), 3))
+    ys[glitch_rows] += glitch_m * away / np.linalg.norm(away, axis=1, keepdims=True)
+    return truth, prior, robots.prior_variance(6, math.radians(2), 0.01, "uniform"), thetas, ys
+
+
+def _learn(prior, var, thetas, ys, **params):
+    est = RobustFilter(seed=0, **params).start(prior, var, NoiseModel(1e-4, 1e-8))
+    for theta, y in zip(thetas, ys):
+        est.update(theta, y)
+    return est
+
+
+def _prediction_error_m(truth, chain):
+    theta = truth.sample(np.random.default_rng(99), 2000)
+    return float(np.linalg.norm(chain.forward(theta) - truth.chain.forward(theta), axis=1).mean())
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_gross_outliers_are_left_out_and_the_model_is_the_one_without_them(seed):
+    """Six 5 cm glitches among 300 rows of a 1 mm tracker: the last re-solve (the polish at 256) leaves out
+    the five before it, the test at the end finds all six and no other row, and the learned model is as
+    good as from the clean rows; without the tests the glitches cost it four-fold."""
+    glitches = np.array([40, 77, 130, 181, 222, 290])
+    truth, prior, var, thetas, ys = _glitchy_log(300, glitches, 0.05, seed)
+    clean = ys.copy()
+    clean[glitches] = truth.chain.forward(thetas[glitches])  # the same rows, measured right (noise-free)
+    with_test, without_test, clean_run = _learn(prior, var, thetas, ys), \
+        _learn(prior, var, thetas, ys, outlier_alpha=None), _learn(prior, var, thetas, clean)  # fmt: skip
+    left_out = np.flatnonzero(np.isnan(with_test.without_outliers(with_test.x, thetas, ys)[0][:, 0]))
+    assert with_test.last_resolve_obs_ == 256 and with_test.n_outliers_ == 5
+    assert left_out.tolist() == glitches.tolist()
+    assert 1 <= with_test.n_gross_ <= 6  # measured 3: the filter skips those that come while its window holds
+    assert without_test.n_outliers_ == 0 and without_test.n_gross_ == 0
+    err, err_off, err_clean = (_prediction_error_m(truth, e.chain) for e in (with_test, without_test, clean_run))
+    # measured (seeds 1, 2): 0.278 / 0.288 mm with the tests, 0.275 / 0.285 clean, 1.19 / 1.25 without
+    assert err == pytest.approx(err_clean, rel=0.1)
+    assert err_off > 3 * err_clean
+    # R comes to the tracker's (1 mm)² only with the glitches left out (measured 0.89 / 0.99 against 15.5 / 15.4)
+    assert with_test.measurement_var_m2 == pytest.approx(1e-6, rel=0.25)
+    assert without_test.measurement_var_m2 > 8e-6
+    report, warnings = with_test.report()
+    assert report["outliers"] == {"left_out_by_last_resolve": 5, "skipped_by_filter": with_test.n_gross_, "alpha": 1e-9}
+    assert any(w.startswith("5 of the 256 marker measurements of the last re-solve are gross outliers") for w in warnings)
+
+
+def test_with_gaussian_noise_the_outlier_tests_never_fire_even_while_the_filter_is_lost():
+    """The paper's real setting (45° / 0.4 m off: the filter is inconsistent for its first dozens of
+    observations): with and without the outlier tests, the same bytes."""
+    runs = []
+    for alpha in (1e-9, None):
+        truth, rng, est = _real_setting(4, outlier_alpha=alpha)
+        runs.append(_drive(est, truth, 260, rng, 0.03))
+    assert runs[0].n_rejected_ == runs[0].n_gross_ == runs[0].n_outliers_ == 0
+    assert runs[0].n_resolves_ == runs[1].n_resolves_ >= 4
+    assert np.array_equal(runs[0].x, runs[1].x) and np.array_equal(runs[0].P, runs[1].P)
+    assert runs[0].report()[1] == runs[1].report()[1]
+
+
+@pytest.mark.parametrize("n_bad, left_out", [(12, 12), (45, 0)])
+def test_a_misfit_is_not_taken_for_outliers(n_bad, left_out):
+    """Up to a tenth of the rows can be outliers; when more would go (here 45 of 300, 15 %: a wrong model
+    for them), the re-solve keeps them all, for the consistency test and the noise estimate to see."""
+    bad = np.arange(0, 300, 300 // n_bad)[:n_bad]
+    truth, prior, var, thetas, ys = _glitchy_log(300, bad, 0.05, 3)
+    est = _learn(prior, var, thetas[:0], ys[:0])
+    kept, n = est.without_outliers(truth.chain.params(), thetas, ys)
+    assert n == left_out
+    assert np.isnan(kept).any(axis=1).sum() == left_out
+    assert np.array_equal(np.isnan(kept[:, 0]), np.isin(np.arange(300), bad) if left_out else np.zeros(300, bool))

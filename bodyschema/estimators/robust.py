@@ -32,6 +32,13 @@ Four parts around the RLS measurement update (docs/estimators.md, "The robust le
   prior's): R is reset to the configured noise, the prior is re-aligned to the measurement frame
   from the observations (:mod:`bodyschema.alignment`) where the sensor measures positions, and the
   MAP problem is re-solved from many starts. Counted in ``n_runaway_``.
+- **Gross outliers.** A tracker glitch or a misdetection (centimetres where the noise is a millimetre)
+  would pull every least-squares step towards it and inflate R. With ``outlier_alpha`` α, an
+  observation whose NIS passes χ²⁻¹(1 − α; d) while the consistency window holds is skipped by the
+  filter (kept for the re-solves, counted in ``n_rejected_``), and each re-solve leaves out the markers
+  whose residual passes the same quantile of a robust scale (the residuals' median), refitting without
+  them — unless more than ``MAX_OUTLIER_FRACTION`` of them would go: then the model, not the data, is
+  what misfits. With Gaussian noise and a consistent filter either test fires once in 1/α.
 """
 
 from __future__ import annotations
@@ -154,17 +161,21 @@ class RobustFilter(ParameterFilter):
     min_noise_sd_m : float — the R estimate's floor (standard deviation, metres)
     iterations : int — measurement-update iterations (1 = EKF, more = iterated EKF)
     runaway_ratio : float — the R estimate's standard deviation above this × the configured one is an alarm
+    outlier_alpha : float or None — false-alarm probability of the gross-outlier tests (see above); None: off
     seed : int — the random starts' stream
 
     Learned state (filterpy names as in RLS, plus): ``R`` estimated, ``nis_`` recent values,
     ``n_resolves_``, ``last_resolve_obs_``, ``n_inconsistent_``, ``n_runaway_``, ``n_realigned_``, and the
-    posterior track ``track_chain_`` / ``track_P_`` (None before the first re-solve or without it).
+    posterior track ``track_chain_`` / ``track_P_`` (None before the first re-solve or without it),
+    ``n_outliers_`` the markers the last re-solve left out, ``n_gross_`` the observations the filter skipped.
     """
 
     #: the R estimate's start when noise.measurement_var_m2=auto: σ = 0.1 m (conservative)
     AUTO_START_VAR_M2 = 1e-2
     #: the same for a camera sensor: σ = 10 px
     AUTO_START_VAR_PX2 = 1e2
+    #: a re-solve that would leave out more of the markers seen than this keeps them all (a misfit, not outliers)
+    MAX_OUTLIER_FRACTION = 0.1
     estimates_noise = True
 
     def __init__(self, decay_obs: float = 20.0, nis_window_obs: int = 20, nis_alpha: float = 1e-3,
@@ -176,7 +187,8 @@ class RobustFilter(ParameterFilter):
                  polish_restarts_filter: bool = True,
                  adapt_noise: bool = True,
                  noise_window_obs: float = 50.0, min_noise_sd_m: float = 1e-6, iterations: int = 1,
-                 runaway_ratio: float = 10.0, seed: int = 0, canonical: bool = True):  # fmt: skip
+                 runaway_ratio: float = 10.0, outlier_alpha: float | None = 1e-9, seed: int = 0,
+                 canonical: bool = True):  # fmt: skip
         self.decay_obs = decay_obs
         self.nis_window_obs = check_positive_int(nis_window_obs, "estimator.nis_window_obs")
         self.nis_alpha = nis_alpha
@@ -204,6 +216,10 @@ class RobustFilter(ParameterFilter):
         self.min_noise_sd_m = min_noise_sd_m
         self.iterations = check_positive_int(iterations, "estimator.iterations")
         self.runaway_ratio = runaway_ratio
+        if outlier_alpha is not None and (isinstance(outlier_alpha, bool) or not isinstance(outlier_alpha, (int, float))
+                                          or not 0 < outlier_alpha < 1):
+            raise ValueError(f"estimator.outlier_alpha must be in (0, 1) (or null), got {outlier_alpha}")
+        self.outlier_alpha = outlier_alpha
         self.seed = seed
         self.canonical = canonical
         for key, ok, rule in (("decay_obs", decay_obs > 0, "> 0"), ("noise_window_obs", noise_window_obs >= 1, ">= 1"),
@@ -244,6 +260,8 @@ class RobustFilter(ParameterFilter):
         self.n_inconsistent_ = 0
         self.n_runaway_ = 0
         self.n_realigned_ = 0
+        self.n_outliers_ = 0
+        self.n_gross_ = 0  # observations the filter skipped as gross outliers (also in n_rejected_)
         self.last_resolve_obs_ = 0
         self.last_resolve_move_ = 0.0  # the last multi-start re-solve's mean squared move per observable direction
         self.extra_resolve_obs_ = 0  # an early re-solve after a large move (resolve_again_move), or 0: none due
@@ -268,6 +286,12 @@ class RobustFilter(ParameterFilter):
             return None
         x_post, P_post, innovation, S, K = rls_update(self.x, self.P, *restrict(rows, y, y_pred, H, self.R,
                                                                                   self._residual(y, y_pred)))
+        if self._gross(nis(innovation, S), int(np.count_nonzero(rows))):
+            # not learned from, but kept: the next re-solve judges it against every observation
+            self.n_rejected_ += 1
+            self.n_gross_ += 1
+            self.after_update(theta, y)
+            return None
         seen = slice(None) if rows.all() else rows  # every entry (the usual case): the arrays untouched
         R, y_seen = self.R[seen][:, seen], y[seen]
         for _ in range(self.iterations - 1):  # iterated EKF: the same update, linearised at the new estimate
@@ -329,6 +353,43 @@ class RobustFilter(ParameterFilter):
         if all(d == self.sensor.dim for d in self.nis_dims_):
             return self.nis_bound_
         return chi2_quantile(1.0 - self.nis_alpha, sum(self.nis_dims_)) / len(self.nis_dims_)
+
+    def _gross(self, nis_value: float, entries: int) -> bool:
+        """Whether an observation of NIS ``nis_value`` over ``entries`` entries is a gross outlier: past the
+        ``1 − outlier_alpha`` quantile of χ²(entries) while the last full consistency window holds (an
+        inconsistent filter's large innovations are the model's error, and the consistency test's to see)."""
+        if self.outlier_alpha is None or len(self.nis_) < self.nis_window_obs:
+            return False
+        return nis_value > chi2_quantile(1.0 - self.outlier_alpha, entries) and \
+            float(np.mean(self.nis_)) <= self._nis_bound()
+
+    def without_outliers(self, x: np.ndarray, thetas: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, int]:
+        """``ys`` (m, d) with the markers that are gross outliers at parameters ``x`` set to NaN (not seen),
+        and how many: a marker's squared residual over the sensor's σ² shape, against the ``1 − outlier_alpha``
+        quantile of χ²(marker entries) times a robust scale — the median of those squares over χ²'s median,
+        corrected for the r fitted parameters. ``ys`` itself (0) when none is, or when more than
+        :attr:`MAX_OUTLIER_FRACTION` of the markers seen would go."""
+        sensor = self.sensor
+        if self.outlier_alpha is None:
+            return ys, 0
+        y_pred, _ = sensor.measure(self.chain_.with_params(x), thetas)
+        e = ys - y_pred if sensor.linear else sensor.residual(ys, y_pred)
+        k = sensor.marker_dim
+        q = (e**2 / self.shape_).reshape(len(ys), sensor.n_markers, k).sum(axis=-1)  # (m, markers)
+        seen = sensor.seen_entries(ys).reshape(len(ys), sensor.n_markers, k)[..., 0]
+        entries = int(seen.sum()) * k
+        if entries <= 2 * self.rank_:
+            return ys, 0
+        # the floor: on noise-free data the median is rounding error, and every marker would look gross
+        scale = max(float(np.median(q[seen])) / chi2_quantile(0.5, k) / (1.0 - self.rank_ / entries),
+                    self.min_noise_sd_m**2)
+        gross = seen & (q > scale * chi2_quantile(1.0 - self.outlier_alpha, k))
+        n = int(gross.sum())
+        if n == 0 or n > self.MAX_OUTLIER_FRACTION * seen.sum():
+            return ys, 0
+        out = np.array(ys, dtype=float, copy=True)
+        out.reshape(len(ys), sensor.n_markers, k)[gross] = np.nan
+        return out, n
 
     def _residual(self, y: np.ndarray, y_pred: np.ndarray) -> np.ndarray | None:
         return None if self.sensor.linear else self.sensor.residual(y, y_pred)
@@ -422,7 +483,12 @@ class RobustFilter(ParameterFilter):
             starts += [self.x_prior_, *box_starts(self.prior_, self.prior_sd_, self.n_starts - 2, self.rng_)]
         fit = multistart_map(np.array(starts), thetas, ys, self._sigma(), self.prior_, self.prior_sd_,
                              self.start_max_nfev, self.polish_max_nfev, self.sensor)  # fmt: skip
-        m, entries = len(ys), int(self.sensor.seen_entries(ys).sum())  # every marker seen: m d
+        m = len(ys)
+        ys, self.n_outliers_ = self.without_outliers(fit.x, thetas, ys)
+        if self.n_outliers_:  # the MAP of the observations without them
+            fit = map_fit(fit.x, thetas, ys, self._sigma(), self.prior_, self.prior_sd_, self.polish_max_nfev,
+                          sensor=self.sensor)  # fmt: skip
+        entries = int(self.sensor.seen_entries(ys).sum())  # every marker seen: m d
         r = self.rank_
         if not (multistart or self.polish_restarts_filter) and self.posterior_track:
             # the track alone moves to the MAP: the filter, which the selectors plan with, keeps its x, P, R
@@ -485,8 +551,15 @@ class RobustFilter(ParameterFilter):
         """The re-solves, alarms and the noise estimate against the configured noise."""
         out = {"resolves": {"count": self.n_resolves_, "last_at_observation": self.last_resolve_obs_,
                             "inconsistency_alarms": self.n_inconsistent_, "runaway_noise_alarms": self.n_runaway_,
-                            "realigned_to_measurement_frame": self.n_realigned_}}  # fmt: skip
+                            "realigned_to_measurement_frame": self.n_realigned_},
+               "outliers": {"left_out_by_last_resolve": self.n_outliers_, "skipped_by_filter": self.n_gross_,
+                            "alpha": self.outlier_alpha}}  # fmt: skip
         warnings = []
+        if self.n_outliers_:
+            seen = int(self.sensor.seen_entries(np.array(self.ys_[: self.last_resolve_obs_])).sum()) // self.sensor.marker_dim
+            warnings.append(f"{self.n_outliers_} of the {seen} marker measurements of the last re-solve are gross "
+                            "outliers (a tracker glitch or a misdetection?): the learner left them out "
+                            f"(estimator.outlier_alpha={self.outlier_alpha:g})")  # fmt: skip
         unit = self.sensor.unit.split(",")[0]
         scale, shown = (1e3, "mm") if unit == "m" else (1.0, unit)
         if self.n_runaway_:

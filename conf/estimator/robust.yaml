@@ -20,6 +20,7 @@ adapt_noise: true         # estimate R by covariance matching (starts at noise.m
 noise_window_obs: 50.0    # forgetting window of the R estimate, observations
 min_noise_sd_m: 1.0e-6    # floor of the estimated noise (1 µm): noise-free data cannot make R zero
 runaway_ratio: 10.0        # an R estimate whose sd passes this x the configured one is an alarm: re-align, re-solve
+outlier_alpha: 1.0e-9     # gross outliers (a tracker glitch): skipped by the filter and left out of the re-solves when past this false-alarm quantile (null: off; docs/estimators.md)
 iterations: 1             # measurement-update iterations (1: EKF; more: iterated EKF)
 seed: ${seed}              # the random starts' stream: the run's seed
 canonical: true
