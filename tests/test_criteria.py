@@ -154,3 +154,25 @@ def test_batch_gains_equal_single_gains_with_numbas_cache_cold_and_warm(tmp_path
     assert [equal for equal, _ in outputs] == ["True", "True"]
     assert outputs[0][1] == outputs[1][1]  # the same bytes, cold or warm
     assert any((tmp_path / "numba").rglob("*.nbi"))  # the second process did find a cache
+
+
+def test_a_copied_or_unpickled_chain_reaches_the_kernel_read_only_as_the_chain_itself_does():
+    """numpy unpickles and deep-copies arrays writable, and the fastmath kernel compiled for writable chain
+    arrays is a second specialization, which numba's cache can hold as compiled in another context: it rounded
+    differently (a copied Learner's suggestion 7e-9 rad from the learner's own; gains 1 ulp apart). A Chain is
+    copied through its constructor, so a resumed run's chain and a deepcopy reach the kernel as the chain does."""
+    import copy
+    import pickle
+
+    from bodyschema.criteria.kernel import _gain_one
+
+    robot, chain, P, R, rng = _state("baltazar", 3)
+    copies = [chain, copy.deepcopy(chain), pickle.loads(pickle.dumps(chain))]
+    # a Chain is copied and unpickled through its constructor: read-only, equal, not the same arrays
+    assert not any(c.axes.flags.writeable or c.marker.flags.writeable for c in copies)
+    assert all(np.array_equal(c.params(), chain.params()) and c.axes is not chain.axes for c in copies[1:])
+    thetas = robot.sample(rng, 20)
+    preps = [criteria.get("a_opt").prepare(c, P, R, robot, np.random.default_rng(0)) for c in copies]
+    gains = [[prep.gain(t) for t in thetas] for prep in preps]
+    assert gains[0] == gains[1] == gains[2] and min(gains[0]) > 0
+    assert all(not any(arg.mutable for arg in sig[:3]) for sig in _gain_one.signatures)

@@ -78,6 +78,11 @@ class Chain:
     marker: np.ndarray
     marker_rotation: np.ndarray | None = None
 
+    def __reduce__(self):
+        """Pickled and copied through the constructor, so that a copy's arrays are read-only too (numpy
+        unpickles writable arrays: a resumed run's chain would otherwise differ from the run's own in its flags)."""
+        return type(self), (self.axes, self.points, self.marker, self.marker_rotation)
+
     def __post_init__(self) -> None:
         axes = np.array(self.axes, dtype=float, copy=True).reshape(-1, 3)
         points = np.array(self.points, dtype=float, copy=True)
