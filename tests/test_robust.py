@@ -17,6 +17,7 @@ from bodyschema.estimators.robust import (
     PlanningView,
     RobustFilter,
     box_starts,
+    chi2_quantile,
     matched_noise_sample,
     multistart_map,
     nis,
@@ -728,3 +729,21 @@ def test_a_misfit_is_not_taken_for_outliers(n_bad, left_out):
     assert n == left_out
     assert np.isnan(kept).any(axis=1).sum() == left_out
     assert np.array_equal(np.isnan(kept[:, 0]), np.isin(np.arange(300), bad) if left_out else np.zeros(300, bool))
+
+
+def test_the_re_solve_leaves_out_a_marker_past_the_chi2_quantile_of_its_entries_times_the_robust_scale():
+    """Residuals built to the threshold: 298 markers with ‖e‖² = 1 mm², one at 0.98 and one at 1.02 × the
+    threshold s · χ²⁻¹(1 − α; 3), s = median ‖e‖² / χ²⁻¹(½; 3) / (1 − r / 3m) with r = 27 and m = 300."""
+    truth, prior, var, thetas, _ = _glitchy_log(300, np.array([], dtype=int), 0.0, 4)
+    est = _learn(prior, var, thetas[:0], np.zeros((0, 3)))
+    rng = np.random.default_rng(5)
+    away = rng.standard_normal((300, 3))
+    away /= np.linalg.norm(away, axis=1, keepdims=True)
+    scale = 1e-6 / chi2_quantile(0.5, 3) / (1.0 - 27 / 900)
+    threshold = scale * chi2_quantile(1.0 - 1e-9, 3)
+    sq = np.full(300, 1e-6)
+    sq[[10, 20]] = [0.98 * threshold, 1.02 * threshold]
+    ys = truth.chain.forward(thetas) + away * np.sqrt(sq)[:, None]
+    kept, n = est.without_outliers(truth.chain.params(), thetas, ys)
+    assert n == 1 and np.flatnonzero(np.isnan(kept[:, 0])).tolist() == [20]
+    assert np.array_equal(kept[~np.isnan(kept[:, 0])], np.delete(ys, 20, axis=0))
