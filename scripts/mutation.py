@@ -161,6 +161,8 @@ EQUIVALENT = [
      "the keys of a camera_info file in another order: every reader (ROS's parsers, this one) looks them up by name"),
     ("bodyschema/datasets.py", r"np\.abs\(norm - 1\.0\) >= QUATERNION_TOLERANCE",
      "a quaternion whose norm is off by exactly the tolerance: a decimal file cannot hit the float boundary"),
+    ("bodyschema/body/kinematics.py", r"return y\[ -1\], jac\[0\]|return y\[0\], jac\[ -1\]",
+     "a single configuration: y and jac have one row, so index -1 is index 0"),
     ("bodyschema/body/kinematics.py", r"_fk_jac_one\(per_joint\[:, : [24]\], per_joint\[:, 3:\]",
      "a narrower or wider view of the (n, 6) row-major rows: the compiled kernel (no bounds check) reads w[2] "
      "from the same memory"),
