@@ -1,6 +1,6 @@
 """The robust learner: an EKF that is fast early, precise late and global when it is lost.
 
-Four parts around the RLS measurement update (docs/estimators.md, "The robust learner"):
+The parts around the RLS measurement update (docs/estimators.md, "The robust learner"):
 
 - **Stabilising noise as a strategy.** Q decays as σ_Q² · (t0 / (t0 + t))², where t counts the
   updates since the filter was last (re)started, and only on the 4n+3 observable directions (a
