@@ -372,7 +372,7 @@ class RobustFilter(ParameterFilter):
         sensor = self.sensor
         if self.outlier_alpha is None:
             return ys, 0
-        y_pred, _ = sensor.measure(self.chain_.with_params(x), thetas)
+        y_pred = sensor.predict(self.chain_.with_params(x), thetas)
         e = ys - y_pred if sensor.linear else sensor.residual(ys, y_pred)
         k = sensor.marker_dim
         q = (e**2 / self.shape_).reshape(len(ys), sensor.n_markers, k).sum(axis=-1)  # (m, markers)
