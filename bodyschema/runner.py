@@ -236,6 +236,9 @@ def final_message(out_dir: Path, metrics_shown: Path) -> str:
             parts.append(f"{label} {summary[key] * scale:.2f}{unit}")
     metrics_csv = out_dir / "metrics.csv"
     last = pd.read_csv(metrics_csv).iloc[-1] if metrics_csv.is_file() else {}
+    if parts and parts[-1].startswith("prediction") and pd.notna(last.get("pred_median_m")):
+        # recorded rows held out keep their glitches, which the mean follows and the median does not
+        parts[-1] += f", median {last['pred_median_m'] * 1e3:.2f} mm"
     for key, scale, unit, label in (("pred_err_px", 1, " px", "reprojection"),
                                     ("pred_err_cam_m", 1e3, " mm", "in the head camera")):  # fmt: skip
         if pd.notna(last.get(key)):

@@ -165,6 +165,11 @@ def test_final_message_names_the_final_errors_and_the_files(tmp_path):
     pd.DataFrame({**columns, "final_orient_err_deg": [None], "final_loc_err_m": [None]}).to_csv(
         tmp_path / "summary.csv", index=False)
     assert final_message(tmp_path, shown).startswith("after 40 observations: prediction 7.89 mm (summary:")
+    # ... and beside the mean the median held-out error, which the data's glitches do not pull
+    pd.DataFrame({"step": [0, 40], "pred_median_m": [0.05, 0.0012345]}).to_csv(tmp_path / "metrics.csv", index=False)
+    assert final_message(tmp_path, shown).startswith(
+        "after 40 observations: prediction 7.89 mm, median 1.23 mm (summary:")
+    (tmp_path / "metrics.csv").unlink()
     # pixels and a head camera: the last metrics row's reprojection and camera-frame errors too
     pd.DataFrame({"step": [0, 40], "pred_err_px": [80.0, 0.4567], "pred_err_cam_m": [0.05, 0.000491]}).to_csv(
         tmp_path / "metrics.csv", index=False)
