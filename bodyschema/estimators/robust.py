@@ -286,7 +286,8 @@ class RobustFilter(ParameterFilter):
             return None
         x_post, P_post, innovation, S, K = rls_update(self.x, self.P, *restrict(rows, y, y_pred, H, self.R,
                                                                                   self._residual(y, y_pred)))
-        if self._gross(nis(innovation, S), int(np.count_nonzero(rows))):
+        nis_value, entries = nis(innovation, S), int(np.count_nonzero(rows))
+        if self._gross(nis_value, entries):
             # not learned from, but kept: the next re-solve judges it against every observation
             self.n_rejected_ += 1
             self.n_gross_ += 1
@@ -299,8 +300,8 @@ class RobustFilter(ParameterFilter):
             step = H_i[seen] @ (self.x - x_post)
             linear = None if sensor.linear else sensor.residual(y, y_i)[seen] - step
             x_post, P_post, *_ = rls_update(self.x, self.P, y_seen, y_i[seen] + step, H_i[seen], R, linear)
-        self.nis_.append(nis(innovation, S))
-        self.nis_dims_.append(int(np.count_nonzero(rows)))
+        self.nis_.append(nis_value)
+        self.nis_dims_.append(entries)
         del self.nis_[: -self.nis_window_obs], self.nis_dims_[: -self.nis_window_obs]
         if self.track_chain_ is not None:
             self._track_update(theta, y, rows)
